@@ -1,0 +1,1 @@
+"""The desktop viewer (glfw + moderngl + imgui-bundle) on top of the raycaster core."""

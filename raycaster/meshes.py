@@ -1,0 +1,254 @@
+"""Triangle meshes: loading through trimesh, clean-up, shading normals and the Embree scene.
+
+Embree works in float32. Its BVH is built on vertices shifted by the scene centre
+(shifted in float64, then cast), and it is given the float32 cast of rays made
+relative to the same centre, so a mesh far from the origin keeps its digits.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import warnings
+
+import numpy as np
+
+log = logging.getLogger("raycaster")
+
+
+class MeshError(ValueError):
+    """A mesh that cannot be used (unreadable, empty)."""
+
+
+def load_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Read a mesh file with trimesh: (vertices (V, 3) float64, faces (F, 3) int64,
+    vertex normals (V, 3) or None where the file has none).
+
+    Scenes (``.glb``, ``.gltf``, multi-object ``.obj``) are flattened with their node
+    transforms applied; polygons are triangulated by trimesh.
+    """
+    import trimesh  # imported here: `raycaster` without meshes need not pay for it
+
+    if not os.path.isfile(path):
+        raise MeshError(f"{path}: no such mesh file")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            loaded = trimesh.load(path, process=False)
+    except Exception as exc:  # trimesh raises many kinds
+        raise MeshError(f"{path}: cannot read mesh: {exc}") from exc
+    if isinstance(loaded, trimesh.Scene):
+        parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
+    elif isinstance(loaded, trimesh.Trimesh):
+        parts = [loaded]
+    else:
+        parts = []
+    parts = [p for p in parts if len(p.faces)]
+    if not parts:
+        raise MeshError(f"{path}: the file holds no triangles")
+    verts, faces, normals = [], [], []
+    have_normals = all(
+        p._cache.cache.get("vertex_normals") is not None for p in parts
+    )
+    base = 0
+    for p in parts:
+        v = np.asarray(p.vertices, dtype=np.float64)
+        verts.append(v)
+        faces.append(np.asarray(p.faces, dtype=np.int64) + base)
+        if have_normals:
+            normals.append(np.asarray(p._cache.cache["vertex_normals"], dtype=np.float64))
+        base += len(v)
+    vn = np.concatenate(normals) if have_normals else None
+    return np.concatenate(verts), np.concatenate(faces), vn
+
+
+def angle_weighted_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Vertex normals as the angle-weighted sum of the adjacent faces' unit normals."""
+    tri = vertices[faces]  # (F, 3, 3)
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    fn /= np.linalg.norm(fn, axis=1, keepdims=True)
+    out = np.zeros_like(vertices)
+    for k in range(3):
+        a = tri[:, (k + 1) % 3] - tri[:, k]
+        b = tri[:, (k + 2) % 3] - tri[:, k]
+        cosang = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        ang = np.arccos(np.clip(cosang, -1.0, 1.0))
+        np.add.at(out, faces[:, k], fn * ang[:, None])
+    n = np.linalg.norm(out, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(n > 0, out / n, 0.0)
+    return out
+
+
+class Mesh:
+    """A triangle mesh, one primitive of a scene.
+
+    Parameters
+    ----------
+    vertices : (V, 3) world coordinates.
+    faces : (F, 3) vertex indices, counter-clockwise seen from outside.
+    vertex_normals : (V, 3) the file's normals, or None for angle-weighted ones.
+    material : material index (-1: the default material).
+    name : where it came from, for messages.
+
+    Degenerate triangles (zero area in float64 or after the float32 cast, or with a
+    non-finite vertex) are dropped with one warning that counts them. A mesh left
+    with no triangle is an error.
+    """
+
+    kind = "mesh"
+    convex = False
+
+    def __init__(self, vertices, faces, vertex_normals=None, material: int = -1, name: str = "mesh",
+                 _clean: bool = True):
+        self.material = int(material)
+        self.name = name
+        v = np.ascontiguousarray(vertices, dtype=np.float64).reshape(-1, 3)
+        f = np.ascontiguousarray(faces, dtype=np.int64).reshape(-1, 3)
+        if len(f) == 0:
+            raise MeshError(f"{name}: mesh has no triangles")
+        if f.min() < 0 or f.max() >= len(v):
+            raise MeshError(f"{name}: a face refers to a vertex that does not exist")
+        vn = None if vertex_normals is None else np.asarray(vertex_normals, dtype=np.float64).reshape(-1, 3)
+        if vn is not None and (vn.shape != v.shape or not np.all(np.isfinite(vn))):
+            vn = None
+        self.dropped = 0
+        if _clean:
+            tri = v[f]
+            finite = np.all(np.isfinite(tri), axis=(1, 2))
+            with np.errstate(invalid="ignore", over="ignore"):
+                cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+                area2 = np.linalg.norm(cross, axis=1)
+            keep = finite & (area2 > 0) & np.isfinite(area2)
+            keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+            self.dropped = int(len(f) - keep.sum())
+            if self.dropped:
+                f = f[keep]
+                msg = f"{name}: dropped {self.dropped} degenerate or non-finite triangle(s)"
+                log.warning(msg)
+                warnings.warn(msg, stacklevel=2)
+            if len(f) == 0:
+                raise MeshError(f"{name}: mesh has no usable triangles")
+        self.vertices = v
+        self.faces = f
+        self.file_normals = vn
+        self._face_normals = None
+        self._corner_normals = None
+        used = v[np.unique(f)] if _clean else v
+        self._lo = used.min(axis=0)
+        self._hi = used.max(axis=0)
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.faces)
+
+    def bounds(self):
+        return self._lo.copy(), self._hi.copy()
+
+    bounded = True
+
+    def shifted(self, offset) -> "Mesh":
+        m = Mesh.__new__(Mesh)
+        m.__dict__.update(self.__dict__)
+        m.vertices = self.vertices + np.asarray(offset, dtype=np.float64)
+        m._lo = self._lo + offset
+        m._hi = self._hi + offset
+        return m
+
+    def transformed(self, matrix: np.ndarray) -> "Mesh":
+        """The mesh under a 4×4 affine transform (normals by the inverse transpose)."""
+        M = np.asarray(matrix, dtype=np.float64)
+        v = self.vertices @ M[:3, :3].T + M[:3, 3]
+        f = self.faces
+        if np.linalg.det(M[:3, :3]) < 0:  # a mirror flips the winding
+            f = f[:, ::-1]
+        vn = None
+        if self.file_normals is not None:
+            vn = self.file_normals @ np.linalg.inv(M[:3, :3])
+            vn /= np.linalg.norm(vn, axis=1, keepdims=True)
+        return Mesh(v, f, vn, self.material, self.name)
+
+    @property
+    def face_normals(self) -> np.ndarray:
+        """(F, 3) float64 unit normals, (v1−v0)×(v2−v0)."""
+        if self._face_normals is None:
+            tri = self.vertices[self.faces]
+            n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+            self._face_normals = n / np.linalg.norm(n, axis=1, keepdims=True)
+        return self._face_normals
+
+    @property
+    def vertex_normals(self) -> np.ndarray:
+        if self.file_normals is not None:
+            return self.file_normals
+        return angle_weighted_normals(self.vertices, self.faces)
+
+    @property
+    def corner_normals(self) -> np.ndarray:
+        """(F, 9) float32: the three corner normals of each face, for one gather per hit."""
+        if self._corner_normals is None:
+            vn = self.vertex_normals
+            cn = vn[self.faces].reshape(-1, 9)
+            # A vertex with no usable normal falls back to the face normal.
+            fn = np.tile(self.face_normals, 3)
+            bad = ~np.isfinite(cn) | (np.abs(cn).reshape(-1, 3, 3).sum(axis=2).repeat(3, axis=1) == 0)
+            cn = np.where(bad, fn, cn)
+            self._corner_normals = np.ascontiguousarray(cn, dtype=np.float32)
+        return self._corner_normals
+
+    def __repr__(self) -> str:
+        return f"Mesh({self.name!r}, {self.triangle_count} triangles, material={self.material})"
+
+
+class EmbreeMeshes:
+    """All the meshes of a scene in one Embree scene (robust mode), built once.
+
+    Vertices must already be in the scene's centred coordinates.
+    """
+
+    def __init__(self, meshes: list[Mesh]):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        self.scene = rtcore_scene.EmbreeScene(robust=True)
+        offsets = [0]
+        for m in meshes:
+            v32 = np.ascontiguousarray(m.vertices, dtype=np.float32)
+            TriangleMesh(self.scene, v32, np.ascontiguousarray(m.faces, dtype=np.int32))
+            offsets.append(offsets[-1] + m.triangle_count)
+        self.face_offset = np.asarray(offsets[:-1], dtype=np.int64)
+        self.corner_normals = np.concatenate([m.corner_normals for m in meshes])
+        self.face_normals = np.concatenate([m.face_normals for m in meshes]).astype(np.float32)
+        self._lock = threading.Lock()
+        self._committed = False
+
+    def _commit(self) -> None:
+        # The BVH is built on the first run(); do it once, under a lock, so two
+        # threads never race to build it.
+        if not self._committed:
+            with self._lock:
+                if not self._committed:
+                    self.scene.run(np.zeros((2, 3), np.float32), np.ones((2, 3), np.float32))
+                    self._committed = True
+
+    def intersect(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray | None = None) -> dict:
+        """Nearest hit: dict with tfar, primID, geomID, u, v (Embree's outputs)."""
+        self._commit()
+        n = len(d32)
+        if o32.ndim == 1 or o32.shape[0] == 1:
+            o32 = np.broadcast_to(o32.reshape(3), (n, 3))
+        if tfar is None:
+            tfar = np.full(n, 1e37, np.float32)
+        return self.scene.run(o32, d32, dists=tfar, output=1)
+
+    def occluded(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray) -> np.ndarray:
+        """True where something lies on the ray before ``tfar``."""
+        self._commit()
+        n = len(d32)
+        if n == 0:
+            return np.zeros(0, bool)
+        if o32.ndim == 1 or o32.shape[0] == 1:
+            o32 = np.broadcast_to(o32.reshape(3), (n, 3))
+        ids = self.scene.run(o32, d32, dists=np.ascontiguousarray(tfar, np.float32),
+                             query="OCCLUDED")
+        return ids >= 0

@@ -1,0 +1,399 @@
+"""Scene: primitives (analytic shapes and meshes), materials, lights, background; the
+nearest hit over all of them and the any-hit test for shadow rays.
+
+Primitives keep their ids in file order (SCN-FORMAT.md, Ids). Internally every
+primitive is stored in the scene's centred coordinates (world minus ``centre``,
+computed in float64): rays are made relative to the same centre.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera
+from .meshes import EmbreeMeshes, Mesh
+from .shapes import Shape
+
+F32_MAX = np.float32(3.0e38)
+
+
+def _rgb(value, name="colour") -> np.ndarray:
+    v = np.asarray(value, dtype=np.float64).reshape(-1)
+    if v.size == 1:
+        v = np.repeat(v, 3)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be three finite numbers, got {value!r}")
+    return v
+
+
+@dataclass
+class Material:
+    """COS 426 material. Colours are linear RGB in [0, 1] (kt, ir, texture kept, not rendered)."""
+
+    ka: np.ndarray = field(default_factory=lambda: np.full(3, 0.2))
+    kd: np.ndarray = field(default_factory=lambda: np.full(3, 0.5))
+    ks: np.ndarray = field(default_factory=lambda: np.full(3, 0.5))
+    kt: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    e: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    n: float = 10.0
+    ir: float = 1.0
+    texture: str | None = None
+
+    def __post_init__(self):
+        for name in ("ka", "kd", "ks", "kt", "e"):
+            setattr(self, name, _rgb(getattr(self, name), name))
+        self.n = float(self.n)
+        self.ir = float(self.ir)
+
+
+DEFAULT_MATERIAL = Material()
+
+
+@dataclass
+class Light:
+    """A light. ``kind`` is 'directional', 'point', 'spot' or 'area'.
+
+    ``direction`` is the unit direction the light travels (directional, spot, area);
+    ``position`` is in world units; ``attenuation`` is (ca, la, qa); ``cutoff`` is the
+    spot cone's half-angle in radians and ``dropoff`` its exponent. A light with
+    ``follows_camera`` (the headlight of a bare mesh) travels along the camera's
+    towards direction, whatever ``direction`` says, and casts no shadow.
+    """
+
+    kind: str
+    color: np.ndarray
+    position: np.ndarray | None = None
+    direction: np.ndarray | None = None
+    attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    cutoff: float = math.pi
+    dropoff: float = 0.0
+    radius: float = 0.0
+    follows_camera: bool = False
+    casts_shadows: bool = True
+
+    def __post_init__(self):
+        if self.kind not in ("directional", "point", "spot", "area"):
+            raise ValueError(f"unknown light kind {self.kind!r}")
+        self.color = _rgb(self.color, "light colour")
+        if self.position is not None:
+            self.position = _rgb(self.position, "light position")
+        if self.direction is not None:
+            d = _rgb(self.direction, "light direction")
+            n = np.linalg.norm(d)
+            if n == 0:
+                raise ValueError("light direction is zero")
+            self.direction = d / n
+        self.attenuation = tuple(float(a) for a in self.attenuation)
+
+    @property
+    def is_local(self) -> bool:
+        return self.kind in ("point", "spot", "area")
+
+
+DEFAULT_LIGHTS = (
+    ((1.0, 1.0, 1.0), (-3.0, -4.0, -5.0)),
+    ((0.5, 0.5, 0.5), (3.0, 2.0, 3.0)),
+)
+
+
+def default_lights() -> list[Light]:
+    return [Light("directional", c, direction=d) for c, d in DEFAULT_LIGHTS]
+
+
+def headlight() -> Light:
+    return Light("directional", (1.0, 1.0, 1.0), direction=(0.0, 0.0, -1.0), follows_camera=True,
+                 casts_shadows=False)
+
+
+@dataclass
+class Hits:
+    """Nearest hits of N rays (structure of arrays).
+
+    ``t`` float64 distance along the unit direction (inf at a miss); ``prim`` the
+    primitive id (−1 at a miss); ``face`` the global mesh face index (−1 unless a mesh
+    was hit) and ``u``, ``v`` Embree's barycentrics there.
+    """
+
+    t: np.ndarray
+    prim: np.ndarray
+    face: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.prim >= 0
+
+
+class Scene:
+    """A renderable scene.
+
+    Parameters
+    ----------
+    primitives : analytic shapes and meshes in world coordinates, in id order.
+    materials : the scene's materials; a primitive's ``material`` indexes them,
+        −1 meaning the default material.
+    lights : the lights; an empty list means the two default directional lights.
+    camera : the scene's camera, or None (a bare mesh).
+    background, ambient : linear RGB.
+    path : where the scene came from (for messages).
+    lines : segments kept from the file, never hit.
+    notices : things the user should be told once (unsupported features).
+    """
+
+    def __init__(self, primitives, materials=(), lights=None, camera: Camera | None = None,
+                 background=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0), path: str = "<scene>",
+                 lines=(), notices=()):
+        self.path = path
+        self.background = _rgb(background, "background")
+        self.ambient = _rgb(ambient, "ambient")
+        self.materials = list(materials) + [DEFAULT_MATERIAL]
+        default_index = len(self.materials) - 1
+        self.lights = list(lights) if lights else default_lights()
+        self.lines = list(lines)
+        self.notices = list(notices)
+        prims = list(primitives)
+        for p in prims:
+            if not (-1 <= p.material < default_index):
+                raise ValueError(f"{path}: material index {p.material} does not exist")
+        self.primitive_count = len(prims)
+        self.prim_material = np.array(
+            [p.material if p.material >= 0 else default_index for p in prims], dtype=np.int64
+        ).reshape(-1)
+        self.prim_kind = [p.kind for p in prims]
+
+        # Bounds of the finite primitives; [-1, 1]^3 with nothing finite.
+        finite = [p.bounds() for p in prims if p.bounded]
+        if finite:
+            lo = np.min([b[0] for b in finite], axis=0)
+            hi = np.max([b[1] for b in finite], axis=0)
+        else:
+            lo, hi = -np.ones(3), np.ones(3)
+        self.bounds_lo, self.bounds_hi = lo, hi
+        self.centre = 0.5 * (lo + hi)
+        self.radius = float(0.5 * np.linalg.norm(hi - lo)) or 1.0
+        shift = -self.centre
+
+        self.shapes: list[Shape] = []
+        self.shape_ids = []
+        self.meshes: list[Mesh] = []
+        self.mesh_ids = []
+        for pid, p in enumerate(prims):
+            if isinstance(p, Mesh):
+                self.meshes.append(p.shifted(shift))
+                self.mesh_ids.append(pid)
+            else:
+                self.shapes.append(p.shifted(shift))
+                self.shape_ids.append(pid)
+        self.shape_ids = np.asarray(self.shape_ids, dtype=np.int32)
+        self.mesh_ids = np.asarray(self.mesh_ids, dtype=np.int32)
+        self.triangle_count = int(sum(m.triangle_count for m in self.meshes))
+        self._embree: EmbreeMeshes | None = None
+        self._embree_lock = threading.Lock()
+
+        # Per-material tables for shading (index by prim_material[prim]).
+        m = self.materials
+        self.mat_ka = np.array([x.ka for x in m])
+        self.mat_kd = np.array([x.kd for x in m])
+        self.mat_ks = np.array([x.ks for x in m])
+        self.mat_e = np.array([x.e for x in m])
+        self.mat_n = np.array([x.n for x in m])
+        self.camera = camera
+
+    # ---------------------------------------------------------------- queries
+    @property
+    def has_headlight(self) -> bool:
+        return any(l.follows_camera for l in self.lights)
+
+    @property
+    def embree(self) -> EmbreeMeshes | None:
+        """The Embree scene of all meshes, built on first use; None without meshes."""
+        if not self.meshes:
+            return None
+        if self._embree is None:
+            with self._embree_lock:
+                if self._embree is None:
+                    self._embree = EmbreeMeshes(self.meshes)
+        return self._embree
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """World-space bounds of the finite primitives ([-1, 1]^3 with none)."""
+        return self.bounds_lo.copy(), self.bounds_hi.copy()
+
+    def default_camera(self, width: int, height: int) -> Camera:
+        """Towards −z, up +y, half-angle 0.5 rad; the eye on the +z side at the distance
+        where the bounding sphere of the finite bounds fits both half-angles."""
+        half = 0.5
+        half_y = math.atan(math.tan(half) * height / width)
+        dist = self.radius / math.sin(min(half, half_y))
+        return Camera(self.centre + np.array([0.0, 0.0, dist]), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0), half)
+
+    def cos426_default_camera(self) -> Camera:
+        """The COS 426 default: eye 3·radius along +z from the centre, xfov 0.25."""
+        return Camera(self.centre + np.array([0.0, 0.0, 3.0 * self.radius]), (0.0, 0.0, -1.0),
+                      (0.0, 1.0, 0.0), 0.25)
+
+    def camera_or_default(self, width: int, height: int) -> Camera:
+        return self.camera if self.camera is not None else self.default_camera(width, height)
+
+    def material_of(self, prim_id: int) -> Material:
+        return self.materials[int(self.prim_material[prim_id])]
+
+    def describe(self) -> str:
+        kinds: dict[str, int] = {}
+        for k in self.prim_kind:
+            kinds[k] = kinds.get(k, 0) + 1
+        lo, hi = self.bounds_lo, self.bounds_hi
+        lines = [
+            f"scene: {self.path}",
+            f"primitives: {self.primitive_count}"
+            + (" (" + ", ".join(f"{n} {k}" for k, n in kinds.items()) + ")" if kinds else ""),
+            f"triangles: {self.triangle_count}",
+            f"bounds: ({lo[0]:.6g}, {lo[1]:.6g}, {lo[2]:.6g}) .. ({hi[0]:.6g}, {hi[1]:.6g}, {hi[2]:.6g})",
+            f"centre: ({self.centre[0]:.6g}, {self.centre[1]:.6g}, {self.centre[2]:.6g})  radius {self.radius:.6g}",
+            f"materials: {len(self.materials) - 1}  lights: {len(self.lights)}"
+            + ("  (headlight)" if self.has_headlight else ""),
+        ]
+        if self.lines:
+            lines.append(f"lines: {len(self.lines)} (kept, not rendered)")
+        lines.append("camera: " + (self.camera.describe() if self.camera is not None
+                                   else "none (default_camera fits the bounds)"))
+        for n in self.notices:
+            lines.append(f"notice: {n}")
+        return "\n".join(lines)
+
+    # ------------------------------------------------------------ intersection
+    def intersect(self, o: np.ndarray, d: np.ndarray, candidates=None) -> Hits:
+        """Nearest hit (t > 0) of rays in centred coordinates over every primitive.
+
+        ``o`` is (3,) or (N, 3) float64, ``d`` (N, 3) float64 unit. ``candidates``
+        limits the analytic shapes tried: an iterable of (shape index, ray indices or
+        None for all rays); None tries every shape on every ray. At equal t the lower
+        primitive id wins.
+        """
+        n = len(d)
+        t = np.full(n, np.inf)
+        prim = np.full(n, -1, dtype=np.int32)
+        if candidates is None:
+            candidates = ((k, None) for k in range(len(self.shapes)))
+        per_ray_o = o.ndim == 2
+        for k, rows in candidates:
+            shape = self.shapes[k]
+            pid = self.shape_ids[k]
+            if rows is None:
+                tk = shape.intersect(o, d)
+                better = (tk < t) | ((tk == t) & (pid < prim) & np.isfinite(tk))
+                t[better] = tk[better]
+                prim[better] = pid
+            else:
+                if len(rows) == 0:
+                    continue
+                tk = shape.intersect(o[rows] if per_ray_o else o, d[rows])
+                cur_t = t[rows]
+                better = (tk < cur_t) | ((tk == cur_t) & (pid < prim[rows]) & np.isfinite(tk))
+                sel = rows[better]
+                t[sel] = tk[better]
+                prim[sel] = pid
+        face = np.full(n, -1, dtype=np.int64)
+        u = np.zeros(n, dtype=np.float32)
+        v = np.zeros(n, dtype=np.float32)
+        emb = self.embree
+        if emb is not None and n:
+            o32 = np.asarray(o, dtype=np.float32)
+            d32 = np.ascontiguousarray(d, dtype=np.float32)
+            # Pass the analytic hits' t as the far bound, rounded up so that a mesh hit
+            # at the same distance is still reported (and the id rule decides).
+            tfar = np.minimum(t, F32_MAX).astype(np.float32)
+            tfar = np.nextafter(tfar, np.float32(np.inf))
+            res = emb.intersect(o32, d32, tfar)
+            pm = res["primID"]
+            mhit = pm >= 0
+            if mhit.any():
+                idx = np.nonzero(mhit)[0]
+                geom = res["geomID"][idx]
+                tm = res["tfar"][idx].astype(np.float64)
+                mid = self.mesh_ids[geom]
+                better = (tm < t[idx]) | ((tm == t[idx]) & (mid < prim[idx]))
+                sel = idx[better]
+                t[sel] = tm[better]
+                prim[sel] = mid[better]
+                face[sel] = emb.face_offset[geom[better]] + pm[sel]
+                u[sel] = res["u"][sel]
+                v[sel] = res["v"][sel]
+        return Hits(t, prim, face, u, v)
+
+    def normals(self, o: np.ndarray, d: np.ndarray, hits: Hits, smooth: bool = True):
+        """(shading normal, geometric normal) at the hits, both (N, 3) float64 unit,
+        outward as the primitive defines it (not yet turned to the viewer); 0 at misses."""
+        n = len(d)
+        ns = np.zeros((n, 3))
+        ng = np.zeros((n, 3))
+        mesh_rows = np.nonzero(hits.face >= 0)[0]
+        if len(mesh_rows):
+            emb = self.embree
+            f = hits.face[mesh_rows]
+            fn = emb.face_normals[f].astype(np.float64)
+            ng[mesh_rows] = fn
+            if smooth:
+                cn = emb.corner_normals[f]
+                u = hits.u[mesh_rows]
+                v = hits.v[mesh_rows]
+                w = 1.0 - u - v
+                s = cn[:, 0:3] * w[:, None] + cn[:, 3:6] * u[:, None] + cn[:, 6:9] * v[:, None]
+                s = s.astype(np.float64)
+                ln = np.linalg.norm(s, axis=1)
+                ok = ln > 0
+                s[ok] /= ln[ok, None]
+                s[~ok] = fn[~ok]
+                ns[mesh_rows] = s
+            else:
+                ns[mesh_rows] = fn
+        shape_rows = np.nonzero((hits.prim >= 0) & (hits.face < 0))[0]
+        if len(shape_rows):
+            pids = hits.prim[shape_rows]
+            order = np.argsort(pids, kind="stable")
+            sorted_rows = shape_rows[order]
+            uniq, starts = np.unique(pids[order], return_index=True)
+            ends = np.append(starts[1:], len(order))
+            # shape index from primitive id
+            kidx = np.searchsorted(self.shape_ids, uniq)
+            for k, a, b in zip(kidx, starts, ends):
+                rows = sorted_rows[a:b]
+                oo = o[rows] if o.ndim == 2 else o
+                p = oo + hits.t[rows, None] * d[rows]
+                nk = self.shapes[k].normal(p)
+                ng[rows] = nk
+                ns[rows] = nk
+        return ns, ng
+
+    def occluded(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray, from_prim: np.ndarray) -> np.ndarray:
+        """Any-hit test for shadow rays: True where a primitive lies at 0 < t < tmax.
+
+        ``from_prim`` is the primitive each ray leaves from: a convex analytic shape
+        never shadows its own lit side, so it is skipped for its own rays.
+        """
+        n = len(d)
+        blocked = np.zeros(n, dtype=bool)
+        if n == 0:
+            return blocked
+        for k, shape in enumerate(self.shapes):
+            pid = self.shape_ids[k]
+            rows = np.nonzero(~blocked)[0]
+            if shape.convex:
+                rows = rows[from_prim[rows] != pid]
+            if len(rows) == 0:
+                continue
+            tk = shape.intersect(o[rows], d[rows])
+            blocked[rows[tk < tmax[rows]]] = True
+        emb = self.embree
+        if emb is not None:
+            rows = np.nonzero(~blocked)[0]
+            if len(rows):
+                o32 = np.ascontiguousarray(o[rows], dtype=np.float32)
+                d32 = np.ascontiguousarray(d[rows], dtype=np.float32)
+                tf = np.minimum(tmax[rows], F32_MAX).astype(np.float32)
+                blocked[rows[emb.occluded(o32, d32, tf)]] = True
+        return blocked

@@ -1,0 +1,24 @@
+import os
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+SHARED_SCENES = os.path.join(os.path.dirname(ROOT), "shared", "scenes", "cos426")
+ASSETS = os.path.join(ROOT, "assets")
+
+try:
+    from hypothesis import settings
+
+    settings.register_profile("ci", deadline=None, derandomize=True, max_examples=60)
+    settings.register_profile("dev", deadline=None, max_examples=60)
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+except ImportError:  # pragma: no cover
+    pass
+
+
+@pytest.fixture
+def cos426_dir():
+    if not os.path.isdir(SHARED_SCENES):
+        pytest.skip(f"../shared/scenes/cos426 not found beside the project ({SHARED_SCENES})")
+    return SHARED_SCENES
