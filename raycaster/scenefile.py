@@ -75,6 +75,9 @@ class _Reader:
         try:
             v = float(tok.text)
         except ValueError:
+            if hasattr(self, "cmd_" + tok.text):
+                raise self.error(tok, f"'{cmd.text}' (line {cmd.line}) has too few numbers: it expects "
+                                      f"{what}, and the next command begins") from None
             raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number") from None
         if not math.isfinite(v):
             raise self.error(tok, f"'{cmd.text}' expects a finite number")
@@ -118,7 +121,7 @@ class _Reader:
                 raise self.error(cmd, "unknown command")
             handler(cmd)
         if b.depth_in(self) > 0:
-            raise SceneError(f"{self.path}: 'begin' without a matching 'end' at the end of the file")
+            raise self.error(b.open_begin(self), "'begin' without a matching 'end' before the end of the file")
 
     def cmd_camera(self, cmd):
         v = self.numbers(cmd, 12)
@@ -190,22 +193,58 @@ class _Reader:
         v = self.numbers(cmd, 6)
         self._add(cmd, lambda: S.Plane(v[0:3], v[3:6], m))
 
+    def cmd_box(self, cmd):
+        m = self.material(cmd)
+        v = self.numbers(cmd, 6)
+        self._add(cmd, lambda: S.Box(v[0:3], v[3:6], m))
+
+    def cmd_cylinder(self, cmd):
+        m = self.material(cmd)
+        v = self.numbers(cmd, 5)
+        self._add(cmd, lambda: S.Cylinder(v[0:3], v[3], v[4], m))
+
+    def cmd_cone(self, cmd):
+        m = self.material(cmd)
+        v = self.numbers(cmd, 5)
+        self._add(cmd, lambda: S.Cone(v[0:3], v[3], v[4], m))
+
+    def cmd_ellipsoid(self, cmd):
+        m = self.material(cmd)
+        v = self.numbers(cmd, 6)
+        self._add(cmd, lambda: S.Ellipsoid(v[0:3], v[3:6], m))
+
+    def _world_points(self, v: np.ndarray) -> np.ndarray:
+        """(k, 3) points of the current group's object space in world coordinates."""
+        M = self.b.matrix()
+        return v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+
     def cmd_tri(self, cmd):
         m = self.material(cmd)
         v = self.numbers(cmd, 9)
         # A triangle maps to a triangle under an affine map: transform its vertices.
-        M = self.b.matrix()
-        w = v.reshape(3, 3) @ M[:3, :3].T + M[:3, 3]
+        w = self._world_points(v)
         try:
             self.b.primitives.append(S.Triangle(w[0], w[1], w[2], m))
         except ValueError as exc:
             raise SceneError(f"{self.path}:{cmd.line}: 'tri': {exc}") from None
 
+    def cmd_polygon(self, cmd):
+        m = self.material(cmd)
+        k, tok = self.integer(cmd, "a vertex count")
+        if k < 3:
+            raise self.error(tok, "'polygon' needs a vertex count of at least 3")
+        v = self.numbers(cmd, 3 * k, f"coordinates ({k} vertices)")
+        # Like a triangle, a planar polygon stays one under an affine map.
+        w = self._world_points(v)
+        try:
+            self.b.primitives.append(S.Polygon(w, m))
+        except ValueError as exc:
+            raise SceneError(f"{self.path}:{cmd.line}: 'polygon': {exc}") from None
+
     def cmd_line(self, cmd):
         self.material(cmd)
         v = self.numbers(cmd, 6)
-        M = self.b.matrix()
-        self.b.lines.append(v.reshape(2, 3) @ M[:3, :3].T + M[:3, 3])
+        self.b.lines.append(self._world_points(v))
 
     def cmd_mesh(self, cmd):
         m = self.material(cmd)
@@ -224,7 +263,7 @@ class _Reader:
     def cmd_begin(self, cmd):
         m = self.material(cmd)
         v = self.numbers(cmd, 16, "matrix entries")
-        self.b.push(self, v.reshape(4, 4), m)
+        self.b.push(self, cmd, v.reshape(4, 4), m)
 
     def cmd_end(self, cmd):
         if self.b.depth_in(self) == 0:
@@ -257,7 +296,7 @@ class _Builder:
         self.background = np.zeros(3)
         self.ambient = np.zeros(3)
         self.notices: list[str] = []
-        self.stack: list[tuple[object, np.ndarray, int]] = []  # (reader, matrix, material)
+        self.stack: list[tuple[object, _Token, np.ndarray, int]] = []  # (reader, 'begin', matrix, material)
         self.include_stack = [os.path.abspath(path)]
         self._mesh_cache: dict[str, Mesh] = {}
 
@@ -266,19 +305,23 @@ class _Builder:
             self.notices.append(msg)
 
     def matrix(self) -> np.ndarray:
-        return self.stack[-1][1] if self.stack else np.eye(4)
+        return self.stack[-1][2] if self.stack else np.eye(4)
 
     def group_material(self) -> int:
-        return self.stack[-1][2] if self.stack else -1
+        return self.stack[-1][3] if self.stack else -1
 
-    def push(self, reader, local: np.ndarray, material: int) -> None:
-        self.stack.append((reader, self.matrix() @ local, material))
+    def push(self, reader, tok: _Token, local: np.ndarray, material: int) -> None:
+        self.stack.append((reader, tok, self.matrix() @ local, material))
 
     def pop(self) -> None:
         self.stack.pop()
 
     def depth_in(self, reader) -> int:
-        return sum(1 for r, _, _ in self.stack if r is reader)
+        return sum(1 for r, _, _, _ in self.stack if r is reader)
+
+    def open_begin(self, reader) -> _Token:
+        """The innermost 'begin' token of ``reader`` still open."""
+        return [tok for r, tok, _, _ in self.stack if r is reader][-1]
 
     def add_shape(self, shape) -> None:
         self.primitives.append(S.transformed(shape, self.matrix()))

@@ -239,3 +239,304 @@ def transformed(shape: Shape, matrix) -> Shape:
     if np.array_equal(M, np.eye(4)):
         return shape
     return Transformed(shape, M)
+
+
+def _quadratic_roots(a, b, c, disc):
+    """Both roots of a·t² − 2b·t + c = 0 given disc = b² − a·c ≥ 0, without
+    cancellation: q = b + copysign(√disc, b), roots q/a and c/q (a may be 0: one root)."""
+    q = b + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return q / a, c / q
+
+
+def _finite_or_inf(t: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """t where ok and t > 0 (NaN never passes), else inf."""
+    return np.where(ok & (t > 0), t, INF)
+
+
+def _vec(value, name: str, kind: str) -> np.ndarray:
+    v = np.asarray(value, dtype=np.float64).reshape(-1)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{kind} needs {name} as three finite numbers, got {value!r}")
+    return v
+
+
+def _positive(value, name: str, kind: str) -> float:
+    v = float(value)
+    if not (np.isfinite(v) and v > 0):
+        raise ValueError(f"{kind} needs a positive finite {name}, got {value!r}")
+    return v
+
+
+class Box(Shape):
+    """An axis-aligned box spanning the min and max of two corners given in any order.
+
+    Intersection by slabs; the normal at a surface point is the axis normal of the
+    face the point is nearest to (relative to the half-size), pointing outward.
+    """
+
+    kind = "box"
+
+    def __init__(self, lo, hi, material: int = -1):
+        super().__init__(material)
+        a = _vec(lo, "a corner", "box")
+        b = _vec(hi, "a corner", "box")
+        self.lo = np.minimum(a, b)
+        self.hi = np.maximum(a, b)
+        if np.any(self.hi <= self.lo):
+            axis = "xyz"[int(np.argmax(self.hi <= self.lo))]
+            raise ValueError(f"box has zero extent along {axis}: corners {tuple(a)}, {tuple(b)}")
+        self.centre = 0.5 * (self.lo + self.hi)
+        self.half = 0.5 * (self.hi - self.lo)
+
+    def intersect(self, o, d):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = (self.lo - o) / d
+            t2 = (self.hi - o) / d
+        # A ray parallel to a slab is inside it for all t or for none.
+        par = d == 0
+        inside = (o >= self.lo) & (o <= self.hi)
+        tlo = np.where(par, np.where(inside, -INF, INF), np.minimum(t1, t2))
+        thi = np.where(par, np.where(inside, INF, -INF), np.maximum(t1, t2))
+        tnear = tlo.max(axis=-1)
+        tfar = thi.min(axis=-1)
+        hit = tnear <= tfar
+        t = np.where(tnear > 0, tnear, tfar)
+        return _finite_or_inf(t, hit)
+
+    def normal(self, p):
+        q = (p - self.centre) / self.half
+        axis = np.argmax(np.abs(q), axis=-1)
+        n = np.zeros(p.shape)
+        sel = np.take_along_axis(q, axis[..., None], axis=-1)
+        np.put_along_axis(n, axis[..., None], np.where(sel >= 0, 1.0, -1.0), axis=-1)
+        return n
+
+    def bounds(self):
+        return self.lo.copy(), self.hi.copy()
+
+    def shifted(self, offset):
+        return Box(self.lo + offset, self.hi + offset, self.material)
+
+
+class Cylinder(Shape):
+    """A capped cylinder: axis along y through ``center``, radius r, spanning cy ± h/2.
+
+    The side is the 2-D circle problem in x, z in the cancellation-free form
+    (disc = a·r² − (f × d)², with a = dx² + dz²); the caps are the planes y = cy ± h/2.
+    """
+
+    kind = "cylinder"
+
+    def __init__(self, center, radius: float, height: float, material: int = -1):
+        super().__init__(material)
+        self.center = _vec(center, "a centre", "cylinder")
+        self.radius = _positive(radius, "radius", "cylinder")
+        self.height = _positive(height, "height", "cylinder")
+
+    def intersect(self, o, d):
+        f = o - self.center
+        fx, fy, fz = f[..., 0], f[..., 1], f[..., 2]
+        dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+        r, h2 = self.radius, 0.5 * self.height
+        a = dx * dx + dz * dz
+        b = -(fx * dx + fz * dz)
+        cross = fx * dz - fz * dx
+        disc = a * r * r - cross * cross
+        c = fx * fx + fz * fz - r * r
+        t0, t1 = _quadratic_roots(a, b, c, disc)
+        side_ok = (disc >= 0) & (a > 0)
+        best = np.full(np.broadcast_shapes(fx.shape, dx.shape), INF)
+        for t in (t0, t1):
+            ok = side_ok & (np.abs(fy + t * dy) <= h2)
+            best = np.minimum(best, _finite_or_inf(t, ok))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for y in (-h2, h2):
+                t = (y - fy) / dy
+                x, z = fx + t * dx, fz + t * dz
+                best = np.minimum(best, _finite_or_inf(t, x * x + z * z <= r * r))
+        return best
+
+    def normal(self, p):
+        q = p - self.center
+        rho = np.sqrt(q[..., 0] ** 2 + q[..., 2] ** 2)
+        side_dist = np.abs(rho - self.radius)
+        cap_dist = np.abs(np.abs(q[..., 1]) - 0.5 * self.height)
+        n = np.zeros(p.shape)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            n[..., 0] = q[..., 0] / rho
+            n[..., 2] = q[..., 2] / rho
+        cap = (cap_dist <= side_dist) | (rho == 0)
+        n[cap] = 0.0
+        n[..., 1] = np.where(cap, np.where(q[..., 1] >= 0, 1.0, -1.0), 0.0)
+        return n
+
+    def bounds(self):
+        e = np.array([self.radius, 0.5 * self.height, self.radius])
+        return self.center - e, self.center + e
+
+    def shifted(self, offset):
+        return Cylinder(self.center + offset, self.radius, self.height, self.material)
+
+
+class Cone(Shape):
+    """A cone: axis along y, base disc of radius r at cy − h/2 (capped), apex at cy + h/2.
+
+    With f = o − apex and k = r/h the side is x² + z² = k²·y² for −h ≤ y ≤ 0 (apex
+    coordinates); a ray parallel to the side (a = 0) has the single root c/q.
+    """
+
+    kind = "cone"
+
+    def __init__(self, center, radius: float, height: float, material: int = -1):
+        super().__init__(material)
+        self.center = _vec(center, "a centre", "cone")
+        self.radius = _positive(radius, "radius", "cone")
+        self.height = _positive(height, "height", "cone")
+        self.apex = self.center + np.array([0.0, 0.5 * self.height, 0.0])
+        self.k = self.radius / self.height
+        self._cos = self.height / np.hypot(self.height, self.radius)  # cos of the half-angle
+
+    def intersect(self, o, d):
+        f = o - self.apex
+        fx, fy, fz = f[..., 0], f[..., 1], f[..., 2]
+        dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+        k2, h = self.k * self.k, self.height
+        a = dx * dx + dz * dz - k2 * dy * dy
+        b = -(fx * dx + fz * dz - k2 * fy * dy)
+        c = fx * fx + fz * fz - k2 * fy * fy
+        disc = b * b - a * c
+        t0, t1 = _quadratic_roots(a, b, c, disc)
+        best = np.full(np.broadcast_shapes(fx.shape, dx.shape), INF)
+        for t in (t0, t1):
+            y = fy + t * dy
+            best = np.minimum(best, _finite_or_inf(t, (disc >= 0) & (y <= 0) & (y >= -h)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (-h - fy) / dy
+            x, z = fx + t * dx, fz + t * dz
+        best = np.minimum(best, _finite_or_inf(t, x * x + z * z <= self.radius ** 2))
+        return best
+
+    def normal(self, p):
+        q = p - self.apex
+        rho = np.sqrt(q[..., 0] ** 2 + q[..., 2] ** 2)
+        # distances to the side (along its normal) and to the base plane
+        side_dist = np.abs(rho + self.k * q[..., 1]) * self._cos
+        cap_dist = np.abs(q[..., 1] + self.height)
+        n = np.stack([q[..., 0], self.k * rho, q[..., 2]], axis=-1)
+        n[rho == 0] = (0.0, 1.0, 0.0)  # the apex
+        n = normalize(n)
+        n[cap_dist <= side_dist] = (0.0, -1.0, 0.0)
+        return n
+
+    def bounds(self):
+        e = np.array([self.radius, 0.5 * self.height, self.radius])
+        return self.center - e, self.center + e
+
+    def shifted(self, offset):
+        return Cone(self.center + offset, self.radius, self.height, self.material)
+
+
+class Ellipsoid(Shape):
+    """An axis-aligned ellipsoid with semi-axes ``radii`` about ``center``.
+
+    Intersected as the unit sphere after scaling by 1/radii (the ray direction is
+    renormalised there and t scaled back to world units), with the sphere's
+    cancellation-free form; the normal is (p − c)/radii², normalised.
+    """
+
+    kind = "ellipsoid"
+
+    def __init__(self, center, radii, material: int = -1):
+        super().__init__(material)
+        self.center = _vec(center, "a centre", "ellipsoid")
+        self.radii = _vec(radii, "radii", "ellipsoid")
+        if np.any(self.radii <= 0):
+            raise ValueError(f"ellipsoid needs positive radii, got {tuple(self.radii)}")
+
+    def intersect(self, o, d):
+        f = (o - self.center) / self.radii
+        dd = d / self.radii
+        s = np.sqrt(dot(dd, dd))
+        u = dd / s[..., None]
+        b = -dot(f, u)
+        fd = f + b[..., None] * u
+        disc = 1.0 - dot(fd, fd)
+        t0, t1 = _quadratic_roots(1.0, b, dot(f, f) - 1.0, disc)
+        return np.where(disc >= 0, nearest_positive(t0, t1), INF) / s
+
+    def normal(self, p):
+        return normalize((p - self.center) / (self.radii * self.radii))
+
+    def bounds(self):
+        return self.center - self.radii, self.center + self.radii
+
+    def shifted(self, offset):
+        return Ellipsoid(self.center + offset, self.radii, self.material)
+
+
+class Polygon(Shape):
+    """A planar polygon (convex or concave), inside by the even-odd rule.
+
+    ``vertices`` (n, 3), n ≥ 3, in order; the unit normal ``n`` follows the winding
+    (Newell's method: counter-clockwise seen from the side it points to). A polygon
+    whose vertices leave its plane by more than 1e-5 of its size, or with no area, is
+    refused with a ValueError.
+    """
+
+    kind = "polygon"
+    #: largest distance of a vertex from the plane, relative to the polygon's size
+    #: (lenient enough for coordinates written with six significant digits)
+    PLANAR_TOLERANCE = 1e-5
+
+    def __init__(self, vertices, material: int = -1):
+        super().__init__(material)
+        v = np.asarray(vertices, dtype=np.float64)
+        if v.ndim != 2 or v.shape[1] != 3 or len(v) < 3:
+            raise ValueError(f"polygon needs at least 3 vertices of 3 numbers, got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError("polygon has a non-finite vertex")
+        self.vertices = v
+        rel = v - v.mean(axis=0)
+        nxt = np.roll(rel, -1, axis=0)
+        newell = np.cross(rel, nxt).sum(axis=0)
+        area2 = np.linalg.norm(newell)
+        size = float(np.max(np.ptp(v, axis=0)))
+        if not area2 > 1e-12 * size * size:
+            raise ValueError("polygon is degenerate: its vertices enclose no area")
+        self.n = newell / area2
+        off = np.abs(rel @ self.n)
+        if off.max() > self.PLANAR_TOLERANCE * size:
+            k = int(np.argmax(off))
+            raise ValueError(f"polygon is not planar: vertex {k + 1} {tuple(v[k])} is {off[k]:.3g} "
+                             f"off the plane of the others")
+        self.origin = v.mean(axis=0)
+        # Project to 2-D by dropping the normal's dominant axis.
+        drop = int(np.argmax(np.abs(self.n)))
+        self._axes = [k for k in range(3) if k != drop]
+        self._2d = v[:, self._axes]
+
+    def intersect(self, o, d):
+        denom = dot(d, self.n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = dot(self.origin - o, self.n) / denom
+        p = o + np.where(np.isfinite(t), t, 0.0)[..., None] * d
+        px, py = p[..., self._axes[0]], p[..., self._axes[1]]
+        inside = np.zeros(px.shape, dtype=bool)
+        a = self._2d
+        b = np.roll(a, -1, axis=0)
+        for (ax, ay), (bx, by) in zip(a, b):
+            crosses = (ay > py) != (by > py)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xi = ax + (py - ay) * (bx - ax) / (by - ay)
+            inside ^= crosses & (px < xi)
+        return _finite_or_inf(t, inside & np.isfinite(t))
+
+    def normal(self, p):
+        return np.broadcast_to(self.n, p.shape).copy()
+
+    def bounds(self):
+        return self.vertices.min(axis=0), self.vertices.max(axis=0)
+
+    def shifted(self, offset):
+        return Polygon(self.vertices + offset, self.material)
