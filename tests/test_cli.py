@@ -1,0 +1,139 @@
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+import raycaster
+from raycaster.cli import main
+
+SCN = """
+camera 0 0 5  0 0 -1  0 1 0  0.4  0.01 100
+material 0 0 0  0.5 0.25 1  0 0 0  0 0 0  0 0 0  10 1 0
+sphere 0  0 0 0  1
+"""
+
+
+@pytest.fixture
+def scn(tmp_path):
+    p = tmp_path / "one.scn"
+    p.write_text(SCN)
+    return str(p)
+
+
+@pytest.fixture
+def mesh_file(tmp_path):
+    p = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(1, 2, 3)).export(p)
+    return str(p)
+
+
+def test_render_png_and_npy(scn, tmp_path):
+    out = tmp_path / "a.png"
+    assert main(["render", scn, "-o", str(out), "--width", "40", "--height", "30", "--mode", "flat"]) == 0
+    img = np.asarray(Image.open(out))
+    assert img.shape == (30, 40, 3) and img.dtype == np.uint8
+    assert tuple(img[15, 20]) == (128, 64, 255)  # rint(255·kd), round half to even: 127.5 -> 128
+    npy = tmp_path / "t.npy"
+    assert main(["render", scn, "-o", str(npy), "--width", "40", "--height", "30", "--mode", "depth"]) == 0
+    t = np.load(npy)
+    assert t.shape == (30, 40) and t.dtype == np.float64
+    assert np.isinf(t[0, 0]) and abs(t[15, 20] - (math.hypot(5, 0) - 1)) < 0.01
+    ids = tmp_path / "i.npy"
+    assert main(["render", scn, "-o", str(ids), "--width", "40", "--height", "30", "--mode", "ids"]) == 0
+    a = np.load(ids)
+    assert a.dtype == np.int32 and a[0, 0] == -1 and a[15, 20] == 0
+
+
+def test_an_explicit_output_is_replaced(scn, tmp_path):
+    out = tmp_path / "a.png"
+    out.write_bytes(b"old")
+    assert main(["render", scn, "-o", str(out), "--width", "8", "--height", "8"]) == 0
+    assert Image.open(out).size == (8, 8)
+
+
+def test_camera_overrides_replace_only_their_field(scn, tmp_path):
+    scene = raycaster.load_scene(scn)
+    base = scene.camera
+    for args, field, value in [
+        (["--eye=-2,0,5"], "eye", (-2, 0, 5)),
+        (["--eye", "-2,0,5"], "eye", (-2, 0, 5)),
+        (["--towards", "0.1,0,-1"], "towards", np.array([0.1, 0, -1]) / np.linalg.norm([0.1, 0, -1])),
+        (["--half-angle", "30"], "half_angle", math.radians(30)),
+    ]:
+        out = tmp_path / "t.npy"
+        assert main(["render", scn, "-o", str(out), "--width", "20", "--height", "10", "--mode", "depth"] + args) == 0
+        t = np.load(out)
+        cam = base.replace(**{field: value})
+        # the expected image, from the camera built by hand
+        ref = raycaster.render(scene, cam, 20, 10, "depth").t
+        np.testing.assert_array_equal(t, ref)
+        assert not np.array_equal(t, raycaster.render(scene, base, 20, 10, "depth").t)
+
+
+def test_bare_mesh_gets_the_default_camera_and_headlight(mesh_file, tmp_path):
+    scene = raycaster.load_scene(mesh_file)
+    assert scene.camera is None and scene.has_headlight and np.allclose(scene.ambient, 0.3)
+    assert scene.triangle_count == 12
+    out = tmp_path / "m.npy"
+    assert main(["render", mesh_file, "-o", str(out), "--width", "32", "--height", "24", "--mode", "ids"]) == 0
+    ids = np.load(out)
+    assert (ids == 0).sum() > 50 and ids[0, 0] == -1
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "raycaster", *args], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["render", "/no/such.scn", "-o", "x.png"], "/no/such.scn"),
+    (["render", "{scn}", "-o", "{tmp}/x.png", "--eye", "1,2"], "--eye"),
+    (["render", "{scn}", "-o", "{tmp}/x.png", "--half-angle", "95"], "half-angle"),
+    (["render", "{scn}", "-o", "{tmp}/x.bmp"], "x.bmp"),
+    (["render", "{scn}", "-o", "{tmp}/x.png", "--width", "0"], "width"),
+    (["render", "{bad}", "-o", "{tmp}/x.png"], "bad.obj"),
+    (["info", "{badscn}"], "bad.scn:3"),
+])
+def test_errors_are_one_line_and_exit_2(args, needle, scn, tmp_path):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("this is not a mesh\n")
+    badscn = tmp_path / "bad.scn"
+    badscn.write_text("camera 0 0 5  0 0 -1  0 1 0  0.4  0.01 100\n\nsphere 0 0 0 0 1\n")
+    args = [a.format(scn=scn, tmp=tmp_path, bad=bad, badscn=badscn) for a in args]
+    r = run_cli(*args)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr
+    assert "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_info_prints_what_was_loaded(scn):
+    r = run_cli("info", scn)
+    assert r.returncode == 0
+    assert "primitives: 1 (1 sphere)" in r.stdout
+    assert "22.9183 deg" in r.stdout and "0.4 rad" in r.stdout
+
+
+def test_default_scene_renders_without_input(tmp_path):
+    out = tmp_path / "d.png"
+    assert main(["render", "-o", str(out), "--width", "32", "--height", "24"]) == 0
+    assert Image.open(out).size == (32, 24)
+
+
+def test_raycast_script_hands_render_to_the_core(scn, tmp_path):
+    from app.cli import main as app_main
+
+    out = tmp_path / "s.png"
+    assert app_main(["render", scn, "-o", str(out), "--width", "8", "--height", "8"]) == 0
+    assert os.path.getsize(out) > 0
+    assert "app" not in {m.split(".")[0] for m in sys.modules if m.startswith("raycaster")}
+
+
+def test_core_never_imports_the_gl_stack():
+    code = "import raycaster, raycaster.cli, sys; print(any(m.split('.')[0] in ('moderngl','glfw','imgui_bundle','app') for m in sys.modules))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip() == "False"
