@@ -62,18 +62,27 @@ def load_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None
     return np.concatenate(verts), np.concatenate(faces), vn
 
 
-def angle_weighted_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Vertex normals as the angle-weighted sum of the adjacent faces' unit normals."""
+def angle_weighted_normals(vertices: np.ndarray, faces: np.ndarray,
+                           face_normals: np.ndarray | None = None) -> np.ndarray:
+    """Vertex normals as the angle-weighted sum of the adjacent faces' unit normals
+    (0 for a vertex no face uses)."""
     tri = vertices[faces]  # (F, 3, 3)
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    fn /= np.linalg.norm(fn, axis=1, keepdims=True)
+    if face_normals is None:
+        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        fn /= np.linalg.norm(fn, axis=1, keepdims=True)
+    else:
+        fn = face_normals
+    edges = [tri[:, (k + 1) % 3] - tri[:, k] for k in range(3)]  # edge k runs from corner k to k+1
+    lengths = [np.sqrt((e * e).sum(axis=1)) for e in edges]
     out = np.zeros_like(vertices)
     for k in range(3):
-        a = tri[:, (k + 1) % 3] - tri[:, k]
-        b = tri[:, (k + 2) % 3] - tri[:, k]
-        cosang = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+        a, la = edges[k], lengths[k]
+        b, lb = -edges[(k + 2) % 3], lengths[(k + 2) % 3]
+        cosang = (a * b).sum(axis=1) / (la * lb)
         ang = np.arccos(np.clip(cosang, -1.0, 1.0))
-        np.add.at(out, faces[:, k], fn * ang[:, None])
+        w = fn * ang[:, None]
+        for c in range(3):  # bincount is a fast scatter-add (np.add.at is ~10x slower)
+            out[:, c] += np.bincount(faces[:, k], weights=w[:, c], minlength=len(vertices))
     n = np.linalg.norm(out, axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(n > 0, out / n, 0.0)
@@ -91,8 +100,8 @@ class Mesh:
     material : material index (-1: the default material).
     name : where it came from, for messages.
 
-    Degenerate triangles (zero area in float64 or after the float32 cast, or with a
-    non-finite vertex) are dropped with one warning that counts them. A mesh left
+    Degenerate triangles (zero area, a repeated vertex index, or a non-finite vertex)
+    are dropped with one warning that counts them. A mesh left
     with no triangle is an error.
     """
 
@@ -124,6 +133,7 @@ class Mesh:
             self.dropped = int(len(f) - keep.sum())
             if self.dropped:
                 f = f[keep]
+                cross, area2 = cross[keep], area2[keep]
                 msg = f"{name}: dropped {self.dropped} degenerate or non-finite triangle(s)"
                 log.warning(msg)
                 warnings.warn(msg, stacklevel=2)
@@ -132,11 +142,14 @@ class Mesh:
         self.vertices = v
         self.faces = f
         self.file_normals = vn
-        self._face_normals = None
+        self._face_normals = (cross / area2[:, None]) if _clean else None
         self._corner_normals = None
-        used = v[np.unique(f)] if _clean else v
-        self._lo = used.min(axis=0)
-        self._hi = used.max(axis=0)
+        if _clean:
+            used = np.zeros(len(v), dtype=bool)
+            used[f.ravel()] = True
+            v = v[used]
+        self._lo = v.min(axis=0)
+        self._hi = v.max(axis=0)
 
     @property
     def triangle_count(self) -> int:
@@ -179,21 +192,22 @@ class Mesh:
 
     @property
     def vertex_normals(self) -> np.ndarray:
+        """The file's vertex normals, else angle-weighted ones (0 where unusable)."""
         if self.file_normals is not None:
             return self.file_normals
-        return angle_weighted_normals(self.vertices, self.faces)
+        return angle_weighted_normals(self.vertices, self.faces, self.face_normals)
 
     @property
     def corner_normals(self) -> np.ndarray:
-        """(F, 9) float32: the three corner normals of each face, for one gather per hit."""
+        """(F, 9) float32: the three corner normals of each face, for one gather per hit.
+        A corner without a usable normal takes the face normal."""
         if self._corner_normals is None:
-            vn = self.vertex_normals
-            cn = vn[self.faces].reshape(-1, 9)
-            # A vertex with no usable normal falls back to the face normal.
-            fn = np.tile(self.face_normals, 3)
-            bad = ~np.isfinite(cn) | (np.abs(cn).reshape(-1, 3, 3).sum(axis=2).repeat(3, axis=1) == 0)
-            cn = np.where(bad, fn, cn)
-            self._corner_normals = np.ascontiguousarray(cn, dtype=np.float32)
+            cn = self.vertex_normals[self.faces]  # (F, 3, 3)
+            bad = ~np.all(np.isfinite(cn), axis=2) | ~np.any(cn != 0, axis=2)
+            if bad.any():
+                fn = np.broadcast_to(self.face_normals[:, None, :], cn.shape)
+                cn = np.where(bad[..., None], fn, cn)
+            self._corner_normals = np.ascontiguousarray(cn.reshape(-1, 9), dtype=np.float32)
         return self._corner_normals
 
     def __repr__(self) -> str:
