@@ -193,6 +193,8 @@ class Scene:
         self.triangle_count = int(sum(m.triangle_count for m in self.meshes))
         self._embree: EmbreeMeshes | None = None
         self._embree_lock = threading.Lock()
+        self._accels: dict = {}  # acceleration structures over the shapes, built on first use
+        self.bounded_shape_count = int(sum(1 for s in self.shapes if s.bounded))
 
         # Per-material tables for shading (index by prim_material[prim]).
         m = self.materials
@@ -218,6 +220,20 @@ class Scene:
                 if self._embree is None:
                     self._embree = EmbreeMeshes(self.meshes)
         return self._embree
+
+    def accelerator(self, kind: str = "auto"):
+        """The acceleration structure ``kind`` (raycaster.accel.CHOICES) over the analytic
+        shapes, built once on first use; None where ``kind`` resolves to ``none``."""
+        from . import accel
+
+        kind = accel.resolve_kind(kind, self.bounded_shape_count)
+        if kind == "none":
+            return None
+        if kind not in self._accels:
+            with self._embree_lock:
+                if kind not in self._accels:
+                    self._accels[kind] = accel.build(self.shapes, kind, self.shape_ids)
+        return self._accels[kind]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """World-space bounds of the finite primitives ([-1, 1]^3 with none)."""
@@ -266,18 +282,24 @@ class Scene:
         return "\n".join(lines)
 
     # ------------------------------------------------------------ intersection
-    def intersect(self, o: np.ndarray, d: np.ndarray, candidates=None) -> Hits:
+    def intersect(self, o: np.ndarray, d: np.ndarray, candidates=None, accel: str = "auto") -> Hits:
         """Nearest hit (t > 0) of rays in centred coordinates over every primitive.
 
         ``o`` is (3,) or (N, 3) float64, ``d`` (N, 3) float64 unit. ``candidates``
         limits the analytic shapes tried: an iterable of (shape index, ray indices or
-        None for all rays); None tries every shape on every ray. At equal t the lower
-        primitive id wins.
+        None for all rays); None tries every shape on every ray, through the
+        acceleration structure ``accel`` (raycaster.accel.CHOICES) where it resolves to
+        one (same answer). At equal t the lower primitive id wins.
         """
         n = len(d)
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int32)
-        if candidates is None:
+        structure = self.accelerator(accel) if candidates is None else None
+        if structure is not None:
+            t, k = structure.nearest(o, d)
+            prim[k >= 0] = self.shape_ids[k[k >= 0]]
+            candidates = ()
+        elif candidates is None:
             candidates = ((k, None) for k in range(len(self.shapes)))
         per_ray_o = o.ndim == 2
         for k, rows in candidates:
@@ -369,17 +391,22 @@ class Scene:
                 ns[rows] = nk
         return ns, ng
 
-    def occluded(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray, from_prim: np.ndarray) -> np.ndarray:
+    def occluded(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray, from_prim: np.ndarray,
+                 accel: str = "auto") -> np.ndarray:
         """Any-hit test for shadow rays: True where a primitive lies at 0 < t < tmax.
 
         ``from_prim`` is the primitive each ray leaves from: a convex analytic shape
-        never shadows its own lit side, so it is skipped for its own rays.
+        never shadows its own lit side, so it is skipped for its own rays. ``accel``
+        (raycaster.accel.CHOICES) picks the structure the shapes are found through.
         """
         n = len(d)
         blocked = np.zeros(n, dtype=bool)
         if n == 0:
             return blocked
-        for k, shape in enumerate(self.shapes):
+        structure = self.accelerator(accel)
+        if structure is not None:
+            blocked = structure.occluded(o, d, tmax, from_prim)
+        for k, shape in enumerate(self.shapes if structure is None else ()):
             pid = self.shape_ids[k]
             rows = np.nonzero(~blocked)[0]
             if shape.convex:
