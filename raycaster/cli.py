@@ -9,6 +9,8 @@ import warnings
 
 import numpy as np
 
+from .accel import CHOICES as ACCEL_CHOICES
+
 ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
 DEFAULT_SCENE = os.path.join(ASSETS, "showcase.scn")
 
@@ -118,6 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_camera_options(r)
     r.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
     r.add_argument("--no-shadows", action="store_true", help="no shadow rays")
+    r.add_argument("--accel", choices=ACCEL_CHOICES, default="auto",
+                   help="acceleration structure for shadow rays over the analytic shapes "
+                        "(same image with each; auto: none for a handful of shapes, else the fastest)")
 
     i = sub.add_parser("info", help="print what a scene or mesh holds")
     i.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
@@ -172,7 +177,7 @@ def cmd_render(args) -> int:
     scene = load(args.input)
     cam = camera_from_args(scene, args, args.width, args.height)
     res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
-                 smooth=not args.flat_normals)
+                 smooth=not args.flat_normals, accel=args.accel)
     try:
         if ext == ".npy":
             np.save(out, res.array())
