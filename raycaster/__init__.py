@@ -1,6 +1,7 @@
 """raycaster: the headless ray-casting core (numpy + Embree). Never imports GL."""
 from .camera import Camera
 from .meshes import Mesh, MeshError
+from .progressive import ProgressiveRenderer
 from .render import RenderResult, View, render
 from .scene import Hits, Light, Material, Scene
 from .scenefile import SceneError, load_scene

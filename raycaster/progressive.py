@@ -1,0 +1,568 @@
+"""Progressive rendering: a picture within a frame of a camera change, the exact image
+shortly after.
+
+``ProgressiveRenderer`` traces an image in passes, coarse to fine, on its own worker
+threads (one per core) and writes every finished task into one numpy framebuffer:
+
+* **Exact passes.** The first pass traces pixel (s·m, s·n) of every s×s block
+  (s = 8, more for very large images) and fills the block with it; each later pass
+  halves s and traces only the pixels of the finer lattice that no earlier pass
+  traced. A pixel not yet traced shows the sample at the top-left corner of its
+  block, the nearest traced sample on the lattice that covers it. After the 1×1 pass
+  every pixel has been traced exactly once, by ``View.trace`` (the function
+  ``raycaster.render`` uses), so the image is ``render(...).rgb`` bit for bit.
+* **Anti-aliasing passes** (``aa=True``, modes shaded, flat, normals) add four
+  jittered samples per pass (one in each quarter of the pixel) to the pixels whose
+  colour or primitive id differs from a 4-neighbour's, and show the mean of their
+  clamped linear colours. ids and depth values are labels and distances, not
+  colours: those modes stop at the exact image.
+* **Empty space.** A 64×64 tile that the projection of the scene's bounding box
+  does not touch (with a two-pixel margin) is filled with the miss values without a
+  ray. An unbounded shape (a plane) makes every tile non-empty.
+* **Order and size of work.** Each pass cuts the image into tiles of at least
+  4,096 rays (notes/performance.md: smaller tasks do not scale on two threads),
+  handed out nearest the image centre first. Passes follow one another: a pass
+  starts when the last task of the previous one is written.
+* **Generations.** ``restart`` bumps a generation: every write to the framebuffer
+  and every dirty rectangle is checked against it under one lock, so work of an
+  older generation never reaches ``image`` or ``poll()``. Idle workers block on a
+  queue and use no CPU.
+
+Coordinates: x is the column from the left, y the row from the top; rectangles are
+(x, y, w, h) in pixels.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import queue
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .render import View, depth_range, worker_count
+from .scene import Scene
+from .shading import check_mode, depth_grey, srgb_encode, to_u8
+
+#: side of the tiles that empty-space skipping works on, in pixels; every pass's tile
+#: side and every block side divides or is a multiple of it
+TILE = 64
+#: pixels of margin around the projected scene bounds (rounding of the projection)
+MARGIN = 2.0
+#: the least rays a task should carry for two threads to scale
+MIN_RAYS = 4096
+#: the first pass's block side grows past 8 until that pass traces at most this many rays
+COARSE_RAYS = 65536
+#: anti-aliasing: passes, samples per pixel per pass, and the 8-bit contrast between
+#: 4-neighbours that makes a pixel an edge (a different primitive id always does)
+AA_PASSES = 4
+AA_SAMPLES = 4
+AA_CONTRAST = 24
+AA_MODES = ("shaded", "flat", "normals")
+#: the View keyword options a renderer passes through (all of View's keyword-only
+#: parameters, so a new View option needs no change here)
+VIEW_OPTIONS = tuple(name for name, p in inspect.signature(View.__init__).parameters.items()
+                     if p.kind is inspect.Parameter.KEYWORD_ONLY)
+
+# The four sub-pixel strata of an anti-aliasing pass: quarter (qx, qy) of the pixel.
+_QX = np.array([0.0, 1.0, 0.0, 1.0])
+_QY = np.array([0.0, 0.0, 1.0, 1.0])
+
+
+@dataclass(frozen=True)
+class ProgressStats:
+    """Progress of the current generation.
+
+    ``pass_index`` is the pass in progress (0-based; the last one when done) of
+    ``passes``; ``step`` its block side in pixels (0 in an anti-aliasing pass);
+    ``fraction`` the share of pixels whose exact sample is in ``image`` (traced, or
+    in an empty tile); ``rays`` the primary samples traced (shadow rays not counted)
+    and ``rays_per_second`` their rate over the generation's wall time so far;
+    ``first_frame_seconds`` the time from the (re)start until every pixel showed a
+    sample of this generation (the end of the first pass), ``finished_seconds`` until
+    ``done``; None until then.
+    """
+
+    generation: int
+    pass_index: int
+    passes: int
+    step: int
+    fraction: float
+    rays: int
+    rays_per_second: float
+    first_frame_seconds: float | None
+    finished_seconds: float | None
+    done: bool
+
+
+class _Generation:
+    """Everything one (re)start owns: the view, the buffers, the pass plan, progress."""
+
+    def __init__(self, number: int, view: View, aa: bool, buffers):
+        self.number = number
+        self.view = view
+        W, H = view.width, view.height
+        self.rgb, self.t, self.ids, self.normals = buffers
+        s = 8
+        while s < TILE and W * H > COARSE_RAYS * s * s:
+            s *= 2
+        self.steps = [s >> k for k in range(s.bit_length())]  # s, s/2, ..., 1
+        self.aa_passes = AA_PASSES if aa and view.mode in AA_MODES else 0
+        self.passes = len(self.steps) + self.aa_passes
+        self.pass_index = 0
+        self.pending = 0
+        self.rays = 0
+        self.resolved = 0
+        self.depth_lo, self.depth_hi = math.inf, -math.inf
+        self.t0 = time.perf_counter()
+        self.t_first: float | None = None
+        self.t_done: float | None = None
+        self.finished = False
+        self.error: BaseException | None = None
+        self.empty = _empty_tiles(view)                    # (ceil(H/64), ceil(W/64)) bool
+        self.aa_pix = self.aa_tile = self.aa_sum = None     # set after the exact passes
+
+    def step(self) -> int:
+        p = self.pass_index
+        return self.steps[p] if p < len(self.steps) else 0
+
+
+@dataclass
+class _Task:
+    gen: _Generation
+    pass_index: int
+    rect: tuple[int, int, int, int] | None = None   # exact pass: the tile
+    chunk: slice | None = None                      # anti-aliasing pass: edge pixels
+
+
+def _empty_tiles(view: View) -> np.ndarray:
+    """(ceil(H/64), ceil(W/64)) bool: True for tiles that no primary ray can hit
+    anything in, by the projection of the scene's bounding box (centred coordinates,
+    conservative: an unbounded shape, or a box that straddles the eye's plane, makes
+    every tile non-empty; a box wholly behind it every tile empty)."""
+    W, H = view.width, view.height
+    nty, ntx = -(-H // TILE), -(-W // TILE)
+    scene = view.scene
+    if any(not sh.bounded for sh in scene.shapes):
+        return np.zeros((nty, ntx), bool)
+    lo = scene.bounds_lo - scene.centre
+    hi = scene.bounds_hi - scene.centre
+    corners = np.array([[(hi if (c >> k) & 1 else lo)[k] for k in range(3)] for c in range(8)])
+    rel = corners - view.eye
+    cam = view.camera
+    z = rel @ cam.towards
+    if not np.any(z > 0):
+        return np.ones((nty, ntx), bool)
+    if np.any(z <= 1e-9 * np.max(np.abs(rel))):
+        return np.zeros((nty, ntx), bool)
+    tx, ty = cam.tan_half_angles(W, H)
+    x = ((rel @ cam.right) / (z * tx) + 1.0) * 0.5 * W
+    y = (1.0 - (rel @ cam.up) / (z * ty)) * 0.5 * H
+    x0, x1 = x.min() - MARGIN, x.max() + MARGIN
+    y0, y1 = y.min() - MARGIN, y.max() + MARGIN
+    # A tile covers image positions [c·64, c·64 + 64) × [r·64, r·64 + 64).
+    edges_x = np.arange(ntx) * TILE
+    edges_y = np.arange(nty) * TILE
+    meet_x = (edges_x + TILE >= x0) & (edges_x <= x1)
+    meet_y = (edges_y + TILE >= y0) & (edges_y <= y1)
+    return ~(meet_y[:, None] & meet_x[None, :])
+
+
+def _centre_order(rects, width: int, height: int):
+    """Rectangles sorted by the distance of their centre from the image centre."""
+    return sorted(rects, key=lambda r: (r[0] + 0.5 * r[2] - 0.5 * width) ** 2
+                  + (r[1] + 0.5 * r[3] - 0.5 * height) ** 2)
+
+
+class ProgressiveRenderer:
+    """Renders ``scene`` seen by ``camera`` at width×height progressively, in the
+    background from construction on (see the module docstring for the passes).
+
+    Parameters
+    ----------
+    scene, camera, width, height, mode, shadows, smooth : as for ``raycaster.render``.
+    aa : after the exact image, anti-aliasing passes on edge pixels (shaded, flat and
+        normals modes); the image is then no longer ``render(...).rgb`` at edges.
+    **view_options : further keyword options of ``raycaster.render.View``, passed
+        through unchanged.
+
+    ``image`` is the (H, W, 3) uint8 framebuffer (row 0 at the top); ``t`` (float64,
+    inf at a miss), ``ids`` (int32, −1 at a miss) and ``normals`` (float32,
+    viewer-facing, 0 at a miss) are the per-pixel buffers of the traced samples: a
+    pixel not yet traced in this generation holds an older value; when ``done`` all
+    four equal ``render(...)``'s (``image`` only without ``aa``). Call ``close()``
+    (or use ``with``) to stop the worker threads.
+    """
+
+    def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
+                 shadows: bool = True, smooth: bool = True, aa: bool = False, **view_options):
+        self._scene = scene
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self._restart_lock = threading.Lock()
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._settings: dict = {}
+        self._g: _Generation | None = None
+        self._dirty: list[tuple[int, int, int, int]] = []
+        self._snap: ProgressStats | None = None
+        self._closed = False
+        self._threads: list[threading.Thread] = []
+        self.restart(camera, width, height, mode=mode, shadows=shadows, smooth=smooth, aa=aa,
+                     **view_options)
+        for k in range(worker_count()):
+            th = threading.Thread(target=self._work, name=f"progressive-{k}", daemon=True)
+            th.start()
+            self._threads.append(th)
+
+    # ------------------------------------------------------------------ public
+    @property
+    def image(self) -> np.ndarray:
+        """The (H, W, 3) uint8 framebuffer, row 0 at the top."""
+        return self._g.rgb
+
+    @property
+    def t(self) -> np.ndarray:
+        return self._g.t
+
+    @property
+    def ids(self) -> np.ndarray:
+        return self._g.ids
+
+    @property
+    def normals(self) -> np.ndarray:
+        return self._g.normals
+
+    @property
+    def camera(self) -> Camera:
+        return self._g.view.camera
+
+    @property
+    def width(self) -> int:
+        return self._g.view.width
+
+    @property
+    def height(self) -> int:
+        return self._g.view.height
+
+    @property
+    def mode(self) -> str:
+        return self._g.view.mode
+
+    @property
+    def done(self) -> bool:
+        """True once the current generation's last pass is written."""
+        return self._g.finished
+
+    @property
+    def stats(self) -> ProgressStats:
+        """A snapshot of the progress (never waits for a worker)."""
+        return self._snap
+
+    def poll(self) -> list[tuple[int, int, int, int]]:
+        """The (x, y, w, h) rectangles of ``image`` written since the last call; never
+        blocks. Raises the error of a failed task."""
+        with self._lock:
+            out, self._dirty = self._dirty, []
+            err = self._g.error
+        if err is not None:
+            raise RuntimeError(f"progressive render failed: {err}") from err
+        return out
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Block until the current generation is done (or ``timeout`` seconds pass, or
+        the renderer is closed); return ``done``."""
+        with self._cond:
+            self._cond.wait_for(lambda: self._g.finished or self._g.error is not None or self._closed,
+                                timeout)
+            err = self._g.error
+        if err is not None:
+            raise RuntimeError(f"progressive render failed: {err}") from err
+        return self.done
+
+    def restart(self, camera: Camera | None = None, width: int | None = None, height: int | None = None,
+                **options) -> None:
+        """Start over at the coarse pass with what changed (the camera, the size,
+        ``mode``, ``aa`` or any View option); everything else stays. Work of the older
+        generation is dropped."""
+        with self._restart_lock:
+            if self._closed:
+                raise RuntimeError("restart() on a closed ProgressiveRenderer")
+            unknown = sorted(set(options) - {"mode", "aa", *VIEW_OPTIONS})
+            if unknown:
+                raise TypeError(f"unknown option(s) {', '.join(unknown)}: a ProgressiveRenderer takes "
+                                f"mode, aa, {', '.join(VIEW_OPTIONS)}")
+            old = self._g
+            settings = dict(self._settings, **options)
+            camera = old.view.camera if camera is None else camera
+            width = old.view.width if width is None else width
+            height = old.view.height if height is None else height
+            mode = check_mode(settings["mode"])
+            view = View(self._scene, camera, width, height, mode,
+                        **{k: v for k, v in settings.items() if k in VIEW_OPTIONS})
+            W, H = view.width, view.height
+            if old is not None and (old.view.width, old.view.height) == (W, H):
+                buffers = (old.rgb, old.t, old.ids, old.normals)   # old work is dropped by the check
+            else:
+                buffers = (np.zeros((H, W, 3), np.uint8), np.full((H, W), np.inf),
+                           np.full((H, W), -1, np.int32), np.zeros((H, W, 3), np.float32))
+            g = _Generation(0 if old is None else old.number + 1, view, bool(settings["aa"]), buffers)
+            with self._lock:
+                self._g = g
+                self._settings = settings
+                self._dirty = []
+                while True:  # queued tasks of older generations
+                    try:
+                        self._queue.get_nowait()
+                    except queue.Empty:
+                        break
+                self._publish(g)
+            self._fill_empty(g)
+            self._advance(g, None)
+
+    def close(self) -> None:
+        """Stop the workers (work in flight is dropped) and wait for them to end."""
+        with self._restart_lock:
+            with self._lock:
+                if self._closed:
+                    return
+                self._closed = True
+                self._cond.notify_all()
+            for _ in self._threads:
+                self._queue.put(None)
+            for th in self._threads:
+                th.join()
+
+    def __enter__(self) -> "ProgressiveRenderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ----------------------------------------------------------------- workers
+    def _current(self, g: _Generation) -> bool:
+        """Whether g's work may still be written (call with the lock held)."""
+        return g is self._g and not self._closed
+
+    def _work(self) -> None:
+        while True:
+            task = self._queue.get()
+            if task is None:
+                return
+            g = task.gen
+            if g is not self._g or self._closed:
+                continue
+            try:
+                if task.rect is not None:
+                    last = self._exact_task(task)
+                else:
+                    last = self._aa_task(task)
+                if last:
+                    self._advance(g, task.pass_index)
+            except Exception as exc:  # reported by poll() and wait()
+                with self._lock:
+                    if self._current(g):
+                        g.error = exc
+                        self._cond.notify_all()
+
+    def _publish(self, g: _Generation) -> None:
+        """Replace the stats snapshot (lock held): readers take it without the lock."""
+        now = g.t_done if g.t_done is not None else time.perf_counter()
+        elapsed = now - g.t0
+        W, H = g.view.width, g.view.height
+        self._snap = ProgressStats(
+            generation=g.number, pass_index=min(g.pass_index, g.passes - 1), passes=g.passes,
+            step=g.step(), fraction=g.resolved / (W * H), rays=g.rays,
+            rays_per_second=g.rays / elapsed if elapsed > 0 else 0.0,
+            first_frame_seconds=None if g.t_first is None else g.t_first - g.t0,
+            finished_seconds=None if g.t_done is None else g.t_done - g.t0, done=g.finished)
+
+    def _fill_empty(self, g: _Generation) -> None:
+        """Write the miss values into the empty tiles (before any task of g exists,
+        so only older work, which is dropped, could touch the buffers)."""
+        if not g.empty.any():
+            return
+        W, H = g.view.width, g.view.height
+        mask = np.repeat(np.repeat(g.empty, TILE, axis=0), TILE, axis=1)[:H, :W]
+        g.rgb[mask] = g.view.miss_rgb()
+        g.t[mask] = np.inf
+        g.ids[mask] = -1
+        g.normals[mask] = 0.0
+        with self._lock:
+            g.resolved += int(mask.sum())
+
+    def _advance(self, g: _Generation, finished: int | None) -> None:
+        """After pass ``finished`` (None at the start): its closing work, then queue the
+        next pass that has work, or mark g done."""
+        p = -1 if finished is None else finished
+        while True:
+            if p >= 0:
+                self._end_pass(g, p)
+            p += 1
+            if p == g.passes:
+                with self._lock:
+                    if self._current(g):
+                        g.t_done = time.perf_counter()
+                        g.finished = True
+                        self._publish(g)
+                        self._cond.notify_all()
+                return
+            tasks, empty_rects = self._plan(g, p)
+            with self._lock:
+                if not self._current(g):
+                    return
+                g.pass_index = p
+                g.pending = len(tasks)
+                self._dirty.extend(empty_rects)
+                for task in tasks:
+                    self._queue.put(task)
+                self._publish(g)
+            if tasks:
+                return
+
+    def _plan(self, g: _Generation, p: int):
+        """The tasks of pass p, nearest the centre first, and (first pass only) the
+        rectangles of the tiles that need no ray."""
+        W, H = g.view.width, g.view.height
+        if p >= len(g.steps):
+            if p == len(g.steps):
+                self._find_edges(g)
+            n = len(g.aa_pix)
+            chunk = MIN_RAYS // AA_SAMPLES
+            return [_Task(g, p, chunk=slice(a, min(a + chunk, n))) for a in range(0, n, chunk)], []
+        h = g.steps[p]
+        side = TILE * h if p == 0 else 2 * TILE * h  # >= 4,096 new samples per full tile
+        tasks, empty_rects = [], []
+        for y in range(0, H, side):
+            for x in range(0, W, side):
+                rect = (x, y, min(side, W - x), min(side, H - y))
+                if g.empty[y // TILE:-(-(y + rect[3]) // TILE), x // TILE:-(-(x + rect[2]) // TILE)].all():
+                    if p == 0:
+                        empty_rects.append(rect)
+                else:
+                    tasks.append(rect)
+        return [_Task(g, p, rect=r) for r in _centre_order(tasks, W, H)], empty_rects
+
+    def _exact_task(self, task: _Task) -> bool:
+        """Trace one tile of an exact pass and write it; True if it closed the pass."""
+        g = task.gen
+        x0, y0, w, h = task.rect
+        step = g.steps[task.pass_index]
+        IY, IX = np.mgrid[y0:y0 + h:step, x0:x0 + w:step]
+        new = ~g.empty[IY // TILE, IX // TILE]
+        if task.pass_index > 0:  # the coarser lattice was traced before
+            new &= ((IX // step) % 2 == 1) | ((IY // step) % 2 == 1)
+        ix, iy = IX[new], IY[new]
+        n = len(ix)
+        s = g.view.trace(ix + 0.5, iy + 0.5) if n else None
+        with self._lock:
+            if not self._current(g):
+                return False
+            if n:
+                g.t[iy, ix] = s.t
+                g.ids[iy, ix] = s.ids
+                g.normals[iy, ix] = s.normals
+                if s.rgb is None:  # depth: grey by the nearest and farthest hit so far
+                    hit = np.isfinite(s.t)
+                    if hit.any():
+                        g.depth_lo = min(g.depth_lo, float(s.t[hit].min()))
+                        g.depth_hi = max(g.depth_hi, float(s.t[hit].max()))
+                    colours = depth_grey(s.t, g.depth_lo, g.depth_hi)[:, None]
+                else:
+                    colours = s.rgb
+                if step == 1:
+                    g.rgb[iy, ix] = colours
+                else:  # each lattice sample fills its step×step block
+                    grid = g.rgb[y0:y0 + h:step, x0:x0 + w:step].copy()
+                    grid[new] = colours
+                    g.rgb[y0:y0 + h, x0:x0 + w] = grid.repeat(step, 0).repeat(step, 1)[:h, :w]
+                self._dirty.append(task.rect)
+            g.rays += n
+            g.resolved += n
+            g.pending -= 1
+            self._publish(g)
+            return g.pending == 0
+
+    def _end_pass(self, g: _Generation, p: int) -> None:
+        """Closing work of pass p: the first-frame time; in depth mode the re-mapping of
+        the whole image by the nearest and farthest hit of the samples so far."""
+        if p < len(g.steps) and g.view.mode == "depth":
+            step = g.steps[p]
+            lattice = g.t[::step, ::step]
+            lo, hi = depth_range(lattice)
+            grey = depth_grey(lattice, lo, hi)
+            if step > 1:
+                grey = grey.repeat(step, 0).repeat(step, 1)[:g.view.height, :g.view.width]
+        else:
+            grey = None
+        with self._lock:
+            if not self._current(g):
+                return
+            if grey is not None:
+                g.rgb[:] = grey[..., None]
+                self._dirty = [(0, 0, g.view.width, g.view.height)]
+            if p == 0:
+                g.t_first = time.perf_counter()
+            self._publish(g)
+
+    # ----------------------------------------------------------- anti-aliasing
+    def _find_edges(self, g: _Generation) -> None:
+        """The pixels to anti-alias: colour or id different from a 4-neighbour's, not
+        in an empty tile; ordered by their 128×128 tile's distance from the centre."""
+        W, H = g.view.width, g.view.height
+        rgb = g.rgb.astype(np.int16)
+        edge = np.zeros((H, W), bool)
+        dx = (g.ids[:, 1:] != g.ids[:, :-1]) | (np.abs(rgb[:, 1:] - rgb[:, :-1]).max(axis=2) > AA_CONTRAST)
+        dy = (g.ids[1:] != g.ids[:-1]) | (np.abs(rgb[1:] - rgb[:-1]).max(axis=2) > AA_CONTRAST)
+        edge[:, 1:] |= dx
+        edge[:, :-1] |= dx
+        edge[1:] |= dy
+        edge[:-1] |= dy
+        edge &= ~np.repeat(np.repeat(g.empty, TILE, axis=0), TILE, axis=1)[:H, :W]
+        pix = np.flatnonzero(edge)
+        iy, ix = np.divmod(pix, W)
+        a = 2 * TILE
+        tx, ty = ix // a, iy // a
+        cx = tx * a + 0.5 * np.minimum(a, W - tx * a)
+        cy = ty * a + 0.5 * np.minimum(a, H - ty * a)
+        tile = ty * (-(-W // a)) + tx
+        order = np.lexsort((pix, tile, (cx - 0.5 * W) ** 2 + (cy - 0.5 * H) ** 2))
+        g.aa_pix = pix[order]
+        g.aa_tile = tile[order]
+        g.aa_sum = np.zeros((len(pix), 3))
+
+    def _aa_task(self, task: _Task) -> bool:
+        """Add AA_SAMPLES jittered samples to a chunk of edge pixels; True if it closed
+        the pass."""
+        g = task.gen
+        k = task.pass_index - len(g.steps)
+        sl = task.chunk
+        pix = g.aa_pix[sl]
+        n = len(pix)
+        iy, ix = np.divmod(pix, g.view.width)
+        u = np.random.default_rng((k, sl.start)).random((n, AA_SAMPLES, 2))
+        x = ix[:, None] + 0.5 * (_QX + u[..., 0])
+        y = iy[:, None] + 0.5 * (_QY + u[..., 1])
+        s = g.view.trace(x.ravel(), y.ravel())
+        # Chunks are disjoint: only this task touches these rows of the sums.
+        g.aa_sum[sl] += np.clip(s.value.astype(np.float64), 0.0, 1.0).reshape(n, AA_SAMPLES, 3).sum(axis=1)
+        mean = g.aa_sum[sl] / ((k + 1) * AA_SAMPLES)
+        colours = to_u8(srgb_encode(mean)) if g.view.mode == "shaded" else to_u8(mean)
+        tile = g.aa_tile[sl]
+        starts = np.flatnonzero(np.r_[True, tile[1:] != tile[:-1]])
+        rx0 = np.minimum.reduceat(ix, starts)
+        ry0 = np.minimum.reduceat(iy, starts)
+        rx1 = np.maximum.reduceat(ix, starts)
+        ry1 = np.maximum.reduceat(iy, starts)
+        rects = [(int(a), int(b), int(c - a + 1), int(d - b + 1)) for a, b, c, d in zip(rx0, ry0, rx1, ry1)]
+        with self._lock:
+            if not self._current(g):
+                return False
+            g.rgb[iy, ix] = colours
+            self._dirty.extend(rects)
+            g.rays += n * AA_SAMPLES
+            g.pending -= 1
+            self._publish(g)
+            return g.pending == 0
