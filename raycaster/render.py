@@ -19,6 +19,7 @@ import numpy as np
 from .camera import Camera
 from .scene import Scene
 from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
+from .accel import check_kind as check_accel
 from .shapes import dot
 
 #: tiles of the one-shot render: >= 64×64 so that two threads scale (performance notes)
@@ -61,10 +62,13 @@ class View:
     mode : display mode (``shaded``, ``flat``, ``normals``, ``depth``, ``ids``).
     shadows : cast shadow rays in ``shaded`` mode.
     smooth : interpolated vertex normals on meshes (else face normals).
+    accel : the acceleration structure for shadow rays over the analytic shapes
+        (raycaster.accel.CHOICES; every choice gives the same image). Primary rays keep
+        the screen-space culling of ``candidates``, which is faster for them.
     """
 
     def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
-                 shadows: bool = True, smooth: bool = True):
+                 shadows: bool = True, smooth: bool = True, accel: str = "auto"):
         width, height = int(width), int(height)
         if width < 1 or height < 1:
             raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
@@ -77,6 +81,8 @@ class View:
         self.mode = check_mode(mode)
         self.shadows = bool(shadows)
         self.smooth = bool(smooth)
+        self.accel = check_accel(accel)
+        self._shading_scene = _WithAccel(scene, self.accel)
         self.eye = camera.eye - scene.centre  # float64, centred
         self.rects = self._shape_rects()
         self.lights = self._resolve_lights()
@@ -194,7 +200,8 @@ class View:
                     val[rows] = 0.5 * (ns + 1.0)
                 else:
                     p = o + hits.t[rows, None] * d[rows]
-                    val[rows] = phong(scene, self.lights, o, d, hits, rows, p, ns, ng, self.shadows)
+                    val[rows] = phong(self._shading_scene, self.lights, o, d, hits, rows, p, ns, ng,
+                                      self.shadows)
             if mode == "shaded":
                 rgb = to_u8(srgb_encode(np.clip(val, 0.0, 1.0)))
             else:
@@ -205,6 +212,21 @@ class View:
     def miss_rgb(self) -> np.ndarray:
         """The colour of a pixel that no ray hits in this mode."""
         return np.zeros(3, np.uint8) if self.mode == "depth" else self.background_rgb
+
+
+class _WithAccel:
+    """The scene as shading sees it: its shadow rays (``occluded``) go through the
+    view's acceleration structure; every other attribute is the scene's own."""
+
+    def __init__(self, scene: Scene, accel: str):
+        self._scene = scene
+        self._accel = accel
+
+    def __getattr__(self, name):
+        return getattr(self._scene, name)
+
+    def occluded(self, o, d, tmax, from_prim):
+        return self._scene.occluded(o, d, tmax, from_prim, accel=self._accel)
 
 
 def _subset(h, rows):
@@ -254,9 +276,10 @@ def depth_range(t: np.ndarray) -> tuple[float, float]:
 
 
 def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
-           shadows: bool = True, smooth: bool = True) -> RenderResult:
-    """Ray-cast a whole image (SCN-FORMAT.md conventions), tiles on a thread pool."""
-    view = View(scene, camera, width, height, mode, shadows=shadows, smooth=smooth)
+           shadows: bool = True, smooth: bool = True, accel: str = "auto") -> RenderResult:
+    """Ray-cast a whole image (SCN-FORMAT.md conventions), tiles on a thread pool.
+    ``accel`` picks the structure for shadow rays (raycaster.accel.CHOICES)."""
+    view = View(scene, camera, width, height, mode, shadows=shadows, smooth=smooth, accel=accel)
     W, H = view.width, view.height
     rgb = np.empty((H, W, 3), np.uint8)
     t = np.empty((H, W), np.float64)
