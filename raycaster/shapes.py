@@ -29,6 +29,11 @@ def normalize(v: np.ndarray) -> np.ndarray:
         return v / n[..., None]
 
 
+def _fmt(v) -> str:
+    """A vector for messages: (1, 2.5, -3)."""
+    return "(" + ", ".join(f"{float(x):.6g}" for x in np.asarray(v).reshape(-1)) + ")"
+
+
 def nearest_positive(t0: np.ndarray, t1: np.ndarray) -> np.ndarray:
     """The smaller of two roots that is > 0, else inf (NaN counts as a miss)."""
     lo = np.fmin(t0, t1)
@@ -83,7 +88,7 @@ class Sphere(Shape):
         self.center = np.asarray(center, dtype=np.float64).reshape(3)
         self.radius = float(radius)
         if not np.all(np.isfinite(self.center)) or not np.isfinite(self.radius) or self.radius <= 0:
-            raise ValueError(f"sphere needs a finite centre and a positive radius, got {tuple(self.center)}, {radius}")
+            raise ValueError(f"sphere needs a finite centre and a positive radius, got {_fmt(self.center)}, {radius}")
 
     def intersect(self, o, d):
         f = o - self.center
@@ -121,7 +126,7 @@ class Plane(Shape):
         n = np.asarray(normal, dtype=np.float64).reshape(3)
         nn = np.linalg.norm(n)
         if not np.isfinite(nn) or nn == 0 or not np.all(np.isfinite(self.point)):
-            raise ValueError(f"plane needs a finite point and a non-zero normal, got {tuple(self.point)}, {tuple(n)}")
+            raise ValueError(f"plane needs a finite point and a non-zero normal, got {_fmt(self.point)}, {_fmt(n)}")
         self.n = n / nn
 
     def intersect(self, o, d):
@@ -285,7 +290,7 @@ class Box(Shape):
         self.hi = np.maximum(a, b)
         if np.any(self.hi <= self.lo):
             axis = "xyz"[int(np.argmax(self.hi <= self.lo))]
-            raise ValueError(f"box has zero extent along {axis}: corners {tuple(a)}, {tuple(b)}")
+            raise ValueError(f"box has zero extent along {axis}: corners {_fmt(a)}, {_fmt(b)}")
         self.centre = 0.5 * (self.lo + self.hi)
         self.half = 0.5 * (self.hi - self.lo)
 
@@ -452,7 +457,7 @@ class Ellipsoid(Shape):
         self.center = _vec(center, "a centre", "ellipsoid")
         self.radii = _vec(radii, "radii", "ellipsoid")
         if np.any(self.radii <= 0):
-            raise ValueError(f"ellipsoid needs positive radii, got {tuple(self.radii)}")
+            raise ValueError(f"ellipsoid needs positive radii, got {_fmt(self.radii)}")
 
     def intersect(self, o, d):
         f = (o - self.center) / self.radii
@@ -508,8 +513,8 @@ class Polygon(Shape):
         off = np.abs(rel @ self.n)
         if off.max() > self.PLANAR_TOLERANCE * size:
             k = int(np.argmax(off))
-            raise ValueError(f"polygon is not planar: vertex {k + 1} {tuple(v[k])} is {off[k]:.3g} "
-                             f"off the plane of the others")
+            raise ValueError(f"polygon is not planar: vertex {k + 1} {_fmt(v[k])} is {off[k]:.3g} "
+                             f"off the polygon's plane")
         self.origin = v.mean(axis=0)
         # Project to 2-D by dropping the normal's dominant axis.
         drop = int(np.argmax(np.abs(self.n)))

@@ -1,0 +1,344 @@
+"""The .scn reader (../shared/SCN-FORMAT.md): every command, every default, every
+error with its file, line and token, includes, groups, and the COS 426 corpus."""
+import math
+import os
+import re
+
+import numpy as np
+import pytest
+import trimesh
+
+from raycaster import render
+from raycaster.scenefile import SceneError, load_scene
+from raycaster.shading import MODES
+
+CAMERA = "camera 0 0 10  0 0 -2  0 3 0  0.5  0.1 50\n"
+
+
+def write(path, text):
+    os.makedirs(os.path.dirname(str(path)), exist_ok=True)
+    with open(path, "w") as fh:
+        fh.write(text)
+    return str(path)
+
+
+def load_text(tmp_path, text, name="s.scn"):
+    return load_scene(write(tmp_path / name, text))
+
+
+def shape(scene, k):
+    """Primitive k back in world coordinates (the scene stores them centred)."""
+    return scene.shapes[list(scene.shape_ids).index(k)].shifted(scene.centre)
+
+
+def unit(v):
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+# ------------------------------------------------------------- commands
+
+def test_camera_background_ambient_and_later_ones_replace_earlier(tmp_path):
+    s = load_text(tmp_path, "camera 1 2 3  0 0 -1  0 1 0  0.3  1 2\n" + CAMERA
+                  + "background 0.1 0.2 0.3\nbackground .4 .5 .6\nambient 1e-1 2E-1 +0.3\n")
+    cam = s.camera
+    np.testing.assert_array_equal(cam.eye, [0, 0, 10])
+    np.testing.assert_allclose(cam.towards, [0, 0, -1])  # normalised on read
+    np.testing.assert_allclose(cam.up, [0, 1, 0])
+    assert cam.half_angle == 0.5 and s.near_far == (0.1, 50)
+    np.testing.assert_array_equal(s.background, [0.4, 0.5, 0.6])
+    np.testing.assert_allclose(s.ambient, [0.1, 0.2, 0.3])
+
+
+def test_material_reads_all_eighteen_tokens_and_notices_unrendered_fields(tmp_path):
+    write(tmp_path / "tex.png", "not really a png")
+    s = load_text(tmp_path, "material .1 .2 .3  .4 .5 .6  .7 .8 .9  .25 .5 .75  .01 .02 .03  42 1.5 tex.png\n"
+                  "material 0 0 0  1 1 1  0 0 0  0 0 0  0 0 0  1 1 missing.jpg\n"
+                  "sphere 0  0 0 0 1\nsphere 1  3 0 0 1\n")
+    m = s.materials[0]
+    np.testing.assert_array_equal(m.ka, [.1, .2, .3])
+    np.testing.assert_array_equal(m.kd, [.4, .5, .6])
+    np.testing.assert_array_equal(m.ks, [.7, .8, .9])
+    np.testing.assert_array_equal(m.kt, [.25, .5, .75])
+    np.testing.assert_array_equal(m.e, [.01, .02, .03])
+    assert m.n == 42 and m.ir == 1.5
+    assert m.texture == os.path.join(str(tmp_path), "tex.png")
+    assert list(s.prim_material) == [0, 1]
+    notes = "\n".join(s.notices)
+    assert notes.count("kt") == 1 and notes.count("textures are read but not rendered") == 1
+    assert "missing.jpg" in notes and "not found" in notes  # a notice, not an error
+
+
+def test_lights_of_every_kind_with_normalised_directions(tmp_path):
+    s = load_text(tmp_path, "dir_light 1 0.5 0.25  0 -2 0\n"
+                  "point_light .3 .3 .3  1 2 3  1 .5 .25\n"
+                  "spot_light 1 1 1  0 5 0  0 -3 0  1 0 .1  0.4 2\n"
+                  "area_light .2 .2 .2  0 4 0  0 0 -5  0.75  1 0 0\n")
+    d, p, sp, a = s.lights
+    assert (d.kind, p.kind, sp.kind, a.kind) == ("directional", "point", "spot", "area")
+    np.testing.assert_array_equal(d.color, [1, 0.5, 0.25])
+    np.testing.assert_allclose(d.direction, [0, -1, 0])
+    np.testing.assert_array_equal(p.position, [1, 2, 3])
+    assert p.attenuation == (1.0, 0.5, 0.25)
+    np.testing.assert_allclose(sp.direction, [0, -1, 0])
+    assert sp.attenuation == (1.0, 0.0, 0.1) and sp.cutoff == 0.4 and sp.dropoff == 2
+    np.testing.assert_allclose(a.direction, [0, 0, -1])
+    assert a.radius == 0.75 and a.attenuation == (1.0, 0.0, 0.0)
+    np.testing.assert_array_equal(a.position, [0, 4, 0])
+
+
+def test_every_primitive_command_with_c_style_numbers_spanning_lines(tmp_path):
+    s = load_text(tmp_path, CAMERA + """material 0 0 0  1 0 0  0 0 0  0 0 0  0 0 0  1 1 0
+sphere 0  -.5 +1 1e-3
+          0.25
+box 0   1 2 3    -1 -2 -3   # corners in any order
+cylinder 0  0 1 0  .5 2
+cone 0  0 -1 0  1.5 3
+ellipsoid 0  1 1 1  1 2 3
+plane 0  0 -5 0  0 3 0
+tri 0  0 0 0  1 0 0  0 1 0
+polygon 0 4  0 0 0  2 0 0
+             2 2 0  0 2 0
+line 0  0 0 0  1 1 1
+""")
+    assert s.prim_kind == ["sphere", "box", "cylinder", "cone", "ellipsoid", "plane", "tri", "polygon"]
+    sp = shape(s, 0)
+    np.testing.assert_allclose(sp.center, [-0.5, 1.0, 0.001], atol=1e-12)
+    assert sp.radius == 0.25
+    bx = shape(s, 1)
+    np.testing.assert_allclose(bx.lo, [-1, -2, -3]), np.testing.assert_allclose(bx.hi, [1, 2, 3])
+    cy = shape(s, 2)
+    np.testing.assert_allclose(cy.center, [0, 1, 0], atol=1e-12)
+    assert (cy.radius, cy.height) == (0.5, 2)
+    co = shape(s, 3)
+    assert (co.radius, co.height) == (1.5, 3)
+    el = shape(s, 4)
+    np.testing.assert_array_equal(el.radii, [1, 2, 3])
+    pl = shape(s, 5)
+    np.testing.assert_allclose(pl.n, [0, 1, 0])
+    tr = shape(s, 6)
+    np.testing.assert_allclose(tr.v, [[0, 0, 0], [1, 0, 0], [0, 1, 0]], atol=1e-12)
+    po = shape(s, 7)
+    np.testing.assert_allclose(po.vertices, [[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0]], atol=1e-12)
+    np.testing.assert_allclose(po.n, [0, 0, 1])
+    assert s.primitive_count == 8  # the line takes no id
+    assert len(s.lines) == 1
+    np.testing.assert_array_equal(s.lines[0], [[0, 0, 0], [1, 1, 1]])
+    # bounds cover the finite primitives, not the plane nor the line
+    lo, hi = s.bounds()
+    np.testing.assert_allclose(lo, [-1.5, -2.5, -3]), np.testing.assert_allclose(hi, [2, 3, 4])
+
+
+def test_mesh_path_is_relative_to_the_scene_file_and_ids_follow_file_order(tmp_path):
+    cube = trimesh.creation.box(extents=(1, 1, 1))
+    os.makedirs(tmp_path / "sub" / "m")
+    cube.export(str(tmp_path / "sub" / "m" / "cube.off"))
+    s = load_scene(write(tmp_path / "sub" / "scene.scn",
+                         "sphere -1 0 0 -3 0.5\nmesh -1 m/cube.off\nsphere -1 3 0 0 0.5\n"))
+    assert s.prim_kind == ["sphere", "mesh", "sphere"]
+    assert list(s.mesh_ids) == [1] and list(s.shape_ids) == [0, 2]
+    assert s.triangle_count == 12
+
+
+# ------------------------------------------------------------- defaults
+
+def test_defaults_without_camera_lights_or_materials(tmp_path):
+    s = load_text(tmp_path, "sphere -1  1 2 3  2\nbox -1  -1 0 0  0 1 1\nplane -1 0 -10 0 0 1 0\n")
+    np.testing.assert_array_equal(s.background, [0, 0, 0])
+    np.testing.assert_array_equal(s.ambient, [0, 0, 0])
+    m = s.material_of(0)
+    np.testing.assert_array_equal(m.ka, [.2] * 3), np.testing.assert_array_equal(m.kd, [.5] * 3)
+    np.testing.assert_array_equal(m.ks, [.5] * 3), np.testing.assert_array_equal(m.kt, [0] * 3)
+    np.testing.assert_array_equal(m.e, [0] * 3)
+    assert m.n == 10 and m.ir == 1
+    # the bounding box of the sphere and the box (not the plane)
+    lo, hi = np.array([-1.0, 0, 0]), np.array([3.0, 4, 5])
+    np.testing.assert_array_equal(s.bounds()[0], lo), np.testing.assert_array_equal(s.bounds()[1], hi)
+    r = 0.5 * np.linalg.norm(hi - lo)
+    cam = s.camera
+    np.testing.assert_allclose(cam.eye, 0.5 * (lo + hi) + [0, 0, 3 * r])
+    np.testing.assert_array_equal(cam.towards, [0, 0, -1])
+    np.testing.assert_array_equal(cam.up, [0, 1, 0])
+    assert cam.half_angle == 0.25
+    np.testing.assert_allclose(s.near_far, (0.01 * r, 100 * r))
+    kinds = [(l.kind, tuple(l.color), tuple(l.direction)) for l in s.lights]
+    assert kinds == [("directional", (1, 1, 1), tuple(unit([-3, -4, -5]))),
+                     ("directional", (.5, .5, .5), tuple(unit([3, 2, 3])))]
+
+
+def test_nothing_finite_gives_the_unit_box(tmp_path):
+    s = load_text(tmp_path, "plane -1 0 0 0 0 1 0\nline -1 5 5 5 9 9 9\n")
+    np.testing.assert_array_equal(s.bounds()[0], [-1, -1, -1])
+    np.testing.assert_array_equal(s.bounds()[1], [1, 1, 1])
+    np.testing.assert_allclose(s.camera.eye, [0, 0, 3 * math.sqrt(3)])
+    empty = load_text(tmp_path, "# nothing at all\n", "empty.scn")
+    assert empty.primitive_count == 0 and len(empty.lights) == 2
+
+
+# ------------------------------------------------------ groups, includes
+
+def test_nested_groups_compose_and_materials_inherit(tmp_path):
+    s = load_text(tmp_path, """
+material 0 0 0  1 0 0  0 0 0  0 0 0  0 0 0  1 1 0
+material 0 0 0  0 1 0  0 0 0  0 0 0  0 0 0  1 1 0
+sphere -1  0 0 0 1          # top level: the default material
+begin 1   1 0 0 10   0 1 0 0   0 0 1 0   0 0 0 1
+  sphere -1  0 0 0 1        # the group's material (1)
+  begin -1   2 0 0 0   0 2 0 5   0 0 2 0   0 0 0 1
+    sphere -1  1 0 0 1      # inherits 1 through two groups; at x = 10 + 2·1, y = 5, radius 2
+    tri 0  0 0 0  1 0 0  0 1 0
+    polygon 0 3  0 0 0  1 0 0  0 1 0
+  end
+  sphere 0  0 0 0 1
+end
+sphere -1  0 -3 0 1
+""")
+    assert list(s.prim_material) == [2, 1, 1, 0, 0, 0, 2]  # 2 = the default material
+    lo, hi = s.shapes[2].shifted(s.centre).bounds()
+    np.testing.assert_allclose(lo, [10, 3, -2]), np.testing.assert_allclose(hi, [14, 7, 2])
+    tri = shape(s, 3)
+    np.testing.assert_allclose(tri.v, [[10, 5, 0], [12, 5, 0], [10, 7, 0]], atol=1e-12)
+    poly = shape(s, 4)
+    np.testing.assert_allclose(poly.vertices, tri.v, atol=1e-12)
+    # the group transform does not move the sphere after 'end'
+    np.testing.assert_allclose(shape(s, 6).center, [0, -3, 0], atol=1e-12)
+
+
+def test_group_transform_applies_to_meshes_not_to_lights_or_camera(tmp_path):
+    trimesh.creation.box(extents=(2, 2, 2)).export(str(tmp_path / "cube.obj"))
+    s = load_text(tmp_path, CAMERA + "begin -1  1 0 0 5  0 1 0 0  0 0 1 0  0 0 0 1\n"
+                  "point_light 1 1 1  0 0 0  1 0 0\nmesh -1 cube.obj\nend\n")
+    np.testing.assert_array_equal(s.lights[0].position, [0, 0, 0])
+    np.testing.assert_array_equal(s.camera.eye, [0, 0, 10])
+    lo, hi = s.bounds()
+    np.testing.assert_allclose(lo, [4, -1, -1]), np.testing.assert_allclose(hi, [6, 1, 1])
+
+
+def test_include_is_relative_numbers_its_own_materials_and_joins_the_group(tmp_path):
+    write(tmp_path / "parts" / "part.scn",
+          "material 0 0 0  0 0 1  0 0 0  0 0 0  0 0 0  1 1 0\n"
+          "sphere 0  0 0 0 1\nsphere -1  0 3 0 1\ninclude deeper/leaf.scn\n")
+    write(tmp_path / "parts" / "deeper" / "leaf.scn", "box -1  0 0 0  1 1 1\n")
+    s = load_text(tmp_path, """
+material 0 0 0  1 0 0  0 0 0  0 0 0  0 0 0  1 1 0
+material 0 0 0  0 1 0  0 0 0  0 0 0  0 0 0  1 1 0
+sphere 0  -5 0 0 1
+begin 1   1 0 0 0   0 1 0 0   0 0 1 20   0 0 0 1
+  include parts/part.scn
+end
+sphere 1  5 0 0 1
+""")
+    assert s.prim_kind == ["sphere", "sphere", "sphere", "box", "sphere"]
+    # the included file's material 0 is its own (blue), -1 is the enclosing group's (1)
+    np.testing.assert_array_equal(s.material_of(1).kd, [0, 0, 1])
+    assert list(s.prim_material) == [0, 2, 1, 1, 1]
+    np.testing.assert_allclose(np.array(shape(s, 1).bounds()), [[-1, -1, 19], [1, 1, 21]], atol=1e-12)
+    b = shape(s, 3)
+    np.testing.assert_allclose(b.bounds()[0], [0, 0, 20], atol=1e-12)
+
+
+# ---------------------------------------------------------------- errors
+
+ERRORS = [
+    # (file text, line, token, words of the message)
+    ("sphere -1 0 0 0 1\n\nfrobnicate 1 2 3\n", 3, "frobnicate", "unknown command"),
+    ("sphere -1 0 0\n  0\n", 1, "sphere", "missing"),
+    ("sphere -1 0 0 0\nsphere -1 0 0 0 1\n", 2, "sphere", "too few numbers"),
+    ("box -1 0 0 0\n 1 x1 1\n", 2, "x1", "non-number"),
+    ("material 0 0 0 1 1 1 0 0 0 0 0 0 0 0 0 1 1 0\nsphere 1 0 0 0 1\n", 2, "1", "material index 1 does not exist"),
+    ("sphere -2 0 0 0 1\n", 1, "-2", "material index -2 does not exist"),
+    ("sphere 0.5 0 0 0 1\n", 1, "0.5", "integer"),
+    ("camera 0 0 5 0 0 -1 0 1 0 inf 1 2\n", 1, "inf", "finite"),
+    ("\nmesh -1 nowhere.off\n", 2, "nowhere.off", "cannot load mesh"),
+    ("include missing.scn\n", 1, "missing.scn", "not found"),
+    ("sphere -1 0 0 0 1\nend\n", 2, "end", "without a matching 'begin'"),
+    ("begin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n sphere -1 0 0 0 1\n", 1, "begin", "without a matching 'end'"),
+    ("polygon -1 2 0 0 0 1 0 0\n", 1, "2", "at least 3"),
+    ("polygon -1 3 0 0 0 1 1 1 2 2 2\n", 1, "polygon", "degenerate"),
+    ("polygon -1 4\n 0 0 0 1 0 0 1 1 1 0 1 0\n", 1, "polygon", "not planar"),
+    ("box -1 0 0 0 1 0 1\n", 1, "box", "zero extent"),
+    ("sphere -1 0 0 0 -1\n", 1, "sphere", "positive radius"),
+    ("cylinder -1 0 0 0 1 0\n", 1, "cylinder", "height"),
+    ("cone -1 0 0 0 0 1\n", 1, "cone", "radius"),
+    ("ellipsoid -1 0 0 0 1 1 -1\n", 1, "ellipsoid", "positive radii"),
+    ("dir_light 1 1 1 0 0 0\n", 1, "dir_light", "zero"),
+    ("material 1 1 1\n", 1, "material", "missing"),
+]
+
+
+@pytest.mark.parametrize("text,line,token,words", ERRORS, ids=[e[3] for e in ERRORS])
+def test_errors_name_file_line_and_token(tmp_path, text, line, token, words):
+    path = write(tmp_path / "bad.scn", text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}:{line}:"), msg
+    assert f"'{token}'" in msg, msg
+    assert words in msg, msg
+    assert "\n" not in msg
+
+
+def test_errors_in_included_files_name_that_file_and_cycles_are_caught(tmp_path):
+    write(tmp_path / "inc" / "bad.scn", "sphere -1 0 0 0 1\nsphere 7 0 0 0 1\n")
+    main = write(tmp_path / "main.scn", "sphere -1 0 0 0 1\ninclude inc/bad.scn\n")
+    with pytest.raises(SceneError, match=re.escape(str(tmp_path / "inc" / "bad.scn")) + r":2: .*'7'"):
+        load_scene(main)
+    write(tmp_path / "a.scn", "sphere -1 0 0 0 1\ninclude b.scn\n")
+    write(tmp_path / "b.scn", "\n\ninclude a.scn\n")
+    with pytest.raises(SceneError, match=re.escape(str(tmp_path / "b.scn")) + r":3: include cycle: 'a.scn'"):
+        load_scene(tmp_path / "a.scn")
+    write(tmp_path / "self.scn", "include ./self.scn\n")
+    with pytest.raises(SceneError, match="include cycle"):
+        load_scene(tmp_path / "self.scn")
+
+
+def test_a_begin_left_open_in_an_included_file_is_its_error(tmp_path):
+    write(tmp_path / "open.scn", "begin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n")
+    main = write(tmp_path / "main.scn", "begin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\ninclude open.scn\nend\n")
+    with pytest.raises(SceneError, match=re.escape(str(tmp_path / "open.scn")) + r":1: .*'begin'"):
+        load_scene(main)
+    # an 'end' in an included file cannot close the includer's group
+    write(tmp_path / "closer.scn", "end\n")
+    main = write(tmp_path / "main2.scn", "begin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\ninclude closer.scn\nend\n")
+    with pytest.raises(SceneError, match=re.escape(str(tmp_path / "closer.scn")) + r":1: .*'end'"):
+        load_scene(main)
+
+
+def test_comments_and_a_token_that_only_looks_like_one(tmp_path):
+    s = load_text(tmp_path, "# header\nsphere -1 0 0 0 1 # a comment ends the line: 1 2 3\n"
+                  "sphere -1 # here too\n 3 0 0 1\n")
+    assert s.primitive_count == 2
+    with pytest.raises(SceneError, match=r":1: .*'1#x'"):
+        load_text(tmp_path, "sphere -1 0 0 0 1#x\n", "hash.scn")
+
+
+# -------------------------------------------------------------- corpus
+
+def test_every_cos426_scene_loads_and_renders_in_every_mode(cos426_dir):
+    names = sorted(f for f in os.listdir(cos426_dir) if f.endswith(".scn"))
+    assert len(names) >= 18
+    for name in names:
+        scene = load_scene(os.path.join(cos426_dir, name))
+        for mode in MODES:
+            res = render(scene, scene.camera, 48, 36, mode)
+            assert res.rgb.shape == (36, 48, 3)
+            if scene.primitive_count:
+                assert (res.ids >= 0).any(), (name, mode)
+            if mode == "shaded" and scene.primitive_count:
+                assert np.isfinite(res.value).all(), name
+
+
+def test_cos426_scenes_hold_what_their_files_say(cos426_dir):
+    s = load_scene(os.path.join(cos426_dir, "mixedprimitives1.scn"))
+    assert s.prim_kind == ["sphere", "box", "mesh", "sphere", "box"]
+    inverted = shape(s, 4)  # "box 4  1 -1 -1  3 -3 1": the corners' min and max
+    np.testing.assert_allclose(inverted.lo, [1, -3, -1], atol=1e-12)
+    np.testing.assert_allclose(inverted.hi, [3, -1, 1], atol=1e-12)
+    lines = load_scene(os.path.join(cos426_dir, "lines.scn"))
+    assert lines.primitive_count == 0 and len(lines.lines) == 12
+    assert load_scene(os.path.join(cos426_dir, "transform.scn")).prim_kind == ["sphere"] * 7
+    still = load_scene(os.path.join(cos426_dir, "stilllife.scn"))
+    assert still.prim_kind == ["box"] + ["mesh"] * 5
+    cone = load_scene(os.path.join(cos426_dir, "cone1.scn"))
+    res = render(cone, cone.camera, 64, 48, "ids")
+    assert (res.ids == 0).sum() > 100
