@@ -1,0 +1,181 @@
+"""The viewer's imgui panel: render options, the frustum angle, stats, the file, the
+last message. It draws from a ``PanelInfo`` snapshot and returns what the user asked
+for as ``PanelActions``; it never touches the renderer or the camera itself.
+
+The render options are a table (``OPTIONS``): each entry names a keyword of
+``ProgressiveRenderer`` and says how to show it, so a new option (a choice of
+acceleration structure, say) is one more entry here plus its default in the viewer.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+from imgui_bundle import imgui
+
+from raycaster.shading import MODES
+
+from .orbit import MAX_HALF_ANGLE_DEG, MIN_HALF_ANGLE_DEG
+
+FONT_PIXELS = 15.0  # at content scale 1
+
+
+@dataclass(frozen=True)
+class Toggle:
+    """An on/off render option: ``name`` is the ProgressiveRenderer keyword."""
+
+    name: str
+    label: str
+    tip: str = ""
+
+
+@dataclass(frozen=True)
+class Choice:
+    """A render option with named values: ``name`` is the ProgressiveRenderer keyword."""
+
+    name: str
+    label: str
+    choices: tuple[str, ...]
+    tip: str = ""
+
+
+OPTIONS: list[Toggle | Choice] = [
+    Choice("mode", "display mode", tuple(MODES), "keys 1-5"),
+    Toggle("shadows", "shadows", "shadow rays in shaded mode"),
+    Toggle("smooth", "smooth normals", "interpolated vertex normals on meshes (else face normals)"),
+    Toggle("aa", "anti-aliasing", "extra jittered samples at edges once the exact image is done"),
+]
+
+CONTROLS = """\
+left drag        orbit around the target
+right/middle drag, shift+left drag   pan
+wheel            dolly towards the target
+double-click     set the target to the surface point
+F fit   R reset   [ ] half-angle -/+1 deg
+1-5 display mode   F12 screenshot   Esc/Q quit
+drop a mesh or .scn file on the window to open it"""
+
+
+@dataclass
+class RenderStats:
+    """What the panel shows of the renderer's progress (seconds; None = not yet)."""
+
+    pass_label: str = ""
+    fraction: float = 0.0
+    rays: int = 0
+    rays_per_second: float = 0.0
+    first_frame_s: float | None = None
+    finished_s: float | None = None
+
+
+@dataclass
+class PanelInfo:
+    """A snapshot of the viewer's state for one frame of the panel."""
+
+    options: dict[str, object]
+    half_angle_deg: float
+    file: str
+    triangles: int
+    shapes: int
+    stats: RenderStats
+    size: tuple[int, int]
+    message: str = ""
+    message_is_error: bool = False
+    screenshot_waiting: bool = False
+
+
+@dataclass
+class PanelActions:
+    """What the user asked for in this frame of the panel."""
+
+    options: dict[str, object] = field(default_factory=dict)
+    half_angle_deg: float | None = None
+    fit: bool = False
+    reset: bool = False
+    screenshot: bool = False
+
+
+def setup(content_scale: float) -> None:
+    """Fonts and sizes for the screen's content scale (call once after
+    ``imgui.create_context``): a TrueType font at 15 px × scale, every size scaled."""
+    io = imgui.get_io()
+    io.set_ini_filename(None)  # no imgui.ini left in the user's folder
+    scale = max(float(content_scale), 0.5)
+    font_file = _font_file()
+    if font_file:
+        io.fonts.add_font_from_file_ttf(font_file, FONT_PIXELS * scale)
+    imgui.get_style().scale_all_sizes(scale)
+
+
+def _font_file() -> str | None:
+    import imgui_bundle
+
+    path = os.path.join(os.path.dirname(imgui_bundle.__file__), "assets", "fonts", "Roboto",
+                        "Roboto-Regular.ttf")
+    return path if os.path.isfile(path) else None
+
+
+def _seconds(v: float | None) -> str:
+    return "-" if v is None else (f"{v * 1000:.0f} ms" if v < 1 else f"{v:.2f} s")
+
+
+def _rate(v: float) -> str:
+    return f"{v / 1e6:.2f} M" if v >= 1e5 else f"{v / 1e3:.1f} k"
+
+
+def draw(info: PanelInfo) -> PanelActions:
+    """Draw the panel (between ``imgui.new_frame`` and ``imgui.render``)."""
+    act = PanelActions()
+    imgui.set_next_window_pos((8, 8), imgui.Cond_.once)
+    imgui.set_next_window_bg_alpha(0.85)
+    expanded, _ = imgui.begin("raycaster", None, imgui.WindowFlags_.always_auto_resize)
+    if not expanded:
+        imgui.end()
+        return act
+    imgui.text(os.path.basename(info.file) or info.file)
+    if imgui.is_item_hovered():
+        imgui.set_tooltip(info.file)
+    imgui.text_disabled(f"{info.shapes} shapes, {info.triangles} triangles, {info.size[0]}×{info.size[1]} px")
+    imgui.separator()
+    for opt in OPTIONS:
+        value = info.options.get(opt.name)
+        if isinstance(opt, Choice):
+            index = opt.choices.index(value) if value in opt.choices else 0
+            changed, index = imgui.combo(opt.label, index, list(opt.choices))
+            if changed:
+                act.options[opt.name] = opt.choices[index]
+        else:
+            changed, on = imgui.checkbox(opt.label, bool(value))
+            if changed:
+                act.options[opt.name] = on
+        if opt.tip and imgui.is_item_hovered():
+            imgui.set_tooltip(opt.tip)
+    changed, deg = imgui.slider_float("half-angle", float(info.half_angle_deg), MIN_HALF_ANGLE_DEG,
+                                      MAX_HALF_ANGLE_DEG, "%.1f deg")
+    if changed:
+        act.half_angle_deg = deg
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("horizontal frustum half-angle; keys [ and ]")
+    act.fit = imgui.button("fit (F)")
+    imgui.same_line()
+    act.reset = imgui.button("reset (R)")
+    imgui.same_line()
+    act.screenshot = imgui.button("screenshot (F12)")
+    imgui.separator()
+    s = info.stats
+    imgui.text(f"pass {s.pass_label}")
+    imgui.progress_bar(min(max(s.fraction, 0.0), 1.0), (imgui.get_font_size() * 18, 0), f"{s.fraction * 100:.0f} %")
+    imgui.text(f"{_rate(s.rays_per_second)}rays/s   {s.rays} rays")
+    imgui.text(f"first frame {_seconds(s.first_frame_s)}   finished {_seconds(s.finished_s)}")
+    if info.screenshot_waiting:
+        imgui.text_colored((1.0, 0.85, 0.3, 1.0), f"screenshot: waiting for the finished image "
+                                                  f"({s.fraction * 100:.0f} %)")
+    if info.message:
+        colour = (1.0, 0.4, 0.35, 1.0) if info.message_is_error else (0.7, 0.9, 0.7, 1.0)
+        imgui.push_text_wrap_pos(imgui.get_font_size() * 28)
+        imgui.text_colored(colour, info.message)
+        imgui.pop_text_wrap_pos()
+    if imgui.collapsing_header("controls"):
+        imgui.text_unformatted(CONTROLS)
+    imgui.end()
+    return act

@@ -1,0 +1,588 @@
+"""``raycast view``: the desktop viewer loop.
+
+events (GLFW callbacks) -> camera (app.orbit) -> ``ProgressiveRenderer.restart`` ->
+dirty rectangles -> texture (app.display) -> frame with the panel (app.panel) on top.
+
+The window's framebuffer size (not its size in screen coordinates: high-DPI screens)
+is the render size; cursor positions are mapped to framebuffer pixels. Input is
+coalesced: however many events arrive between two frames, the renderer restarts at
+most once per frame, so a drag or a held key shows the coarse pass at once and the
+image refines as soon as the input stops. When the image is finished and nothing
+moves, the loop blocks in ``glfw.wait_events`` (no CPU).
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import math
+import os
+import sys
+import time
+import warnings
+from typing import Callable
+
+import numpy as np
+
+# imgui_bundle first: the libglfw loaded first is the one the process keeps, and only
+# imgui-bundle's GLFW 3.5.1 runs on the null platform with EGL (notes/gui-testing.md).
+import imgui_bundle  # noqa: F401  (import order)
+from imgui_bundle import imgui
+
+import glfw  # noqa: E402  (after imgui_bundle on purpose)
+import moderngl  # noqa: E402
+
+from raycaster import cli as core_cli
+from raycaster.camera import Camera
+from raycaster.render import View
+from raycaster.scene import Scene
+from raycaster.scenefile import load_scene
+from raycaster.shading import MODES
+
+from . import orbit, panel
+from .display import Display
+
+DEFAULT_SIZE = (1024, 720)
+DOUBLE_CLICK_S = 0.35
+DOUBLE_CLICK_PX = 4.0
+#: frames drawn after an event before blocking again (imgui's hover and capture flags lag one frame)
+SETTLE_FRAMES = 2
+#: while the image refines, the loop wakes at least this often to upload new tiles (seconds)
+REFINE_POLL_S = 1 / 60
+MODE_KEYS = {getattr(glfw, f"KEY_{i + 1}"): m for i, m in enumerate(MODES)}
+DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": False}
+
+RendererFactory = Callable[..., object]
+
+
+class NoWindow(RuntimeError):
+    """No display or no OpenGL 3.3 context: the viewer cannot open."""
+
+
+def progressive_renderer(scene: Scene, camera: Camera, width: int, height: int, **options):
+    """The default renderer: ``raycaster.ProgressiveRenderer``."""
+    from raycaster.progressive import ProgressiveRenderer
+
+    return ProgressiveRenderer(scene, camera, width, height, **options)
+
+
+def open_window(width: int, height: int, title: str, *, null_platform: bool = False):
+    """Initialise GLFW and open a window with a current OpenGL 3.3 core context.
+
+    ``null_platform`` uses GLFW's null platform with an EGL context (no X server; tests).
+    Raises NoWindow with GLFW's reason when there is no display or no GL 3.3.
+    """
+    glfw.ERROR_REPORTING = "ignore"  # errors are read with get_error and reported once
+    if null_platform:
+        glfw.init_hint(glfw.PLATFORM, glfw.PLATFORM_NULL)
+    if not glfw.init():
+        raise NoWindow(f"cannot open a window: {_glfw_error() or 'GLFW failed to initialise'}")
+    glfw.default_window_hints()
+    glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+    glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+    glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+    glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+    if null_platform:
+        glfw.window_hint(glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API)
+    window = glfw.create_window(int(width), int(height), title, None, None)
+    if not window:
+        reason = _glfw_error() or "no OpenGL 3.3 core context"
+        glfw.terminate()
+        raise NoWindow(f"cannot open an OpenGL 3.3 window: {reason}")
+    glfw.make_context_current(window)
+    return window
+
+
+def _glfw_error() -> str:
+    code, text = glfw.get_error()
+    if not code:
+        return ""
+    return text.decode(errors="replace") if isinstance(text, bytes) else str(text)
+
+
+def screenshot_name(folder: str, when: float | None = None) -> str:
+    """``folder/raycast-YYYYMMDD-HHMMSS.png`` (local time) — the first name of
+    ``…-HHMMSS.png``, ``…-HHMMSS-2.png``, ``…-3.png`` … that does not exist yet."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
+    base = os.path.join(folder, f"raycast-{stamp}")
+    path, n = base + ".png", 1
+    while os.path.exists(path):
+        n += 1
+        path = f"{base}-{n}.png"
+    return path
+
+
+def save_new_png(rgb: np.ndarray, folder: str, text: dict[str, str], when: float | None = None) -> str:
+    """Save ``rgb`` under a fresh ``screenshot_name``; never replaces a file (the file is
+    created exclusively, so a name taken meanwhile moves on to the next counter)."""
+    while True:
+        path = screenshot_name(folder, when)
+        try:
+            with open(path, "xb") as f:
+                core_cli.save_image(rgb, f, text)
+            return path
+        except FileExistsError:
+            continue
+
+
+class Viewer:
+    """The window, its GL context and panel, the camera state and the renderer.
+
+    Parameters
+    ----------
+    scene, scene_path : what is shown and where it came from (recorded in screenshots).
+    camera : the starting camera; ``R`` returns to it. None: the scene's camera.
+    width, height : the window size in screen coordinates.
+    options : ProgressiveRenderer keywords (mode, shadows, smooth, aa, ...).
+    screenshot_dir : where F12 / the button save ``raycast-YYYYMMDD-HHMMSS.png``.
+    screenshot_path : if given, save the first finished image there (replacing it) and
+        close: the ``--screenshot`` path for scripts.
+    null_platform : GLFW's null platform with EGL (tests, no X server).
+    renderer_factory : ``f(scene, camera, W, H, **options)`` -> a ProgressiveRenderer.
+    """
+
+    def __init__(self, scene: Scene, scene_path: str, *, camera: Camera | None = None,
+                 width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1],
+                 options: dict[str, object] | None = None, screenshot_dir: str = ".",
+                 screenshot_path: str | None = None, null_platform: bool = False,
+                 renderer_factory: RendererFactory = progressive_renderer):
+        self.options = dict(DEFAULT_OPTIONS)
+        self.options.update(options or {})
+        self.screenshot_dir = screenshot_dir
+        self.screenshot_path = screenshot_path
+        self.renderer_factory = renderer_factory
+        self.message = ""
+        self.message_is_error = False
+        self.last_screenshot: str | None = None
+        self.exit_code = 0
+        self.renderer = None
+        self._closed = False
+
+        self.window = open_window(width, height, self._title(scene_path), null_platform=null_platform)
+        self._address = ctypes.cast(self.window, ctypes.c_void_p).value
+        try:
+            self.ctx = moderngl.create_context(require=330)
+        except Exception as exc:
+            self._terminate_glfw()
+            raise NoWindow(f"cannot use OpenGL 3.3: {exc}") from None
+        glfw.swap_interval(1)
+        self.fb_size = self._framebuffer_size()
+        self.display = Display(self.ctx, *self.fb_size)
+        imgui.create_context()
+        xs, ys = glfw.get_window_content_scale(self.window)
+        panel.setup(max(xs, ys))
+        imgui.backends.glfw_init_for_opengl(self._address, False)
+        imgui.backends.opengl3_init("#version 330")
+        self._install_callbacks()
+
+        self._drag: dict | None = None
+        self._last_click = (-math.inf, 0.0, 0.0)
+        self._cursor = (0.0, 0.0)
+        self._pending_size: tuple[int, int] | None = None
+        self._pending_drop: list[str] | None = None
+        self._restart: dict[str, object] = {}
+        self._settle = SETTLE_FRAMES
+        self._screenshot_wanted = screenshot_path is not None
+        self._screenshot_time = time.time()
+        self._set_scene(scene, scene_path, camera)
+
+    # ------------------------------------------------------------ scene and camera
+    @staticmethod
+    def _title(path: str) -> str:
+        return f"raycast view - {os.path.basename(path)}"
+
+    def _set_scene(self, scene: Scene, path: str, camera: Camera | None) -> None:
+        """Show ``scene``: a fresh renderer, home camera, orbit target and up."""
+        self.scene, self.scene_path = scene, path
+        W, H = self.fb_size
+        self.home = camera if camera is not None else scene.camera_or_default(W, H)
+        self.world_up = np.array(self.home.up)
+        self.min_distance = 1e-3 * scene.radius
+        self.camera = self.home
+        self.target = orbit.default_target(self.home, scene.centre, scene.radius)
+        if self.renderer is not None:
+            self.renderer.close()
+        self.renderer = self.renderer_factory(scene, self.camera, W, H, **self.options)
+        self.rendered_camera, self.rendered_options = self.camera, dict(self.options)
+        self._restart = {}
+        self.display.resize(W, H)
+        glfw.set_window_title(self.window, self._title(path))
+
+    def set_camera(self, camera: Camera, target: np.ndarray | None = None) -> None:
+        """Move the camera (and the orbit target); the renderer restarts next frame."""
+        self.camera = camera
+        if target is not None:
+            self.target = np.asarray(target, dtype=np.float64)
+        self._restart["camera"] = camera
+
+    def set_options(self, **changes) -> None:
+        """Change render options (ProgressiveRenderer keywords); restarts next frame."""
+        for k, v in changes.items():
+            if self.options.get(k) != v:
+                self.options[k] = v
+                self._restart[k] = v
+
+    def fit(self) -> None:
+        W, H = self.fb_size
+        cam, target = orbit.fit(self.camera, self.scene.bounds_lo, self.scene.bounds_hi, W, H)
+        self.set_camera(cam, target)
+
+    def reset(self) -> None:
+        self.set_camera(self.home, orbit.default_target(self.home, self.scene.centre, self.scene.radius))
+
+    def step_half_angle(self, degrees: float) -> None:
+        now = round(math.degrees(self.camera.half_angle), 6)
+        self.set_camera(orbit.with_half_angle(self.camera, now + degrees))
+
+    def pick(self, x: float, y: float) -> np.ndarray | None:
+        """The world point of the surface under framebuffer position (x, y) (pixel units
+        from the top-left corner), by one ray through the core; None on a miss."""
+        W, H = self.fb_size
+        view = View(self.scene, self.camera, W, H, "ids")
+        t = float(view.trace(np.array([x]), np.array([y])).t[0])
+        if not math.isfinite(t):
+            return None
+        d = self.camera.directions(W, H, np.array([x]), np.array([y]))[0]
+        return self.camera.eye + t * d
+
+    def request_screenshot(self) -> None:
+        """Save the finished image at the next opportunity (waiting for it if needed)."""
+        self._screenshot_wanted = True
+        self._screenshot_time = time.time()
+
+    def open_file(self, path: str) -> bool:
+        """Open a mesh or .scn file; on failure keep the current scene and show the error."""
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                scene = load_scene(path)
+        except (ValueError, OSError) as exc:
+            self._say(f"cannot open {path}: {exc}", error=True)
+            return False
+        self._set_scene(scene, path, None)
+        notes = [str(w.message) for w in caught] + list(scene.notices)
+        self._say(f"opened {path}" + "".join(f"\nnote: {n}" for n in notes))
+        return True
+
+    def _say(self, text: str, error: bool = False) -> None:
+        self.message, self.message_is_error = text, error
+
+    # ------------------------------------------------------------------- callbacks
+    def _install_callbacks(self) -> None:
+        w = self.window
+        glfw.set_key_callback(w, self.on_key)
+        glfw.set_char_callback(w, self.on_char)
+        glfw.set_mouse_button_callback(w, self.on_mouse_button)
+        glfw.set_cursor_pos_callback(w, self.on_cursor_pos)
+        glfw.set_scroll_callback(w, self.on_scroll)
+        glfw.set_framebuffer_size_callback(w, self.on_framebuffer_size)
+        glfw.set_drop_callback(w, self.on_drop)
+        glfw.set_window_focus_callback(w, self.on_focus)
+        glfw.set_cursor_enter_callback(w, self.on_cursor_enter)
+        glfw.set_window_refresh_callback(w, self.on_refresh)
+
+    def _wake(self) -> None:
+        self._settle = SETTLE_FRAMES
+
+    def _to_framebuffer(self, x: float, y: float) -> tuple[float, float]:
+        """Window (screen-coordinate) position -> framebuffer pixels."""
+        ww, wh = glfw.get_window_size(self.window)
+        W, H = self.fb_size
+        return x * W / max(ww, 1), y * H / max(wh, 1)
+
+    def on_key(self, window, key: int, scancode: int, action: int, mods: int) -> None:
+        imgui.backends.glfw_key_callback(self._address, key, scancode, action, mods)
+        self._wake()
+        if action == glfw.RELEASE or imgui.get_io().want_capture_keyboard:
+            return
+        if key == glfw.KEY_LEFT_BRACKET:
+            self.step_half_angle(-1.0)
+        elif key == glfw.KEY_RIGHT_BRACKET:
+            self.step_half_angle(+1.0)
+        elif action == glfw.REPEAT:
+            return  # only the angle keys repeat
+        elif key in (glfw.KEY_ESCAPE, glfw.KEY_Q):
+            glfw.set_window_should_close(window, True)
+        elif key == glfw.KEY_F:
+            self.fit()
+        elif key == glfw.KEY_R:
+            self.reset()
+        elif key == glfw.KEY_F12:
+            self.request_screenshot()
+        elif key in MODE_KEYS:
+            self.set_options(mode=MODE_KEYS[key])
+
+    def on_char(self, window, codepoint: int) -> None:
+        imgui.backends.glfw_char_callback(self._address, codepoint)
+        self._wake()
+
+    def on_mouse_button(self, window, button: int, action: int, mods: int) -> None:
+        imgui.backends.glfw_mouse_button_callback(self._address, button, action, mods)
+        self._wake()
+        if action == glfw.RELEASE:
+            if self._drag is not None and self._drag["button"] == button:
+                self._drag = None
+            return
+        if imgui.get_io().want_capture_mouse or self._drag is not None:
+            return
+        x, y = self._to_framebuffer(*glfw.get_cursor_pos(window))
+        panning = button in (glfw.MOUSE_BUTTON_RIGHT, glfw.MOUSE_BUTTON_MIDDLE) or (
+            button == glfw.MOUSE_BUTTON_LEFT and mods & glfw.MOD_SHIFT)
+        if button == glfw.MOUSE_BUTTON_LEFT and not panning:
+            t0, x0, y0 = self._last_click
+            now = time.monotonic()
+            if now - t0 <= DOUBLE_CLICK_S and math.hypot(x - x0, y - y0) <= DOUBLE_CLICK_PX:
+                self._last_click = (-math.inf, 0.0, 0.0)
+                self._double_click(x, y)
+                return
+            self._last_click = (now, x, y)
+        if button in (glfw.MOUSE_BUTTON_LEFT, glfw.MOUSE_BUTTON_RIGHT, glfw.MOUSE_BUTTON_MIDDLE):
+            self._drag = {"button": button, "pan": bool(panning), "x": x, "y": y}
+
+    def _double_click(self, x: float, y: float) -> None:
+        p = self.pick(x, y)
+        if p is None:
+            self._say("double-click: no surface under the cursor; the orbit target is unchanged")
+            return
+        self.target = p
+        self._say(f"orbit target ({p[0]:.4g}, {p[1]:.4g}, {p[2]:.4g})")
+
+    def on_cursor_pos(self, window, x: float, y: float) -> None:
+        imgui.backends.glfw_cursor_pos_callback(self._address, x, y)
+        self._wake()
+        fx, fy = self._to_framebuffer(x, y)
+        self._cursor = (fx, fy)
+        d = self._drag
+        if d is None:
+            return
+        dx, dy = fx - d["x"], fy - d["y"]
+        d["x"], d["y"] = fx, fy
+        if dx == 0 and dy == 0:
+            return
+        W, H = self.fb_size
+        if d["pan"]:
+            cam, target = orbit.pan(self.camera, self.target, dx, dy, W, H)
+            self.set_camera(cam, target)
+        else:
+            self.set_camera(orbit.drag_orbit(self.camera, self.target, dx, dy, H, self.world_up))
+
+    def on_scroll(self, window, xoffset: float, yoffset: float) -> None:
+        imgui.backends.glfw_scroll_callback(self._address, xoffset, yoffset)
+        self._wake()
+        if imgui.get_io().want_capture_mouse or yoffset == 0:
+            return
+        self.set_camera(orbit.dolly(self.camera, self.target, yoffset, self.min_distance))
+
+    def on_framebuffer_size(self, window, width: int, height: int) -> None:
+        self._wake()
+        if width > 0 and height > 0:  # 0×0 while minimised: keep the last size
+            self._pending_size = (int(width), int(height))
+
+    def on_drop(self, window, paths: list[str]) -> None:
+        self._wake()
+        self._pending_drop = list(paths)
+
+    def on_focus(self, window, focused: int) -> None:
+        imgui.backends.glfw_window_focus_callback(self._address, int(focused))
+        self._wake()
+
+    def on_cursor_enter(self, window, entered: int) -> None:
+        imgui.backends.glfw_cursor_enter_callback(self._address, int(entered))
+        self._wake()
+
+    def on_refresh(self, window) -> None:
+        self._wake()
+
+    # ------------------------------------------------------------------------ loop
+    def _framebuffer_size(self) -> tuple[int, int]:
+        w, h = glfw.get_framebuffer_size(self.window)
+        return max(int(w), 1), max(int(h), 1)
+
+    def _apply_pending(self) -> None:
+        """Turn the input gathered since the last frame into at most one restart."""
+        if self._pending_drop:
+            paths, self._pending_drop = self._pending_drop, None
+            if self.open_file(paths[0]) and len(paths) > 1:
+                self._say(self.message + f"\n({len(paths) - 1} more dropped files ignored)")
+        if self._pending_size is not None:
+            size, self._pending_size = self._pending_size, None
+            if size != self.fb_size:
+                self.fb_size = size
+                self.display.resize(*size)  # black until the new size's tiles arrive
+                self._restart["width"], self._restart["height"] = size
+        if self._restart:
+            changes, self._restart = self._restart, {}
+            self.renderer.restart(**changes)
+            if "camera" in changes:
+                self.rendered_camera = changes["camera"]
+            self.rendered_options = dict(self.options)
+
+    def frame(self) -> bool:
+        """One frame: apply input, upload dirty rectangles, save a screenshot that is
+        due, draw. Returns True while there is work left for later frames (the image
+        is refining or a screenshot is waiting for it)."""
+        self._apply_pending()
+        done = self.renderer.done  # read before poll(): then poll() has every last rectangle
+        rects = self.renderer.poll()
+        if rects:
+            image = self.renderer.image
+            if image.shape[:2] == (self.fb_size[1], self.fb_size[0]):
+                self.display.upload(image, rects)
+        if self._screenshot_wanted and done:
+            self._save_screenshot()
+        self._draw()
+        return not done or bool(rects) or self._screenshot_wanted
+
+    def _draw(self) -> None:
+        imgui.backends.opengl3_new_frame()
+        imgui.backends.glfw_new_frame()
+        imgui.new_frame()
+        actions = panel.draw(self._panel_info())
+        imgui.render()
+        W, H = self.fb_size
+        self.ctx.screen.use()
+        self.ctx.viewport = (0, 0, W, H)
+        self.ctx.clear(0.0, 0.0, 0.0)
+        self.display.draw((0, 0, W, H))
+        imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+        glfw.swap_buffers(self.window)
+        self._apply_actions(actions)
+
+    def _apply_actions(self, act: panel.PanelActions) -> None:
+        if act.options:
+            self.set_options(**act.options)
+        if act.half_angle_deg is not None:
+            self.set_camera(orbit.with_half_angle(self.camera, act.half_angle_deg))
+        if act.fit:
+            self.fit()
+        if act.reset:
+            self.reset()
+        if act.screenshot:
+            self.request_screenshot()
+        if act.options or act.half_angle_deg is not None or act.fit or act.reset or act.screenshot:
+            self._wake()
+
+    def _panel_info(self) -> panel.PanelInfo:
+        return panel.PanelInfo(
+            options=self.options, half_angle_deg=math.degrees(self.camera.half_angle),
+            file=self.scene_path, triangles=self.scene.triangle_count, shapes=len(self.scene.shapes),
+            stats=render_stats(self.renderer), size=self.fb_size, message=self.message,
+            message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted)
+
+    def _save_screenshot(self) -> None:
+        self._screenshot_wanted = False
+        rgb = np.array(self.renderer.image, copy=True)
+        text = core_cli.camera_text(self.rendered_camera, self.scene_path, str(self.rendered_options["mode"]))
+        try:
+            if self.screenshot_path is not None:
+                core_cli.save_image(rgb, self.screenshot_path, text)  # named explicitly: replaced
+                path = self.screenshot_path
+            else:
+                path = save_new_png(rgb, self.screenshot_dir, text, self._screenshot_time)
+        except OSError as exc:
+            self._say(f"screenshot not saved: {exc}", error=True)
+            if self.screenshot_path is not None:
+                print(f"raycast view: error: {self.screenshot_path}: cannot write: {exc.strerror or exc}",
+                      file=sys.stderr)
+                self.exit_code = 2
+                glfw.set_window_should_close(self.window, True)
+            return
+        self.last_screenshot = path
+        self._say(f"saved {path}")
+        if self.screenshot_path is not None:
+            glfw.set_window_should_close(self.window, True)
+
+    def run(self) -> int:
+        """The event loop until the window closes; returns the exit status."""
+        while not glfw.window_should_close(self.window):
+            busy = self.frame()
+            if busy:
+                glfw.wait_events_timeout(REFINE_POLL_S)
+            elif self._settle > 0:
+                self._settle -= 1
+                glfw.poll_events()
+            else:
+                glfw.wait_events()  # finished and still: sleep until the next event
+        return self.exit_code
+
+    def close(self) -> None:
+        """Stop the renderer's workers and free the window, GL and imgui (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.renderer is not None:
+            self.renderer.close()
+        imgui.backends.opengl3_shutdown()
+        imgui.backends.glfw_shutdown()
+        imgui.destroy_context()
+        self.display.release()
+        self.ctx.release()
+        self._terminate_glfw()
+
+    def _terminate_glfw(self) -> None:
+        glfw.destroy_window(self.window)
+        glfw.terminate()
+
+
+def render_stats(renderer) -> panel.RenderStats:
+    """The panel's view of ``ProgressiveRenderer.stats`` (a ``ProgressStats``)."""
+    s = renderer.stats
+    what = f"{s.step}×{s.step} blocks" if s.step else "anti-aliasing"
+    return panel.RenderStats(
+        pass_label=f"{s.pass_index + 1} of {s.passes} ({what})", fraction=float(s.fraction),
+        rays=int(s.rays), rays_per_second=float(s.rays_per_second),
+        first_frame_s=s.first_frame_seconds, finished_s=s.finished_seconds)
+
+
+# ---------------------------------------------------------------------- command line
+def build_parser() -> argparse.ArgumentParser:
+    p = core_cli._Parser(prog="raycast view", description="Open the progressive ray-casting viewer.")
+    p.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
+    p.add_argument("--width", type=core_cli.positive_int, default=DEFAULT_SIZE[0],
+                   help=f"window width in screen coordinates (default {DEFAULT_SIZE[0]})")
+    p.add_argument("--height", type=core_cli.positive_int, default=DEFAULT_SIZE[1],
+                   help=f"window height in screen coordinates (default {DEFAULT_SIZE[1]})")
+    p.add_argument("--mode", choices=MODES, default="shaded")
+    core_cli.add_camera_options(p)
+    p.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
+    p.add_argument("--no-shadows", action="store_true", help="no shadow rays")
+    p.add_argument("--aa", action="store_true", help="anti-aliasing passes after the exact image")
+    p.add_argument("--screenshot", metavar="PATH.png",
+                   help="save the finished image to PATH (replacing it) and exit")
+    p.add_argument("--screenshot-dir", metavar="DIR", default=".",
+                   help="folder for F12 screenshots (default: the current folder)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(core_cli._join_vector_options(argv))
+    try:
+        if args.screenshot is not None:
+            if not args.screenshot.lower().endswith(".png"):
+                raise core_cli.CliError(f"{args.screenshot}: --screenshot must name a .png file")
+            folder = os.path.dirname(os.path.abspath(args.screenshot))
+            if not os.path.isdir(folder):
+                raise core_cli.CliError(f"{args.screenshot}: folder {folder} does not exist")
+        if not os.path.isdir(args.screenshot_dir):
+            raise core_cli.CliError(f"--screenshot-dir {args.screenshot_dir}: no such folder")
+        path = args.input or core_cli.default_scene_path()
+        scene = core_cli.load(path)
+        camera = core_cli.camera_from_args(scene, args, args.width, args.height)
+    except core_cli.CliError as exc:
+        print(f"raycast: error: {exc}", file=sys.stderr)
+        return 2
+    options = {"mode": args.mode, "shadows": not args.no_shadows, "smooth": not args.flat_normals,
+               "aa": args.aa}
+    try:
+        viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
+                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot)
+    except NoWindow as exc:
+        print(f"raycast view: {exc}; without a screen use `raycast render` or run under Xvfb "
+              f"(xvfb-run raycast view)", file=sys.stderr)
+        return 2
+    try:
+        return viewer.run()
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        viewer.close()
