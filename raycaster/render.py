@@ -87,6 +87,7 @@ class View:
         self.rects = self._shape_rects()
         self.lights = self._resolve_lights()
         self.background_rgb = to_u8(srgb_encode(scene.background) if mode == "shaded" else scene.background)
+        self._fast = _fast_view(self)
 
     # ------------------------------------------------------------- set-up
     def _shape_rects(self) -> np.ndarray:
@@ -166,8 +167,10 @@ class View:
     def trace(self, x: np.ndarray, y: np.ndarray, bbox=None) -> Samples:
         """Trace samples at image positions (x, y) in pixel units (pixel centres at
         i + 0.5, j + 0.5). ``bbox`` (x0, x1, y0, y1) may be given when known."""
-        x = np.asarray(x, dtype=np.float64).reshape(-1)
-        y = np.asarray(y, dtype=np.float64).reshape(-1)
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
+        if self._fast is not None:
+            return self._fast.trace(x, y)
         n = len(x)
         scene = self.scene
         d = self.camera.directions(self.width, self.height, x, y)
@@ -212,6 +215,15 @@ class View:
     def miss_rgb(self) -> np.ndarray:
         """The colour of a pixel that no ray hits in this mode."""
         return np.zeros(3, np.uint8) if self.mode == "depth" else self.background_rgb
+
+
+def _fast_view(view: View):
+    """The fused kernels of raycaster.fastpath for a scene of meshes only, else None."""
+    if view.scene.shapes or not view.scene.meshes:
+        return None
+    from . import fastpath
+
+    return fastpath.FastView(view) if fastpath.applies(view) else None
 
 
 class _WithAccel:
@@ -302,7 +314,9 @@ def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "s
             value[y0:y0 + h, x0:x0 + w] = s.value.reshape(h, w, 3)
 
     work = tiles(W, H)
-    if len(work) == 1:
+    if view._fast is not None:  # meshes only: bands of rows written in place
+        view._fast.render_into(pool(), t, ids, normals, value, None if mode == "depth" else rgb)
+    elif len(work) == 1:
         run(work[0])
     else:
         list(pool().map(run, work))
