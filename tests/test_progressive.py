@@ -1,0 +1,354 @@
+"""ProgressiveRenderer: the finished image is the one-shot render bit for bit, every
+pixel is traced once, empty tiles cast no ray, restarts never leak an older
+generation, idle workers use no CPU, anti-aliasing approaches a supersampled image."""
+import math
+import os
+import random
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import raycaster
+from raycaster import Camera, Material, Mesh, ProgressiveRenderer, Scene, render
+from raycaster.progressive import MARGIN, TILE
+from raycaster.render import View, worker_count
+from raycaster.shading import srgb_encode, to_u8
+from raycaster.shapes import Plane, Sphere
+
+from conftest import ASSETS
+
+SHOWCASE = os.path.join(ASSETS, "showcase.scn")
+
+
+def cube(lo, hi, material=-1) -> Mesh:
+    """An axis-aligned box as 12 outward-wound triangles."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[(hi if (c >> k) & 1 else lo)[k] for k in range(3)] for c in range(8)])
+    f = [[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4],
+         [2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]]
+    return Mesh(v, f, material=material, name="cube")
+
+
+@pytest.fixture(scope="module")
+def showcase():
+    return raycaster.load_scene(SHOWCASE)
+
+
+@pytest.fixture(scope="module")
+def island():
+    """Meshes and analytic shapes with no plane: a bounded scene, off the image centre."""
+    mats = [Material(kd=(0.9, 0.2, 0.1)), Material(kd=(0.1, 0.6, 0.9), ks=(0.5, 0.5, 0.5), n=30)]
+    prims = [cube((-1.0, -0.5, -0.5), (0.0, 0.5, 0.5), 0), Sphere((0.6, 0.2, 0.3), 0.45, 1)]
+    return Scene(prims, mats, background=(0.2, 0.25, 0.3), ambient=(0.1, 0.1, 0.1))
+
+
+def cameras(scene: Scene):
+    """Three views: the scene's own (or a fitted one), an oblique one with a narrower
+    field, and one with the eye inside the scene's bounds."""
+    c = scene.camera or scene.default_camera(4, 3)
+    side = Camera(scene.centre + scene.radius * np.array([2.5, 1.2, 1.5]),
+                  -np.array([2.5, 1.2, 1.5]), (0, 1, 0), 0.3)
+    inside = Camera(scene.centre + np.array([0.05, 0.1, 0.2]) * scene.radius, (0.3, -0.2, -1.0),
+                    (0, 1, 0), 0.7)
+    return [c, side, inside]
+
+
+def assert_same(pr: ProgressiveRenderer, ref) -> None:
+    np.testing.assert_array_equal(pr.image, ref.rgb)
+    np.testing.assert_array_equal(pr.t, ref.t)
+    np.testing.assert_array_equal(pr.ids, ref.ids)
+    np.testing.assert_array_equal(pr.normals, ref.normals)
+
+
+class TraceRecorder:
+    """Wraps View.trace to record every image position traced."""
+
+    def __init__(self, monkeypatch, delay=None):
+        self.calls = []
+        self.delay = delay
+        orig = View.trace
+
+        def trace(view, x, y, bbox=None):
+            self.calls.append((np.array(x, float).ravel(), np.array(y, float).ravel()))
+            if self.delay is not None:
+                time.sleep(self.delay())
+            return orig(view, x, y, bbox)
+
+        monkeypatch.setattr(View, "trace", trace)
+
+    def positions(self):
+        if not self.calls:
+            return np.zeros(0), np.zeros(0)
+        return np.concatenate([c[0] for c in self.calls]), np.concatenate([c[1] for c in self.calls])
+
+
+# ---------------------------------------------------------------- bit-identity
+@pytest.mark.parametrize("mode", raycaster.MODES)
+@pytest.mark.parametrize("size", [(1, 1), (37, 23), (130, 67)])
+def test_finished_image_is_the_one_shot_render(showcase, island, mode, size):
+    W, H = size
+    for scene in (showcase, island):
+        cams = cameras(scene)
+        refs = [render(scene, c, W, H, mode) for c in cams]
+        with ProgressiveRenderer(scene, cams[0], W, H, mode) as pr:
+            for k, c in enumerate(cams):
+                if k:
+                    pr.restart(camera=c)
+                assert pr.wait(60)
+                assert_same(pr, refs[k])
+
+
+def test_restart_changes_size_mode_and_options(showcase):
+    cam = showcase.camera
+    with ProgressiveRenderer(showcase, cam, 40, 30) as pr:
+        pr.wait(60)
+        for (W, H), opts in [((65, 33), dict(mode="depth")), ((65, 33), dict(mode="shaded", shadows=False)),
+                             ((17, 70), dict(mode="normals", smooth=False))]:
+            pr.restart(width=W, height=H, **opts)
+            assert pr.wait(60)
+            assert pr.image.shape == (H, W, 3)
+            kw = dict(shadows=opts.get("shadows", False), smooth=opts.get("smooth", True))
+            assert_same(pr, render(showcase, cam, W, H, opts["mode"], **kw))
+
+
+def test_bad_options_are_refused_and_change_nothing(showcase):
+    with ProgressiveRenderer(showcase, showcase.camera, 24, 16) as pr:
+        pr.wait(60)
+        before = pr.image.copy()
+        with pytest.raises(TypeError, match="colour"):
+            pr.restart(colour=1)
+        with pytest.raises(ValueError, match="display mode"):
+            pr.restart(mode="wireframe")
+        with pytest.raises(ValueError, match="image size"):
+            pr.restart(width=0)
+        assert pr.done and pr.mode == "shaded" and (pr.width, pr.height) == (24, 16)
+        np.testing.assert_array_equal(pr.image, before)
+
+
+def test_coarse_pass_shows_the_block_corner_samples(showcase, monkeypatch):
+    """After the first pass (one task at this size) every pixel shows the exact sample
+    of the top-left corner of its 8×8 block."""
+    W, H = 130, 67
+    ref = render(showcase, showcase.camera, W, H)
+    gate = threading.Event()
+    orig = View.trace
+    first = []
+
+    def trace(view, x, y, bbox=None):
+        if first:
+            gate.wait(30)
+        first.append(len(x))
+        return orig(view, x, y, bbox)
+
+    monkeypatch.setattr(View, "trace", trace)
+    pr = ProgressiveRenderer(showcase, showcase.camera, W, H)
+    try:
+        for _ in range(3000):
+            if pr.stats.first_frame_seconds is not None:
+                break
+            time.sleep(0.005)
+        assert pr.stats.first_frame_seconds is not None
+        assert first[0] == math.ceil(W / 8) * math.ceil(H / 8)
+        j, i = np.mgrid[0:H, 0:W]
+        np.testing.assert_array_equal(pr.image, ref.rgb[8 * (j // 8), 8 * (i // 8)])
+        assert not pr.done
+    finally:
+        gate.set()
+        pr.wait(60)
+        pr.close()
+    np.testing.assert_array_equal(pr.image, ref.rgb)
+
+
+# ------------------------------------------------------------------ ray counts
+def test_every_pixel_is_traced_exactly_once(showcase, monkeypatch):
+    W, H = 203, 131  # odd, not a multiple of any tile or block
+    rec = TraceRecorder(monkeypatch)
+    with ProgressiveRenderer(showcase, showcase.camera, W, H, "normals") as pr:
+        assert pr.wait(60)
+        x, y = rec.positions()
+        assert pr.stats.rays == W * H
+    assert len(x) == W * H
+    # every position is a pixel centre, and every pixel centre appears once
+    assert np.all(x % 1 == 0.5) and np.all(y % 1 == 0.5)
+    flat = (y - 0.5).astype(int) * W + (x - 0.5).astype(int)
+    np.testing.assert_array_equal(np.sort(flat), np.arange(W * H))
+
+
+def test_empty_tiles_cast_no_ray(island, monkeypatch):
+    W, H = 320, 200
+    cam = Camera(island.centre + np.array([2.5, 1.0, 5.0]), (-0.1, -0.1, -1.0), (0, 1, 0), 0.5)
+    ref = render(island, cam, W, H, "flat")
+    rec = TraceRecorder(monkeypatch)
+    with ProgressiveRenderer(island, cam, W, H, "flat") as pr:
+        assert pr.wait(60)
+        np.testing.assert_array_equal(pr.image, ref.rgb)
+    x, y = rec.positions()
+    # The tiles the projection of the scene's bounding box touches, by Camera.project.
+    lo, hi = island.bounds()
+    corners = np.array([[(hi if (c >> k) & 1 else lo)[k] for k in range(3)] for c in range(8)])
+    px, py, pz = cam.project(corners, W, H)
+    assert np.all(pz > 0)
+    x0, x1, y0, y1 = px.min() - MARGIN, px.max() + MARGIN, py.min() - MARGIN, py.max() + MARGIN
+    tiles = {(tx, ty) for ty in range(math.ceil(H / TILE)) for tx in range(math.ceil(W / TILE))
+             if tx * TILE <= x1 and (tx + 1) * TILE >= x0 and ty * TILE <= y1 and (ty + 1) * TILE >= y0}
+    all_tiles = math.ceil(H / TILE) * math.ceil(W / TILE)
+    assert 0 < len(tiles) <= all_tiles // 2  # the test means something
+    touched = set(zip((x // TILE).astype(int).tolist(), (y // TILE).astype(int).tolist()))
+    assert touched == tiles
+    expected = sum(min(TILE, W - tx * TILE) * min(TILE, H - ty * TILE) for tx, ty in tiles)
+    assert len(x) == expected
+    # and every hit pixel lies in a traced tile
+    hy, hx = np.nonzero(ref.ids >= 0)
+    assert set(zip((hx // TILE).tolist(), (hy // TILE).tolist())) <= touched
+
+
+def test_nothing_in_view_casts_no_ray(island, monkeypatch):
+    cam = Camera(island.centre + np.array([0.0, 0.0, 5.0]), (0, 0, 1), (0, 1, 0), 0.5)  # looking away
+    rec = TraceRecorder(monkeypatch)
+    with ProgressiveRenderer(island, cam, 100, 70, "shaded") as pr:
+        assert pr.wait(60)
+        assert pr.stats.rays == 0
+        expected = to_u8(srgb_encode(island.background))
+        assert np.all(pr.image == expected)
+        assert np.all(np.isinf(pr.t)) and np.all(pr.ids == -1)
+    assert rec.calls == []
+
+
+# ------------------------------------------------------------------ generations
+def two_sphere_scene():
+    """A green sphere (flat: (0, 255, 0)) and, far behind the eye of camera B, a red one."""
+    mats = [Material(kd=(0.0, 1.0, 0.0)), Material(kd=(1.0, 0.0, 0.0))]
+    return Scene([Sphere((0, 0, 0), 10.0, 0), Sphere((0, 0, 40), 3.0, 1)], mats)
+
+
+def test_restart_mid_pass_never_leaks_an_old_generation(monkeypatch):
+    """Generation A (normals mode) never produces pure green; generation B (flat, the
+    eye facing the green sphere from close by) is pure green in every pixel of every
+    pass. After restart(B): every rectangle poll() reports is green, and a pixel that
+    changed since the restart is green."""
+    scene = two_sphere_scene()
+    W, H = 96, 64
+    cam_a = Camera((0, 0, 60), (0, 0, -1), (0, 1, 0), 0.3)
+    cam_b = Camera((0, 0, -13), (0, 0, 1), (0, 1, 0), 0.3)
+    green = np.array([0, 255, 0], np.uint8)
+    assert np.all(render(scene, cam_b, W, H, "flat").rgb == green)
+    ref_a = render(scene, cam_a, W, H, "normals").rgb
+    assert not np.any(np.all(ref_a == green, axis=-1))
+    rng = random.Random(4)
+    TraceRecorder(monkeypatch, delay=lambda: rng.uniform(0.0, 0.002))
+    with ProgressiveRenderer(scene, cam_a, W, H, "normals") as pr:
+        for _ in range(40):
+            pr.restart(camera=cam_a, mode="normals")
+            time.sleep(rng.uniform(0.0, 0.012))
+            pr.restart(camera=cam_b, mode="flat")
+            snapshot = pr.image.copy()
+            covered = np.zeros((H, W), bool)
+            while True:
+                finished = pr.done
+                for x, y, w, h in pr.poll():
+                    assert 0 <= x and 0 <= y and x + w <= W and y + h <= H and w > 0 and h > 0
+                    covered[y:y + h, x:x + w] = True
+                img = pr.image.copy()
+                is_green = np.all(img == green, axis=-1)
+                assert np.all(is_green[covered])
+                assert np.all(is_green | (~covered & np.all(img == snapshot, axis=-1)))
+                if finished:
+                    break
+                time.sleep(rng.uniform(0.0, 0.003))
+            assert covered.all()
+            assert np.all(pr.image == green)
+        assert pr.stats.generation == 80
+
+
+# ---------------------------------------------------------------- threads, CPU
+def test_idle_workers_use_no_cpu(showcase):
+    with ProgressiveRenderer(showcase, showcase.camera, 64, 48) as pr:
+        assert pr.wait(60)
+        workers = [t for t in threading.enumerate() if t.name.startswith("progressive-")]
+        time.sleep(0.05)
+        c0 = time.process_time()
+        time.sleep(0.5)
+        used = time.process_time() - c0
+        assert workers and all(t.is_alive() for t in workers)
+    # idle measures ~1e-4 s here; a worker polling its queue every 0.5 ms costs ~0.02 s
+    assert used < 0.01, f"{used:.4f} s of CPU in 0.5 s of idling"
+
+
+def test_close_stops_the_workers_mid_render(showcase):
+    before = set(threading.enumerate())
+    pr = ProgressiveRenderer(showcase, showcase.camera, 320, 240)
+    mine = [t for t in threading.enumerate() if t not in before and t.name.startswith("progressive-")]
+    assert len(mine) == worker_count()
+    pr.close()
+    assert not any(t.is_alive() for t in mine)
+    pr.poll()
+    with pytest.raises(RuntimeError, match="closed"):
+        pr.restart()
+
+
+def test_poll_covers_the_image_and_stats_add_up(island):
+    W, H = 150, 97
+    cam = island.default_camera(W, H)
+    with ProgressiveRenderer(island, cam, W, H, "depth") as pr:
+        covered = np.zeros((H, W), bool)
+        while True:
+            finished = pr.done
+            st = pr.stats
+            assert 0.0 <= st.fraction <= 1.0 and st.pass_index < st.passes
+            for x, y, w, h in pr.poll():
+                covered[y:y + h, x:x + w] = True
+            if finished:
+                break
+            time.sleep(0.001)
+        assert covered.all()
+        st = pr.stats
+        ref = render(island, cam, W, H, "depth")
+        assert st.done and st.fraction == 1.0 and st.pass_index == st.passes - 1 == 3
+        assert st.rays == pr.stats.rays > 0 and st.rays_per_second > 0
+        assert 0 < st.first_frame_seconds <= st.finished_seconds
+        assert pr.poll() == []
+        assert_same(pr, ref)
+        pr.restart(camera=cam.replace(half_angle=0.4))
+        assert pr.stats.generation == 1
+        assert pr.wait(60)
+        assert_same(pr, render(island, cam.replace(half_angle=0.4), W, H, "depth"))
+
+
+# -------------------------------------------------------------- anti-aliasing
+@pytest.mark.parametrize("mode", ["shaded", "flat"])
+def test_aa_converges_towards_a_supersampled_image(mode):
+    """The reference averages an 8×8 grid of samples per pixel: the one-shot render at
+    8× the size (its pixel centres are those sub-pixel positions), clamped linear
+    colours averaged, then encoded as render() encodes."""
+    mats = [Material(kd=(0.9, 0.9, 0.9)), Material(kd=(0.1, 0.2, 0.9)), Material(kd=(0.9, 0.3, 0.1))]
+    scene = Scene([Plane((0, -1, 0), (0, 1, 0), 0), Sphere((0, 0, 0), 1.0, 1),
+                   cube((0.9, -1.0, -0.8), (1.7, -0.2, 0.0), 2)], mats, background=(0.0, 0.0, 0.0))
+    W, H, k = 48, 36, 8
+    cam = Camera((0.3, 1.5, 4.5), (-0.05, -0.35, -1.0), (0, 1, 0), 0.45)
+    exact = render(scene, cam, W, H, mode)
+    fine = render(scene, cam, W * k, H * k, mode)
+    mean = np.clip(fine.value.astype(np.float64), 0, 1).reshape(H, k, W, k, 3).mean(axis=(1, 3))
+    ref = to_u8(srgb_encode(mean) if mode == "shaded" else mean).astype(float)
+    with ProgressiveRenderer(scene, cam, W, H, mode, aa=True) as pr:
+        assert pr.wait(60)
+        aa = pr.image.astype(float)
+        assert pr.stats.passes == 8
+        np.testing.assert_array_equal(pr.ids, exact.ids)
+    one = exact.rgb.astype(float)
+    changed = np.any(aa != one, axis=-1)
+    # Only pixels with a 4-neighbour of another colour or primitive are touched.
+    diff = np.zeros((H, W), bool)
+    dx = np.any(one[:, 1:] != one[:, :-1], axis=-1) | (exact.ids[:, 1:] != exact.ids[:, :-1])
+    dy = np.any(one[1:] != one[:-1], axis=-1) | (exact.ids[1:] != exact.ids[:-1])
+    diff[:, 1:] |= dx
+    diff[:, :-1] |= dx
+    diff[1:] |= dy
+    diff[:-1] |= dy
+    assert changed.any() and not np.any(changed & ~diff)
+    err_one = np.abs(one - ref).mean()
+    err_aa = np.abs(aa - ref).mean()
+    assert err_aa < 0.5 * err_one, (err_aa, err_one)
+    # and at the silhouettes the worst pixel is much nearer the reference
+    assert np.abs(aa - ref)[changed].max() < np.abs(one - ref)[changed].max()
