@@ -224,6 +224,11 @@ class Accel:
             self.stats.tests += len(d)
             return sh.intersect(o, d)
         self.stats.tests += len(rows)
+        if len(rows) == 1:
+            # numpy's matmul of a single row (Transformed.intersect's `@`) may round
+            # differently from the same row among many (by an ulp): ask with two rows.
+            two = np.concatenate((rows, rows))
+            return sh.intersect(o[two] if per_ray else o, d[two])[:1]
         return sh.intersect(o[rows] if per_ray else o, d[rows])
 
     def _merge(self, best_t, best_k, rows, ks, tk) -> None:
@@ -299,10 +304,16 @@ class Accel:
             offs = np.arange(len(pr)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
             pk = self.leaf_items[np.repeat(a, cnt) + offs]
             if self.duplicates:
-                key = np.unique(pr * s + pk)
+                # each (ray, shape) pair once, in this round and over all rounds
+                # (sorting: numpy's hash-based unique is far slower on these keys)
+                key = np.sort(pr * s + pk)
+                key = key[np.concatenate(([True], key[1:] != key[:-1]))]
                 if len(seen):
-                    key = key[~np.isin(key, seen, assume_unique=True)]
-                seen = np.union1d(seen, key) if len(seen) else key
+                    at = np.minimum(np.searchsorted(seen, key), len(seen) - 1)
+                    key = key[seen[at] != key]
+                    seen = np.sort(np.concatenate((seen, key)))
+                else:
+                    seen = key
                 pr, pk = key // s, key % s
             if anyhit is not None:
                 keep = ~(self.convex[pk] & (self.ids[pk] == skip[rows[pr]]))
@@ -717,6 +728,7 @@ class Grid(Accel):
     duplicates = True
     DENSITY = 2.0
     MAX_RES = 128
+    MAX_REFS_PER_SHAPE = 8
 
     def _build(self):
         lo, hi = self.item_lo, self.item_hi
@@ -726,13 +738,20 @@ class Grid(Accel):
         n = len(lo)
         cell = (float(np.prod(ext)) / (self.DENSITY * n)) ** (1.0 / 3.0)
         res = np.clip(np.ceil(ext / cell), 1, self.MAX_RES).astype(np.int64)
+        while True:
+            h = ext / res
+            i0 = np.clip(np.floor((lo - glo) / h), 0, res - 1).astype(np.int64)
+            i1 = np.clip(np.floor((hi - glo) / h), 0, res - 1).astype(np.int64)
+            span = i1 - i0 + 1
+            cnt = span.prod(axis=1)
+            # shapes large against the cells (or all alike) would be copied into
+            # very many cells: coarser cells until the references stay a few per shape
+            if int(cnt.sum()) <= self.MAX_REFS_PER_SHAPE * n + int(res.prod()) or res.max() == 1:
+                break
+            res = np.maximum(1, res * 2 // 3)
         self.lo, self.hi = glo, glo + ext
         self.res = res
-        self.h = ext / res
-        i0 = np.clip(np.floor((lo - glo) / self.h), 0, res - 1).astype(np.int64)
-        i1 = np.clip(np.floor((hi - glo) / self.h), 0, res - 1).astype(np.int64)
-        span = i1 - i0 + 1
-        cnt = span.prod(axis=1)
+        self.h = h
         item = np.repeat(np.arange(n), cnt)
         off = np.arange(len(item)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         sp = span[item]

@@ -1,0 +1,330 @@
+"""Acceleration structures against brute force: identical ids and t (nearest hit) and
+identical blocked flags (any-hit) on random scenes, degenerate scenes and whole renders.
+
+The reference answers are computed here by testing every shape on every ray
+(``_brute_nearest`` / ``_brute_occluded``) or by the core's own loops
+(``accel="none"``), never by the structures themselves.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from raycaster import accel
+from raycaster.accel import build
+from raycaster.render import render
+from raycaster.scene import Light, Scene
+from raycaster.shapes import (Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed,
+                              Triangle)
+
+STRUCTURES = ("bvh", "grid", "octree", "bsp")
+
+
+# ------------------------------------------------------------------ references
+def _brute_nearest(shapes, ids, o, d):
+    """Every shape on every ray; the smallest t, at equal t the lowest id."""
+    n = len(d)
+    if not shapes:
+        return np.full(n, np.inf), np.full(n, -1)
+    T = np.array([s.intersect(o, d) for s in shapes])  # (S, N)
+    T = np.where(np.isnan(T), np.inf, T)
+    ids = np.asarray(ids)
+    best_t = T.min(axis=0)
+    at_min = (T == best_t[None, :]) & np.isfinite(best_t)[None, :]
+    cand = np.where(at_min, ids[:, None], np.iinfo(np.int64).max)
+    k = np.argmin(cand, axis=0)  # row of the lowest id among the nearest
+    k = np.where(np.isfinite(best_t), k, -1)
+    return best_t, k
+
+
+def _brute_occluded(shapes, ids, o, d, tmax, from_prim):
+    blocked = np.zeros(len(d), dtype=bool)
+    for s, pid in zip(shapes, ids):
+        t = s.intersect(o, d)
+        hit = t < tmax
+        if s.convex:
+            hit &= from_prim != pid
+        blocked |= hit
+    return blocked
+
+
+def _rays(rng, n, spread, origin_spread=None):
+    o = rng.uniform(-1, 1, (n, 3)) * (spread if origin_spread is None else origin_spread)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    return o, d
+
+
+def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
+    """Every structure gives the brute-force nearest hits and any-hit flags."""
+    ids = np.arange(len(shapes)) if ids is None else np.asarray(ids)
+    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
+    rng = np.random.default_rng(0) if rng is None else rng
+    finite = ref_t[np.isfinite(ref_t)]
+    scale = float(finite.max()) if len(finite) else 1.0
+    # tmax around the hits (some just short of them, some beyond), from_prim mixed
+    tmax = np.where(rng.random(len(d)) < 0.5, ref_t * rng.uniform(0.5, 1.5, len(d)),
+                    rng.uniform(0, 2 * scale, len(d)))
+    tmax = np.where(np.isfinite(tmax), tmax, np.inf)
+    from_prim = np.where(rng.random(len(d)) < 0.5, ids[np.maximum(ref_k, 0)], -1)
+    ref_b = _brute_occluded(shapes, ids, o, d, tmax, from_prim)
+    assert ref_b.any() and not ref_b.all()
+    for kind in kinds:
+        a = build(shapes, kind, ids)
+        t, k = a.nearest(o, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape index")
+        np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
+        b = a.occluded(o, d, tmax, from_prim)
+        np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: any-hit")
+    return ref_t, ref_k
+
+
+# ------------------------------------------------------------ random scenes
+@pytest.mark.parametrize("seed", range(4))
+def test_random_spheres_match_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    s = 150
+    shapes = [Sphere(rng.uniform(-10, 10, 3), rng.uniform(0.05, 2.0)) for _ in range(s)]
+    o, d = _rays(rng, 3000, 12.0)
+    ref_t, _ = _check(shapes, o, d, rng=rng)
+    assert np.isfinite(ref_t).mean() > 0.3
+
+
+def _mixed_shapes(rng, count):
+    out = []
+    for i in range(count):
+        c = rng.uniform(-8, 8, 3)
+        r = rng.uniform(0.2, 1.5)
+        kind = i % 8
+        if kind == 0:
+            out.append(Sphere(c, r))
+        elif kind == 1:
+            out.append(Box(c - r, c + rng.uniform(0.2, 1.5, 3)))
+        elif kind == 2:
+            out.append(Cylinder(c, r, rng.uniform(0.5, 3)))
+        elif kind == 3:
+            out.append(Cone(c, r, rng.uniform(0.5, 3)))
+        elif kind == 4:
+            out.append(Ellipsoid(c, rng.uniform(0.2, 2.0, 3)))
+        elif kind == 5:
+            out.append(Triangle(c, c + rng.normal(size=3), c + rng.normal(size=3)))
+        elif kind == 6:
+            out.append(Polygon([c, c + [r, 0, 0], c + [r, r, 0], c + [0, r, 0]]))
+        else:
+            q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            m = np.eye(4)
+            m[:3, :3] = q * rng.uniform(0.3, 1.5, 3)
+            m[:3, 3] = c
+            out.append(Transformed(Box(-np.ones(3), np.ones(3)), m))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_mixed_shapes_and_planes_with_shuffled_ids(seed):
+    rng = np.random.default_rng(100 + seed)
+    shapes = _mixed_shapes(rng, 120)
+    shapes.append(Plane((0, -9, 0), (0, 1, 0)))  # unbounded: tested on every ray
+    shapes.append(Plane((0, 0, -9), (0.2, 0.1, 1)))
+    ids = rng.permutation(len(shapes)) * 3 + 5  # ids need not follow the list order
+    o, d = _rays(rng, 3000, 10.0)
+    _check(shapes, o, d, ids=ids, rng=rng)
+
+
+def test_equal_t_goes_to_the_lower_id():
+    # The same sphere three times, with ids 7, 2, 9: every hit must report id 2's shape.
+    rng = np.random.default_rng(5)
+    c = np.array([0.5, 0.0, 0.0])
+    shapes = [Sphere(c, 2.0), Sphere(c, 2.0), Sphere(c, 2.0)]
+    shapes += [Sphere(rng.uniform(-6, 6, 3), 0.5) for _ in range(60)]
+    ids = np.array([7, 2, 9] + list(range(20, 80)))
+    o, d = _rays(rng, 2000, 6.0)
+    ref_t, ref_k = _check(shapes, o, d, ids=ids, rng=rng)
+    on_twins = np.isin(ref_k, [0, 1, 2])
+    assert on_twins.sum() > 50 and np.all(ref_k[on_twins] == 1)
+
+
+# ----------------------------------------------------------- degenerate cases
+def test_all_shapes_in_one_cell():
+    # 200 tiny spheres about one point, and a few far away to give the grid extent.
+    rng = np.random.default_rng(7)
+    shapes = [Sphere(rng.normal(scale=1e-3, size=3), 1e-3) for _ in range(200)]
+    shapes += [Sphere((10, 10, 10), 0.5), Sphere((-10, -10, -10), 0.5)]
+    o, _ = _rays(rng, 2000, 8.0)
+    aim = rng.normal(scale=1.5e-3, size=(2000, 3))
+    d = aim - o
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    ref_t, _ = _check(shapes, o, d, rng=rng)
+    assert np.isfinite(ref_t).mean() > 0.3
+
+
+def test_coincident_shapes_build_small_trees():
+    # Shapes all alike cannot be separated: trees must stop, not recurse forever.
+    shapes = [Sphere((0, 0, 0), 1.0) for _ in range(300)]
+    for kind in STRUCTURES:
+        a = build(shapes, kind)
+        assert len(a.leaf_items) <= 9 * len(shapes), kind
+    rng = np.random.default_rng(8)
+    o, d = _rays(rng, 500, 3.0)
+    _check(shapes, o, d, rng=rng)
+
+
+def test_one_huge_shape_among_small_ones():
+    rng = np.random.default_rng(9)
+    shapes = [Sphere(rng.uniform(-5, 5, 3), rng.uniform(0.1, 0.4)) for _ in range(300)]
+    shapes.insert(37, Sphere((0.3, -0.2, 0.1), 50.0))
+    shapes.append(Box((-40, -40, -40), (40, -30, 40)))
+    o, d = _rays(rng, 3000, 6.0)  # every origin inside the huge sphere
+    ref_t, ref_k = _check(shapes, o, d, rng=rng)
+    assert np.all(np.isfinite(ref_t)) and (ref_k == 37).any() and (ref_k != 37).any()
+
+
+def test_rays_starting_inside_shapes():
+    rng = np.random.default_rng(10)
+    centres = rng.uniform(-6, 6, (200, 3))
+    shapes = [Sphere(c, 0.8) for c in centres]
+    # each ray starts at (or very near) a sphere's centre
+    o = centres[rng.integers(0, 200, 4000)] + rng.normal(scale=0.1, size=(4000, 3))
+    _, d = _rays(rng, 4000, 1.0)
+    ref_t, _ = _check(shapes, o, d, rng=rng)
+    assert np.all(np.isfinite(ref_t))
+
+
+def test_rays_along_cell_boundaries():
+    # Spheres and boxes on a lattice whose planes are the grid's cell planes; rays run
+    # along those planes (axis-aligned directions, coordinates exactly on boundaries)
+    # and along the octree's and kd-tree's planes.
+    shapes = []
+    for x in range(-4, 5):
+        for y in range(-4, 5):
+            for z in (-2, 0, 2):
+                if (x + y + z) % 2:
+                    shapes.append(Sphere((x, y, z), 0.5))
+                else:
+                    shapes.append(Box((x - 0.5, y - 0.5, z - 0.5), (x + 0.5, y + 0.5, z + 0.5)))
+    planes = set(np.arange(-4.5, 5.0, 0.5).tolist())
+    for kind in ("grid", "octree", "bsp"):
+        a = build(shapes, kind)
+        if kind == "grid":
+            for axis in range(3):
+                planes.update((a.lo[axis] + np.arange(a.res[axis] + 1) * a.h[axis]).tolist())
+        else:
+            planes.update(np.unique(np.concatenate([a.node_lo, a.node_hi])).tolist())
+    p = np.array(sorted(planes))
+    rng = np.random.default_rng(11)
+    n = 6000
+    axis = rng.integers(0, 3, n)
+    d = np.zeros((n, 3))
+    d[np.arange(n), axis] = rng.choice([-1.0, 1.0], n)
+    o = rng.choice(p, size=(n, 3))
+    o[np.arange(n), axis] = rng.uniform(-7, 7, n)
+    # and some diagonal rays through lattice corners
+    m = 2000
+    od = rng.choice(p, size=(m, 3))
+    dd = rng.choice([-1.0, 0.0, 1.0], size=(m, 3))
+    dd[np.all(dd == 0, axis=1), 0] = 1.0
+    dd /= np.linalg.norm(dd, axis=1)[:, None]
+    o = np.concatenate([o, od])
+    d = np.concatenate([d, dd])
+    ref_t, _ = _check(shapes, o, d, rng=rng)
+    assert np.isfinite(ref_t).mean() > 0.3
+
+
+def test_empty_and_unbounded_only():
+    rng = np.random.default_rng(12)
+    o, d = _rays(rng, 200, 3.0)
+    for kind in STRUCTURES:
+        t, k = build([], kind).nearest(o, d)
+        assert np.all(np.isinf(t)) and np.all(k == -1)
+    shapes = [Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))]
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(2), o, d)
+    for kind in STRUCTURES:
+        t, k = build(shapes, kind).nearest(o, d)
+        np.testing.assert_array_equal(t, ref_t)
+        np.testing.assert_array_equal(k, ref_k)
+
+
+def test_one_origin_for_all_rays():
+    rng = np.random.default_rng(13)
+    shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(200)]
+    eye = np.array([0.0, 0.0, 12.0])
+    _, d = _rays(rng, 3000, 1.0)
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(200), eye, d)
+    for kind in STRUCTURES:
+        t, k = build(shapes, kind).nearest(eye, d)
+        np.testing.assert_array_equal(t, ref_t)
+        np.testing.assert_array_equal(k, ref_k)
+
+
+def test_structures_prune():
+    # Not a timing: the number of shape tests a structure makes is far below brute force.
+    rng = np.random.default_rng(14)
+    shapes = [Sphere(rng.uniform(-10, 10, 3), 0.3) for _ in range(1000)]
+    o, d = _rays(rng, 2000, 10.0)
+    for kind in STRUCTURES:
+        a = build(shapes, kind)
+        a.nearest(o, d)
+        assert a.stats.tests_per_ray < 50, (kind, a.stats)
+
+
+def test_choices_and_errors():
+    assert accel.CHOICES == ("auto", "none", "bvh", "grid", "octree", "bsp")
+    assert accel.resolve_kind("auto", 3) == "none"
+    assert accel.resolve_kind("auto", 5000) == accel.AUTO_KIND
+    with pytest.raises(ValueError, match="kdtree"):
+        build([Sphere((0, 0, 0), 1)], "kdtree")
+    with pytest.raises(ValueError, match="ids"):
+        build([Sphere((0, 0, 0), 1)], "bvh", ids=[1, 2])
+    with pytest.raises(ValueError, match="directions"):
+        build([Sphere((0, 0, 0), 1)], "bvh").nearest(np.zeros(3), np.zeros(3))
+
+
+# ------------------------------------------------------------------- scenes
+def _thousand_spheres() -> Scene:
+    rng = np.random.default_rng(2026)
+    prims = [Sphere(rng.uniform(-10, 10, 3), rng.uniform(0.2, 0.6), material=int(rng.integers(0, 2)))
+             for _ in range(1000)]
+    prims.append(Plane((0, -11, 0), (0, 1, 0)))
+    from raycaster.scene import Material
+
+    mats = [Material(kd=(0.8, 0.3, 0.2), ks=(0.3, 0.3, 0.3), n=20), Material(kd=(0.2, 0.5, 0.8))]
+    lights = [Light("point", (0.7, 0.7, 0.7), position=(4, 30, 12)),
+              Light("directional", (0.5, 0.5, 0.5), direction=(-1, -2, -0.5))]
+    return Scene(prims, mats, lights)
+
+
+def test_scene_queries_match_core_loops():
+    scene = _thousand_spheres()
+    rng = np.random.default_rng(15)
+    o, d = _rays(rng, 3000, 10.0)
+    ref = scene.intersect(o, d, accel="none")
+    tmax = rng.uniform(0, 30, 3000)
+    ref_b = scene.occluded(o, d, tmax, ref.prim, accel="none")
+    for kind in accel.CHOICES:
+        h = scene.intersect(o, d, accel=kind)
+        np.testing.assert_array_equal(h.prim, ref.prim)
+        np.testing.assert_array_equal(h.t, ref.t)
+        np.testing.assert_array_equal(scene.occluded(o, d, tmax, ref.prim, accel=kind), ref_b)
+
+
+def test_thousand_spheres_render_identically_with_every_choice():
+    scene = _thousand_spheres()
+    W, H = 320, 240
+    cam = scene.default_camera(W, H)
+    ref = render(scene, cam, W, H, "shaded", accel="none")
+    unshadowed = render(scene, cam, W, H, "shaded", shadows=False, accel="none")
+    # shadows are really cast, so the comparison below says something
+    assert np.mean(np.any(ref.rgb != unshadowed.rgb, axis=2)) > 0.05
+    ref_depth = render(scene, cam, W, H, "depth", accel="none")
+    ref_ids = render(scene, cam, W, H, "ids", accel="none")
+    for kind in accel.CHOICES[2:] + ("auto",):
+        r = render(scene, cam, W, H, "shaded", accel=kind)
+        np.testing.assert_array_equal(r.rgb, ref.rgb, err_msg=kind)
+        np.testing.assert_array_equal(r.value, ref.value, err_msg=kind)
+        np.testing.assert_array_equal(r.ids, ref.ids, err_msg=kind)
+        np.testing.assert_array_equal(r.t, ref.t, err_msg=kind)
+        rd = render(scene, cam, W, H, "depth", accel=kind)
+        np.testing.assert_array_equal(rd.rgb, ref_depth.rgb, err_msg=kind)
+        np.testing.assert_array_equal(rd.t, ref_depth.t, err_msg=kind)
+        ri = render(scene, cam, W, H, "ids", accel=kind)
+        np.testing.assert_array_equal(ri.ids, ref_ids.ids, err_msg=kind)
+        np.testing.assert_array_equal(ri.rgb, ref_ids.rgb, err_msg=kind)
