@@ -176,7 +176,7 @@ class Viewer:
 
         self._drag: dict | None = None
         self._last_click = (-math.inf, 0.0, 0.0)
-        self._cursor = (0.0, 0.0)
+        self._cursor = self._to_framebuffer(*glfw.get_cursor_pos(self.window))
         self._pending_size: tuple[int, int] | None = None
         self._pending_drop: list[str] | None = None
         self._restart: dict[str, object] = {}
@@ -230,8 +230,7 @@ class Viewer:
         self.set_camera(self.home, orbit.default_target(self.home, self.scene.centre, self.scene.radius))
 
     def step_half_angle(self, degrees: float) -> None:
-        now = round(math.degrees(self.camera.half_angle), 6)
-        self.set_camera(orbit.with_half_angle(self.camera, now + degrees))
+        self.set_camera(orbit.with_half_angle(self.camera, math.degrees(self.camera.half_angle) + degrees))
 
     def pick(self, x: float, y: float) -> np.ndarray | None:
         """The world point of the surface under framebuffer position (x, y) (pixel units
@@ -324,7 +323,7 @@ class Viewer:
             return
         if imgui.get_io().want_capture_mouse or self._drag is not None:
             return
-        x, y = self._to_framebuffer(*glfw.get_cursor_pos(window))
+        x, y = self._cursor  # from the cursor callback, in the order GLFW delivered the events
         panning = button in (glfw.MOUSE_BUTTON_RIGHT, glfw.MOUSE_BUTTON_MIDDLE) or (
             button == glfw.MOUSE_BUTTON_LEFT and mods & glfw.MOD_SHIFT)
         if button == glfw.MOUSE_BUTTON_LEFT and not panning:

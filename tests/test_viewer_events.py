@@ -1,0 +1,82 @@
+"""The viewer's event wiring, by calling the GLFW callbacks directly on GLFW's null
+platform (tests/gui/viewer_events.py, one viewer session in its own process), and
+the command line's answers where no window can be opened."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from gui.support import ROOT, run_scenario
+
+CHECKS = [
+    "startup", "left_drag_orbits", "drag_to_the_pole_stops_short", "right_drag_pans",
+    "shift_left_drag_pans", "wheel_dollies", "keys_change_the_half_angle", "number_keys_set_the_mode",
+    "f_fits_and_r_resets", "panel_captures_the_mouse", "double_click_sets_the_target",
+    "resize_restarts_at_the_new_size", "dropping_files", "f12_saves_numbered_screenshots",
+    "escape_closes_cleanly",
+]
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    proc = run_scenario("viewer_events.py", str(tmp_path_factory.mktemp("viewer_events")))
+    return {c["check"]: c for c in map(json.loads, proc.stdout.splitlines())}
+
+
+@pytest.mark.parametrize("name", CHECKS)
+def test_event_wiring(session, name):
+    assert name in session, f"check {name} did not run; ran {sorted(session)}"
+    assert session[name]["ok"], session[name]["detail"]
+
+
+def _no_display_env():
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["PYTHONPATH"] = ROOT
+    return env
+
+
+@pytest.mark.parametrize("argv", [["-m", "app"], ["-c", "import sys; from app.cli import main; sys.exit(main([]))"],
+                                  ["-c", "import sys; from app.cli import main; sys.exit(main(['view']))"]])
+def test_no_display_is_one_line_and_exit_2(argv):
+    # python -m app, raycast with no arguments and raycast view all reach the window
+    # and say in one line why it cannot open.
+    proc = subprocess.run([sys.executable, *argv], env=_no_display_env(), cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "DISPLAY" in lines[0] and "raycast render" in lines[0] and "Xvfb" in lines[0], lines[0]
+    assert "Traceback" not in proc.stderr
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path):
+    missing = tmp_path / "nope.scn"
+    proc = subprocess.run([sys.executable, "-m", "app", str(missing)], env=_no_display_env(), cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [f"raycast: error: {missing}: no such file"]
+    proc = subprocess.run([sys.executable, "-m", "app", "--screenshot", str(tmp_path / "x.jpg")],
+                          env=_no_display_env(), cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and ".png" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_screenshot_names_count_up_and_never_replace(tmp_path):
+    import time
+
+    import numpy as np
+    from PIL import Image
+
+    from app.viewer import save_new_png, screenshot_name
+
+    when = 1_700_000_000.0
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
+    rgb = np.zeros((2, 3, 3), np.uint8)
+    paths = [save_new_png(rgb + k, str(tmp_path), {"raycast:mode": "flat"}, when) for k in range(3)]
+    assert [os.path.basename(p) for p in paths] == [
+        f"raycast-{stamp}.png", f"raycast-{stamp}-2.png", f"raycast-{stamp}-3.png"]
+    for k, p in enumerate(paths):  # each file kept its own image
+        im = Image.open(p)
+        assert np.asarray(im)[0, 0, 0] == k and im.text["raycast:mode"] == "flat"
+    assert screenshot_name(str(tmp_path), when).endswith(f"raycast-{stamp}-4.png")
