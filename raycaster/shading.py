@@ -122,7 +122,11 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool) -> np.ndarra
             side[side == 0] = 1.0
             so = p[idx] + (off[idx] * side)[:, None] * ng[idx]
             tmax = np.full(len(idx), np.inf) if dist is None else dist[idx]
-            blocked = scene.occluded(so, np.ascontiguousarray(Li), tmax, prim[idx])
+            # A convex shape cannot shadow its outer side, but seen from inside (the
+            # light behind the outward normal) its far wall may hide the light: there
+            # the ray must test its own shape too (a planar one it never meets).
+            own = np.where(side > 0, prim[idx], -1)
+            blocked = scene.occluded(so, np.ascontiguousarray(Li), tmax, own)
             idx = idx[~blocked]
             if len(idx) == 0:
                 continue

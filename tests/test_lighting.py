@@ -341,3 +341,21 @@ def test_shadows_do_not_leak_far_from_the_origin(far):
             np.testing.assert_allclose(res.value[g & dark], np.broadcast_to(MAT.ka * AMB + MAT.e, ((g & dark).sum(), 3)),
                                        rtol=1e-6)
         assert np.all(res.value[g & clear][:, 0] > (MAT.ka * AMB + MAT.e)[0] + 0.3)
+
+
+@pytest.mark.parametrize("dome", ["sphere", "box"])
+def test_inside_a_closed_shape_an_outside_light_is_hidden(dome):
+    """A convex shape never shadows its own outer side, but seen from inside it does
+    hide a light outside: its far wall lies between the point and the light."""
+    shell = Sphere((0, 0, 0), 5.0, 0) if dome == "sphere" else Box((-5, -5, -5), (5, 5, 5), 0)
+    cam = Camera((0.0, 0.0, 0.0), (0, 0, -1), (0, 1, 0), 0.5)
+    outside = Light("point", (1, 1, 1), position=(0.5, 0.3, 20.0))
+    inside = Light("point", (1, 1, 1), position=(0.5, 0.3, 2.0))
+    dark = render(Scene([shell], [MAT], [outside], cam, ambient=AMB), cam, W, H)
+    assert np.all(dark.ids == 0)
+    np.testing.assert_allclose(dark.value.reshape(-1, 3), np.broadcast_to(MAT.e + MAT.ka * AMB, (W * H, 3)),
+                               rtol=1e-6)
+    # a light inside the shell lights its inner wall, without shadows from it
+    lit = render(Scene([shell], [MAT], [inside], cam, ambient=AMB), cam, W, H)
+    free = render(Scene([shell], [MAT], [inside], cam, ambient=AMB), cam, W, H, shadows=False)
+    assert np.array_equal(lit.value, free.value) and np.all(lit.value[..., 0] > 0.1)
