@@ -212,17 +212,20 @@ class Transformed(Shape):
         self.offset = M[:3, 3].copy()
         self.inv = np.linalg.inv(A)
         self.normal_matrix = self.inv.T
+        # contiguous copies: ``v @ M.T`` with a transposed view is ~10× slower in numpy
+        self._inv_t = np.ascontiguousarray(self.inv.T)
+        self._normal_t = np.ascontiguousarray(self.inv)
 
     def intersect(self, o, d):
-        oo = (o - self.offset) @ self.inv.T
-        dd = d @ self.inv.T
+        oo = (o - self.offset) @ self._inv_t
+        dd = d @ self._inv_t
         scale = np.sqrt(dot(dd, dd))
         t_obj = self.shape.intersect(oo, dd / scale[..., None])
         return t_obj / scale
 
     def normal(self, p):
-        po = (p - self.offset) @ self.inv.T
-        return normalize(self.shape.normal(po) @ self.normal_matrix.T)
+        po = (p - self.offset) @ self._inv_t
+        return normalize(self.shape.normal(po) @ self._normal_t)
 
     def bounds(self):
         lo, hi = self.shape.bounds()
