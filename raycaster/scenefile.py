@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +17,9 @@ from . import shapes as S
 from .camera import Camera
 from .meshes import Mesh, MeshError, load_mesh_file
 from .scene import Light, Material, Scene, headlight
+
+#: a C-style decimal number as strtod reads it (no inf, nan or Python's 1_000)
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".dae", ".3mf", ".xaml", ".3dxml")
 
@@ -38,6 +42,11 @@ def _tokens(text: str) -> list[_Token]:
                 break
             out.append(_Token(tok, lineno))
     return out
+
+
+def _c_number(text: str) -> float | None:
+    """The value of a C-style number token, or None if it is not one."""
+    return float(text) if _NUMBER.fullmatch(text) else None
 
 
 class _Reader:
@@ -72,13 +81,12 @@ class _Reader:
 
     def number(self, cmd: _Token, what: str = "a number") -> float:
         tok = self.next(cmd, what)
-        try:
-            v = float(tok.text)
-        except ValueError:
+        v = _c_number(tok.text)
+        if v is None:
             if hasattr(self, "cmd_" + tok.text):
                 raise self.error(tok, f"'{cmd.text}' (line {cmd.line}) has too few numbers: it expects "
-                                      f"{what}, and the next command begins") from None
-            raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number") from None
+                                      f"{what}, and the next command begins")
+            raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number")
         if not math.isfinite(v):
             raise self.error(tok, f"'{cmd.text}' expects a finite number")
         return v
@@ -88,10 +96,9 @@ class _Reader:
 
     def integer(self, cmd: _Token, what: str) -> tuple[int, _Token]:
         tok = self.next(cmd, what)
-        try:
-            v = float(tok.text)
-        except ValueError:
-            raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number") from None
+        v = _c_number(tok.text)
+        if v is None or not math.isfinite(v):
+            raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number")
         if v != int(v):
             raise self.error(tok, f"'{cmd.text}' expects {what}, an integer")
         return int(v), tok

@@ -166,6 +166,19 @@ def test_defaults_without_camera_lights_or_materials(tmp_path):
                      ("directional", (.5, .5, .5), tuple(unit([3, 2, 3])))]
 
 
+def test_a_mesh_file_on_its_own_has_the_default_material_a_headlight_and_ambient(tmp_path):
+    path = str(tmp_path / "part.stl")
+    trimesh.creation.box(extents=(1, 2, 3)).export(path)
+    s = load_scene(path)
+    assert s.prim_kind == ["mesh"] and s.camera is None
+    np.testing.assert_array_equal(s.ambient, [0.3, 0.3, 0.3])
+    (light,) = s.lights
+    assert light.kind == "directional" and light.follows_camera and not light.casts_shadows
+    np.testing.assert_array_equal(light.color, [1, 1, 1])
+    m = s.material_of(0)
+    np.testing.assert_array_equal(m.kd, [.5] * 3), np.testing.assert_array_equal(m.ka, [.2] * 3)
+
+
 def test_nothing_finite_gives_the_unit_box(tmp_path):
     s = load_text(tmp_path, "plane -1 0 0 0 0 1 0\nline -1 5 5 5 9 9 9\n")
     np.testing.assert_array_equal(s.bounds()[0], [-1, -1, -1])
@@ -248,7 +261,11 @@ ERRORS = [
     ("material 0 0 0 1 1 1 0 0 0 0 0 0 0 0 0 1 1 0\nsphere 1 0 0 0 1\n", 2, "1", "material index 1 does not exist"),
     ("sphere -2 0 0 0 1\n", 1, "-2", "material index -2 does not exist"),
     ("sphere 0.5 0 0 0 1\n", 1, "0.5", "integer"),
-    ("camera 0 0 5 0 0 -1 0 1 0 inf 1 2\n", 1, "inf", "finite"),
+    ("camera 0 0 5 0 0 -1 0 1 0 1e999 1 2\n", 1, "1e999", "finite"),
+    ("camera 0 0 5 0 0 -1 0 1 0 inf 1 2\n", 1, "inf", "non-number"),
+    ("sphere -1 0 0 0 1_0\n", 1, "1_0", "non-number"),
+    ("sphere nan 0 0 0 1\n", 1, "nan", "non-number"),
+    ("sphere 1e999 0 0 0 1\n", 1, "1e999", "non-number"),
     ("\nmesh -1 nowhere.off\n", 2, "nowhere.off", "cannot load mesh"),
     ("include missing.scn\n", 1, "missing.scn", "not found"),
     ("sphere -1 0 0 0 1\nend\n", 2, "end", "without a matching 'begin'"),
