@@ -4,13 +4,13 @@ shortly after.
 ``ProgressiveRenderer`` traces an image in passes, coarse to fine, on its own worker
 threads (one per core) and writes every finished task into one numpy framebuffer:
 
-* **Exact passes.** The first pass traces pixel (s·m, s·n) of every s×s block
-  (s = 8, more for very large images) and fills the block with it; each later pass
-  halves s and traces only the pixels of the finer lattice that no earlier pass
-  traced. A pixel not yet traced shows the sample at the top-left corner of its
-  block, the nearest traced sample on the lattice that covers it. After the 1×1 pass
-  every pixel has been traced exactly once, by ``View.trace`` (the function
-  ``raycaster.render`` uses), so the image is ``render(...).rgb`` bit for bit.
+* **Exact passes.** The first pass traces the pixels (s·m, s·n), one in every s×s
+  block (s = 8, more for very large images); each later pass halves s and traces
+  only the pixels of the finer lattice that no earlier pass traced. A pixel not yet
+  traced shows the nearest lattice sample of the tile that wrote it (a tile does not
+  wait for its neighbours' samples). After the 1×1 pass every pixel has been traced
+  exactly once, by ``View.trace`` (the function ``raycaster.render`` uses), so the
+  image is ``render(...).rgb`` bit for bit.
 * **Anti-aliasing passes** (``aa=True``, modes shaded, flat, normals) add four
   jittered samples per pass (one in each quarter of the pixel) to the pixels whose
   colour or primitive id differs from a 4-neighbour's, and show the mean of their
@@ -169,6 +169,12 @@ def _empty_tiles(view: View) -> np.ndarray:
     meet_x = (edges_x + TILE >= x0) & (edges_x <= x1)
     meet_y = (edges_y + TILE >= y0) & (edges_y <= y1)
     return ~(meet_y[:, None] & meet_x[None, :])
+
+
+def _nearest(n: int, step: int) -> np.ndarray:
+    """For each of n pixels along an axis that starts on the lattice, the index of the
+    nearest of its ceil(n/step) lattice points (a tie goes to the later one)."""
+    return np.minimum((np.arange(n) + step // 2) // step, (n - 1) // step)
 
 
 def _centre_order(rects, width: int, height: int):
@@ -474,10 +480,10 @@ class ProgressiveRenderer:
                     colours = s.rgb
                 if step == 1:
                     g.rgb[iy, ix] = colours
-                else:  # each lattice sample fills its step×step block
+                else:  # every pixel of the tile shows its nearest lattice sample
                     grid = g.rgb[y0:y0 + h:step, x0:x0 + w:step].copy()
                     grid[new] = colours
-                    g.rgb[y0:y0 + h, x0:x0 + w] = grid.repeat(step, 0).repeat(step, 1)[:h, :w]
+                    g.rgb[y0:y0 + h, x0:x0 + w] = grid[_nearest(h, step)[:, None], _nearest(w, step)]
                 self._dirty.append(task.rect)
             g.rays += n
             g.resolved += n
@@ -494,7 +500,7 @@ class ProgressiveRenderer:
             lo, hi = depth_range(lattice)
             grey = depth_grey(lattice, lo, hi)
             if step > 1:
-                grey = grey.repeat(step, 0).repeat(step, 1)[:g.view.height, :g.view.width]
+                grey = grey[_nearest(g.view.height, step)[:, None], _nearest(g.view.width, step)]
         else:
             grey = None
         with self._lock:

@@ -37,6 +37,12 @@ def showcase():
 
 
 @pytest.fixture(scope="module")
+def knot():
+    """A bare mesh (headlight): View.trace takes the fused mesh path here."""
+    return raycaster.load_scene(os.path.join(ASSETS, "torusknot.ply"))
+
+
+@pytest.fixture(scope="module")
 def island():
     """Meshes and analytic shapes with no plane: a bounded scene, off the image centre."""
     mats = [Material(kd=(0.9, 0.2, 0.1)), Material(kd=(0.1, 0.6, 0.9), ks=(0.5, 0.5, 0.5), n=30)]
@@ -87,9 +93,9 @@ class TraceRecorder:
 # ---------------------------------------------------------------- bit-identity
 @pytest.mark.parametrize("mode", raycaster.MODES)
 @pytest.mark.parametrize("size", [(1, 1), (37, 23), (130, 67)])
-def test_finished_image_is_the_one_shot_render(showcase, island, mode, size):
+def test_finished_image_is_the_one_shot_render(showcase, island, knot, mode, size):
     W, H = size
-    for scene in (showcase, island):
+    for scene in (showcase, island, knot):
         cams = cameras(scene)
         refs = [render(scene, c, W, H, mode) for c in cams]
         with ProgressiveRenderer(scene, cams[0], W, H, mode) as pr:
@@ -102,15 +108,17 @@ def test_finished_image_is_the_one_shot_render(showcase, island, mode, size):
 
 def test_restart_changes_size_mode_and_options(showcase):
     cam = showcase.camera
+    settings = dict(mode="shaded", shadows=True, smooth=True)
     with ProgressiveRenderer(showcase, cam, 40, 30) as pr:
         pr.wait(60)
         for (W, H), opts in [((65, 33), dict(mode="depth")), ((65, 33), dict(mode="shaded", shadows=False)),
-                             ((17, 70), dict(mode="normals", smooth=False))]:
+                             ((17, 70), dict(mode="normals", smooth=False)),
+                             ((31, 29), dict(mode="shaded", shadows=True, accel="none"))]:
             pr.restart(width=W, height=H, **opts)
             assert pr.wait(60)
             assert pr.image.shape == (H, W, 3)
-            kw = dict(shadows=opts.get("shadows", False), smooth=opts.get("smooth", True))
-            assert_same(pr, render(showcase, cam, W, H, opts["mode"], **kw))
+            settings.update(opts)  # what is not given again stays
+            assert_same(pr, render(showcase, cam, W, H, **settings))
 
 
 def test_bad_options_are_refused_and_change_nothing(showcase):
@@ -123,13 +131,15 @@ def test_bad_options_are_refused_and_change_nothing(showcase):
             pr.restart(mode="wireframe")
         with pytest.raises(ValueError, match="image size"):
             pr.restart(width=0)
+        with pytest.raises(ValueError, match="nonsense"):  # View's options pass through
+            pr.restart(accel="nonsense")
         assert pr.done and pr.mode == "shaded" and (pr.width, pr.height) == (24, 16)
         np.testing.assert_array_equal(pr.image, before)
 
 
 def test_coarse_pass_shows_the_block_corner_samples(showcase, monkeypatch):
-    """After the first pass (one task at this size) every pixel shows the exact sample
-    of the top-left corner of its 8×8 block."""
+    """After the first pass (one tile at this size) every pixel shows the exact sample
+    of the nearest pixel (8·m, 8·n) inside the image (ties go down and right)."""
     W, H = 130, 67
     ref = render(showcase, showcase.camera, W, H)
     gate = threading.Event()
@@ -151,8 +161,11 @@ def test_coarse_pass_shows_the_block_corner_samples(showcase, monkeypatch):
             time.sleep(0.005)
         assert pr.stats.first_frame_seconds is not None
         assert first[0] == math.ceil(W / 8) * math.ceil(H / 8)
-        j, i = np.mgrid[0:H, 0:W]
-        np.testing.assert_array_equal(pr.image, ref.rgb[8 * (j // 8), 8 * (i // 8)])
+        def nearest(n):
+            lattice = np.arange(0, n, 8)[::-1]  # reversed: argmin picks the later one at a tie
+            return lattice[np.argmin(np.abs(np.arange(n)[:, None] - lattice), axis=1)]
+
+        np.testing.assert_array_equal(pr.image, ref.rgb[nearest(H)[:, None], nearest(W)[None, :]])
         assert not pr.done
     finally:
         gate.set()
@@ -352,3 +365,16 @@ def test_aa_converges_towards_a_supersampled_image(mode):
     assert err_aa < 0.5 * err_one, (err_aa, err_one)
     # and at the silhouettes the worst pixel is much nearer the reference
     assert np.abs(aa - ref)[changed].max() < np.abs(one - ref)[changed].max()
+
+
+def test_a_failing_task_is_reported_by_wait_and_poll(island, monkeypatch):
+    def trace(view, x, y, bbox=None):
+        raise FloatingPointError("trace broke")
+
+    monkeypatch.setattr(View, "trace", trace)
+    with ProgressiveRenderer(island, island.default_camera(64, 48), 64, 48) as pr:
+        with pytest.raises(RuntimeError, match="trace broke"):
+            pr.wait(60)
+        with pytest.raises(RuntimeError, match="trace broke"):
+            pr.poll()
+        assert not pr.done
