@@ -190,6 +190,12 @@ class Triangle(Shape):
         return Triangle(self.v[0] + offset, self.v[1] + offset, self.v[2] + offset, self.material)
 
 
+def _apply(A: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """A·v for each row of v (..., 3): three scaled columns, single-threaded (a BLAS
+    matmul here is slower on (N, 3) arrays and spins threads inside the workers)."""
+    return v[..., 0, None] * A[:, 0] + v[..., 1, None] * A[:, 1] + v[..., 2, None] * A[:, 2]
+
+
 class Transformed(Shape):
     """A shape under an affine 4×4 transform (object -> world), intersected in object
     space: the ray by the inverse transform, the normal by the inverse transpose, and t
@@ -212,20 +218,17 @@ class Transformed(Shape):
         self.offset = M[:3, 3].copy()
         self.inv = np.linalg.inv(A)
         self.normal_matrix = self.inv.T
-        # contiguous copies: ``v @ M.T`` with a transposed view is ~10× slower in numpy
-        self._inv_t = np.ascontiguousarray(self.inv.T)
-        self._normal_t = np.ascontiguousarray(self.inv)
 
     def intersect(self, o, d):
-        oo = (o - self.offset) @ self._inv_t
-        dd = d @ self._inv_t
+        oo = _apply(self.inv, o - self.offset)
+        dd = _apply(self.inv, d)
         scale = np.sqrt(dot(dd, dd))
         t_obj = self.shape.intersect(oo, dd / scale[..., None])
         return t_obj / scale
 
     def normal(self, p):
-        po = (p - self.offset) @ self._inv_t
-        return normalize(self.shape.normal(po) @ self._normal_t)
+        po = _apply(self.inv, p - self.offset)
+        return normalize(_apply(self.normal_matrix, self.shape.normal(po)))
 
     def bounds(self):
         lo, hi = self.shape.bounds()
@@ -298,19 +301,22 @@ class Box(Shape):
         self.half = 0.5 * (self.hi - self.lo)
 
     def intersect(self, o, d):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = (self.lo - o) / d
-            t2 = (self.hi - o) / d
-        # A ray parallel to a slab is inside it for all t or for none.
-        par = d == 0
-        inside = (o >= self.lo) & (o <= self.hi)
-        tlo = np.where(par, np.where(inside, -INF, INF), np.minimum(t1, t2))
-        thi = np.where(par, np.where(inside, INF, -INF), np.maximum(t1, t2))
-        tnear = tlo.max(axis=-1)
-        tfar = thi.min(axis=-1)
-        hit = tnear <= tfar
+        tnear = tfar = None
+        for k in range(3):  # one slab at a time, on 1-D components (4× faster than (N, 3))
+            ok, dk = o[..., k], d[..., k]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1 = (self.lo[k] - ok) / dk
+                t2 = (self.hi[k] - ok) / dk
+            lo_k, hi_k = np.fmin(t1, t2), np.fmax(t1, t2)
+            par = dk == 0
+            if par.any():  # parallel to the slab: inside it for all t or for none
+                inside = (ok >= self.lo[k]) & (ok <= self.hi[k])
+                lo_k = np.where(par, np.where(inside, -INF, INF), lo_k)
+                hi_k = np.where(par, np.where(inside, INF, -INF), hi_k)
+            tnear = lo_k if tnear is None else np.maximum(tnear, lo_k)
+            tfar = hi_k if tfar is None else np.minimum(tfar, hi_k)
         t = np.where(tnear > 0, tnear, tfar)
-        return _finite_or_inf(t, hit)
+        return _finite_or_inf(t, tnear <= tfar)
 
     def normal(self, p):
         q = (p - self.centre) / self.half
