@@ -397,7 +397,8 @@ class Cone(Shape):
     """A cone: axis along y, base disc of radius r at cy − h/2 (capped), apex at cy + h/2.
 
     With f = o − apex and k = r/h the side is x² + z² = k²·y² for −h ≤ y ≤ 0 (apex
-    coordinates); a ray parallel to the side (a = 0) has the single root c/q.
+    coordinates); a ray parallel to the side (a = 0) has the single root c/q. The
+    discriminant is formed from cross terms of f and d (stable far from the cone).
     """
 
     kind = "cone"
@@ -419,7 +420,10 @@ class Cone(Shape):
         a = dx * dx + dz * dz - k2 * dy * dy
         b = -(fx * dx + fz * dz - k2 * fy * dy)
         c = fx * fx + fz * fz - k2 * fy * fy
-        disc = b * b - a * c
+        # b² − a·c by the Lagrange identity of the form diag(1, −k², 1): cross terms
+        # of f and d only, so no cancellation of |f|²-sized terms far from the cone
+        xy, yz, zx = fx * dy - fy * dx, fy * dz - fz * dy, fz * dx - fx * dz
+        disc = k2 * (xy * xy + yz * yz) - zx * zx
         t0, t1 = _quadratic_roots(a, b, c, disc)
         best = np.full(np.broadcast_shapes(fx.shape, dx.shape), INF)
         for t in (t0, t1):

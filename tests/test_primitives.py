@@ -470,3 +470,19 @@ def test_rotated_cylinder_in_a_group_against_its_tessellation(tmp_path):
     lo, hi = scene.bounds()
     np.testing.assert_allclose(hi - lo, [2.0, 1.2, 1.2], atol=1e-12)
     assert np.median(np.abs(a.t[both] - m.t[both])) < 1e-3
+
+
+@pytest.mark.parametrize("far", [1e3, 1e6])
+def test_cylinder_cone_and_ellipsoid_near_their_silhouettes_from_far_away(far):
+    """Rays along −z from `far` away, grazing the side: t = far − sqrt((ρ − x)(ρ + x))."""
+    y = np.array([0.0, -0.5, 0.3, 0.9])
+    frac = np.array([0.5, 0.999, 0.99999, 0.9999999])
+    d = np.tile([0.0, 0.0, -1.0], (len(y), 1))
+    cases = [(Cylinder((0, 0, 0), 1.0, 2.0), np.ones_like(y)),
+             (Cone((0, 0, 0), 1.0, 2.0), 0.5 * (1 - y)),
+             (Ellipsoid((0, 0, 0), (1.0, 1.0, 1.0)), np.sqrt((1 - y) * (1 + y)))]
+    for shape, rho in cases:
+        x = rho * frac
+        o = np.stack([x, y, np.full_like(x, far)], axis=1)
+        ref = far - np.sqrt((rho - x) * (rho + x))
+        np.testing.assert_allclose(shape.intersect(o, d), ref, rtol=4e-16 * 4, atol=0, err_msg=shape.kind)
