@@ -32,7 +32,7 @@ import numpy as np
 #: float32 unit roundoff (half an ulp at 1): the scale of Embree's rounding
 U32 = 2.0 ** -24
 
-_RAY_CHUNK = 256          # rays per culling chunk
+_RAY_CHUNK = 64           # rays per culling chunk
 _PAIR_BLOCK = 1 << 19     # (ray, triangle) pairs evaluated at once
 
 
@@ -312,14 +312,14 @@ def _woop_block(tri, o, shear):
     (t, u, v, w) of shape (R, T) with t = inf where there is no hit, and barycentric
     weights u, v, w of the triangle's vertices 0, 1, 2."""
     kx, ky, kz, Sx, Sy, Sz = shear
+    rows = np.arange(len(o))
+    ox, oy, oz = o[rows, kx][:, None], o[rows, ky][:, None], o[rows, kz][:, None]
     xs, ys, zs = [], [], []
     for k in range(3):
-        P = tri[None, :, k, :] - o[:, None, :]              # vertex k relative to the origin
-        Pz = np.take_along_axis(P, kz[:, None, None], 2)[..., 0]
-        Px = np.take_along_axis(P, kx[:, None, None], 2)[..., 0]
-        Py = np.take_along_axis(P, ky[:, None, None], 2)[..., 0]
-        xs.append(Px - Sx[:, None] * Pz)
-        ys.append(Py - Sy[:, None] * Pz)
+        col = tri[:, k, :].T                 # (3, T): vertex k's coordinates by axis
+        Pz = col[kz] - oz                    # (R, T): vertex k relative to the origin
+        xs.append((col[kx] - ox) - Sx[:, None] * Pz)
+        ys.append((col[ky] - oy) - Sy[:, None] * Pz)
         zs.append(Sz[:, None] * Pz)
     (Ax, Bx, Cx), (Ay, By, Cy), (Az, Bz, Cz) = xs, ys, zs
     U = Cx * By - Cy * Bx
@@ -331,6 +331,17 @@ def _woop_block(tri, o, shear):
         t = (U * Az + V * Bz + W * Cz) / det
         hit = inside & (det != 0) & (t > 0) & np.isfinite(t)
         return np.where(hit, t, np.inf), U / det, V / det, W / det
+
+
+def coherent_order(d: np.ndarray) -> np.ndarray:
+    """An order of rays that puts similar directions together: the Morton (Z-order)
+    code of the unit directions quantised to 2⁷ steps per axis."""
+    q = np.clip(((np.nan_to_num(d) + 1.0) * 64.0).astype(np.int64), 0, 127)
+    code = np.zeros(len(d), dtype=np.int64)
+    for bit in range(7):
+        for axis in range(3):
+            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(code, kind="stable")
 
 
 def _cone_of(o: np.ndarray, d: np.ndarray):
@@ -374,9 +385,10 @@ def watertight(tri: np.ndarray, o: np.ndarray, d: np.ndarray):
     bary = np.zeros((N, 3))
     ok_ray = np.all(np.isfinite(d), axis=1) & np.all(np.isfinite(o), axis=1)
     ok_ray &= np.linalg.norm(d, axis=1) > 0
-    for start in range(0, N, _RAY_CHUNK):
-        r = np.arange(start, min(N, start + _RAY_CHUNK))
-        r = r[ok_ray[r]]
+    order = coherent_order(d)
+    order = order[ok_ray[order]]
+    for start in range(0, len(order), _RAY_CHUNK):
+        r = np.sort(order[start:start + _RAY_CHUNK])
         if len(r) == 0 or len(tri) == 0:
             continue
         dr = d[r] / np.linalg.norm(d[r], axis=1, keepdims=True)
@@ -480,20 +492,13 @@ class ReferenceImage:
 
 
 def render(scene, camera, width: int, height: int, smooth: bool = True) -> ReferenceImage:
-    """Reference t, ids and normals of a W×H image (SCN-FORMAT.md conventions).
-
-    Rays are traced in 16×16 tiles so that each culling chunk is a narrow cone."""
-    X, Y = pixel_positions(width, height)
-    tile = (Y // 16).astype(np.int64) * ((width + 15) // 16) + (X // 16).astype(np.int64)
-    order = np.argsort(tile, kind="stable")
-    o, d = camera_rays(camera, width, height, X[order], Y[order], scene.centre)
+    """Reference t, ids and normals of a W×H image (SCN-FORMAT.md conventions)."""
+    o, d = camera_rays(camera, width, height, *pixel_positions(width, height), scene.centre)
     h = trace(scene, o, d, smooth)
     n = h.shading.copy()
     n[_dot(n, d) > 0] *= -1.0
-    inv = np.empty_like(order)
-    inv[order] = np.arange(len(order))
-    return ReferenceImage(h.t[inv].reshape(height, width), h.ids[inv].reshape(height, width).astype(np.int32),
-                          n[inv].reshape(height, width, 3), h.geometric[inv].reshape(height, width, 3))
+    return ReferenceImage(h.t.reshape(height, width), h.ids.reshape(height, width).astype(np.int32),
+                          n.reshape(height, width, 3), h.geometric.reshape(height, width, 3))
 
 
 # ------------------------------------------------------------- backward error

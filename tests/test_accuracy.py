@@ -1,0 +1,93 @@
+"""Accuracy of the fast path against the independent reference (raycaster.reference)
+on meshes of 1k–10k triangles, every analytic primitive and mixed scenes, at the
+CI counts of ``raycaster.stability.accuracy`` (the full counts run in
+``raycast bench --stability``)."""
+import numpy as np
+import pytest
+
+from raycaster import reference as ref
+from raycaster import stability as st
+from raycaster.render import render
+
+
+@pytest.fixture(scope="module")
+def measured():
+    rows, per = st.accuracy(full=False)
+    return rows, per
+
+
+def find(rows, prefix):
+    (r,) = [r for r in rows if r["test"].startswith(prefix)]
+    return r
+
+
+def test_enough_rays_and_small_meshes_in_ci(measured):
+    rows, per = measured
+    assert sum(a.rays for _, a in per) >= 20_000
+    for name, sc, _ in st.accuracy_scenes(False):
+        assert sc.triangle_count <= 10_000, name
+    names = {n for n, _ in per}
+    for prim in st.analytic_primitives():
+        assert prim in names
+
+
+def test_hit_miss_agreement(measured):
+    rows, per = measured
+    n = sum(a.rays for _, a in per)
+    disagree = sum(a.hit_miss_disagreements for _, a in per)
+    assert disagree <= 1e-4 * n
+    assert find(rows, "accuracy: hit/miss")["failures"] == 0
+
+
+def test_every_disagreement_is_within_a_float32_rounding_of_an_edge(measured):
+    rows, per = measured
+    for name, a in per:
+        assert np.all(a.lateral <= st.LATERAL_LIMIT), name
+    r = find(rows, "accuracy: rays aimed at mesh edges")
+    assert r["rays"] >= 10_000 and r["failures"] == 0
+
+
+def test_mesh_t_error(measured):
+    rows, per = measured
+    rel = np.concatenate([a.rel_t[a.mesh & ~np.isnan(a.rel_t)] for _, a in per])
+    assert len(rel) > 3000
+    assert np.median(rel) <= 1e-6
+    assert rel.max() <= 1e-4
+
+
+def test_analytic_t_error_away_from_tangency(measured):
+    rows, per = measured
+    for name, a in per:
+        ok = ~a.mesh & ~a.tangent & ~np.isnan(a.rel_t)
+        if ok.any():
+            assert a.rel_t[ok].max() <= 1e-12, name
+
+
+def test_normal_angles(measured):
+    rows, _ = measured
+    assert find(rows, "accuracy: mesh normals")["failures"] == 0
+    assert find(rows, "accuracy: analytic normals")["failures"] == 0
+
+
+def test_a_broken_fast_path_is_caught():
+    """The comparison itself: a fast image with one pixel's id wiped and one t
+    perturbed by 1e-9 shows exactly those two errors."""
+    (sc, cam), = [(sc, cam) for name, sc, cam in st.accuracy_scenes(False) if name == "sphere"]
+    W, H = 24, 18
+    fast = render(sc, cam, W, H, "normals")
+    hit = np.argwhere(fast.ids.reshape(-1) >= 0)[:, 0]
+    assert len(hit) > 20
+    ids = fast.ids.copy().reshape(-1)
+    t = fast.t.copy().reshape(-1)
+    ids[hit[len(hit) // 2]] = -1
+    t[hit[3]] *= 1 + 1e-9
+
+    class Broken:
+        pass
+
+    b = Broken()
+    b.ids, b.t, b.normals = ids.reshape(H, W), t.reshape(H, W), fast.normals
+    a = ref.compare(sc, cam, W, H, b)
+    np.testing.assert_array_equal(a.disagree, [hit[len(hit) // 2]])
+    assert a.lateral[0] > st.LATERAL_LIMIT          # the middle of a sphere is no edge
+    assert np.nanmax(a.rel_t) == pytest.approx(1e-9, rel=1e-3)
