@@ -3,7 +3,7 @@
 A drag orbits and two wheel notches dolly; F12 saves a screenshot; that file equals
 ``raycaster.render`` of the camera recorded in it, at its size, and the camera is where
 the geometry of an orbit and a dolly puts it; the window (read with xwd) shows the
-same pixels; Esc quits cleanly.
+same pixels; Esc quits cleanly. And ``--screenshot PATH`` saves the finished image and exits 0.
 """
 import os
 import subprocess
@@ -65,6 +65,29 @@ def parse_camera(text: str):
     eye, towards, up, half = text.split(";")
     vec = lambda s: np.array([float(c) for c in s.split(",")])  # noqa: E731
     return Camera(vec(eye), vec(towards), vec(up), float(half))
+
+
+def test_screenshot_option_saves_the_finished_image_and_exits(display, tmp_path):
+    import raycaster
+    from PIL import Image
+
+    out = tmp_path / "shot.png"
+    out.write_bytes(b"an older file that the named path replaces")
+    env = dict(os.environ, DISPLAY=display, PYTHONPATH=ROOT)
+    proc = subprocess.run([sys.executable, "-m", "app", SCENE, "--screenshot", str(out), "--width", "160",
+                           "--height", "100", "--mode", "normals"], cwd=str(tmp_path), env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    im = Image.open(out)
+    assert im.size == (160, 100) and im.text["raycast:mode"] == "normals"
+    scene = raycaster.load_scene(SCENE)
+    cam = parse_camera(im.text["raycast:camera"])
+    for name in ("eye", "towards", "up"):  # the scene's camera, to the last bits of a re-normalisation
+        assert getattr(cam, name) == pytest.approx(getattr(scene.camera, name), abs=1e-15)
+    assert cam.half_angle == scene.camera.half_angle
+    ref = raycaster.render(scene, cam, 160, 100, "normals").rgb
+    assert np.array_equal(np.asarray(im.convert("RGB")), ref)
 
 
 def test_drag_wheel_screenshot_and_quit(display, tmp_path):
