@@ -266,16 +266,18 @@ def _finite_or_inf(t: np.ndarray, ok: np.ndarray) -> np.ndarray:
 
 
 def _vec(value, name: str, kind: str) -> np.ndarray:
+    """``value`` as a (3,) float64 vector, or a ValueError naming the shape's parameter."""
     v = np.asarray(value, dtype=np.float64).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{kind} needs {name} as three finite numbers, got {value!r}")
+        raise ValueError(f"{kind} needs {name} as three finite numbers, got {_fmt(v)}")
     return v
 
 
 def _positive(value, name: str, kind: str) -> float:
+    """``value`` as a positive finite float, or a ValueError naming the shape's parameter."""
     v = float(value)
     if not (np.isfinite(v) and v > 0):
-        raise ValueError(f"{kind} needs a positive finite {name}, got {value!r}")
+        raise ValueError(f"{kind} needs a positive finite {name}, got {v:g}")
     return v
 
 
