@@ -359,3 +359,41 @@ def test_cos426_scenes_hold_what_their_files_say(cos426_dir):
     cone = load_scene(os.path.join(cos426_dir, "cone1.scn"))
     res = render(cone, cone.camera, 64, 48, "ids")
     assert (res.ids == 0).sum() > 100
+
+
+# -------------------------------------------------------------- assets
+
+ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
+
+
+def test_the_showcase_holds_every_primitive_and_every_light_kind():
+    s = load_scene(os.path.join(ASSETS, "showcase.scn"))
+    kinds = set(s.prim_kind)
+    assert kinds >= {"sphere", "box", "cylinder", "cone", "ellipsoid", "plane", "tri", "polygon", "mesh"}
+    assert {l.kind for l in s.lights} == {"directional", "point", "spot", "area"}
+    assert not s.notices
+    # a convex and a concave polygon, and a sphere scaled by its group (an ellipsoid)
+    polys = [sh for sh in s.shapes if sh.kind == "polygon"]
+    concave = []
+    for p in polys:
+        v = p.vertices
+        turns = np.cross(np.roll(v, -1, 0) - v, np.roll(v, -2, 0) - np.roll(v, -1, 0)) @ p.n
+        concave.append(bool((turns < 0).any()))
+    assert sorted(concave) == [False, True]
+    scaled = [sh for sh in s.shapes if sh.kind == "sphere" and hasattr(sh, "linear")]
+    assert scaled and any(np.ptp(np.linalg.svd(sh.linear, compute_uv=False)) > 0.1 for sh in scaled)
+    assert 10_000 <= s.triangle_count <= 40_000
+
+
+def test_the_committed_mesh_is_what_make_assets_makes(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_assets", os.path.join(ASSETS, "make_assets.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "knot.ply"
+    mod.write_ply(str(out), *mod.torus_knot())
+    with open(os.path.join(ASSETS, "torusknot.ply"), "rb") as fh:
+        assert fh.read() == out.read_bytes()
+    knot = trimesh.load(str(out), process=False)
+    assert knot.is_watertight and knot.is_winding_consistent and knot.volume > 0  # outward
