@@ -393,7 +393,10 @@ def test_the_committed_mesh_is_what_make_assets_makes(tmp_path):
     spec.loader.exec_module(mod)
     out = tmp_path / "knot.ply"
     mod.write_ply(str(out), *mod.torus_knot())
-    with open(os.path.join(ASSETS, "torusknot.ply"), "rb") as fh:
-        assert fh.read() == out.read_bytes()
     knot = trimesh.load(str(out), process=False)
+    committed = trimesh.load(os.path.join(ASSETS, "torusknot.ply"), process=False)
+    # equal up to the last bits of sin/cos, which may differ between CPUs
+    assert np.array_equal(knot.faces, committed.faces)
+    np.testing.assert_allclose(knot.vertices, committed.vertices, atol=1e-6)
+    np.testing.assert_allclose(knot.vertex_normals, committed.vertex_normals, atol=1e-6)
     assert knot.is_watertight and knot.is_winding_consistent and knot.volume > 0  # outward
