@@ -48,6 +48,8 @@ DOUBLE_CLICK_PX = 4.0
 SETTLE_FRAMES = 2
 #: while the image refines, the loop wakes at least this often to upload new tiles (seconds)
 REFINE_POLL_S = 1 / 60
+#: when idle, the loop still returns to Python this often, so that Ctrl-C works (seconds)
+IDLE_WAKE_S = 0.25
 MODE_KEYS = {getattr(glfw, f"KEY_{i + 1}"): m for i, m in enumerate(MODES)}
 DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": False}
 
@@ -181,6 +183,7 @@ class Viewer:
         self._pending_drop: list[str] | None = None
         self._restart: dict[str, object] = {}
         self._settle = SETTLE_FRAMES
+        self._woken = False
         self._screenshot_wanted = screenshot_path is not None
         self._screenshot_time = time.time()
         self._set_scene(scene, scene_path, camera)
@@ -255,7 +258,7 @@ class Viewer:
                 warnings.simplefilter("always")
                 scene = load_scene(path)
         except (ValueError, OSError) as exc:
-            self._say(f"cannot open {path}: {exc}", error=True)
+            self._say(f"not opened (the current scene stays): {exc}", error=True)
             return False
         self._set_scene(scene, path, None)
         notes = [str(w.message) for w in caught] + list(scene.notices)
@@ -281,6 +284,7 @@ class Viewer:
 
     def _wake(self) -> None:
         self._settle = SETTLE_FRAMES
+        self._woken = True
 
     def _to_framebuffer(self, x: float, y: float) -> tuple[float, float]:
         """Window (screen-coordinate) position -> framebuffer pixels."""
@@ -494,13 +498,21 @@ class Viewer:
         """The event loop until the window closes; returns the exit status."""
         while not glfw.window_should_close(self.window):
             busy = self.frame()
+            self._woken = False
             if busy:
                 glfw.wait_events_timeout(REFINE_POLL_S)
             elif self._settle > 0:
                 self._settle -= 1
                 glfw.poll_events()
             else:
-                glfw.wait_events()  # finished and still: sleep until the next event
+                # Finished and still: sleep until an event. The timeout only lets a
+                # Ctrl-C in the terminal through; a wake-up without events draws nothing.
+                while not (self._woken or glfw.window_should_close(self.window)):
+                    glfw.wait_events_timeout(IDLE_WAKE_S)
+        if self.screenshot_path is not None and self.last_screenshot is None and self.exit_code == 0:
+            print(f"raycast view: the window was closed before {self.screenshot_path} was saved",
+                  file=sys.stderr)
+            self.exit_code = 1
         return self.exit_code
 
     def close(self) -> None:
