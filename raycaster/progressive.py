@@ -98,14 +98,29 @@ class ProgressStats:
     done: bool
 
 
+class _Buffers:
+    """The framebuffer and per-pixel buffers of one image size, kept across restarts
+    at that size. ``miss[r, c]`` says that tile (r, c) holds the miss values in all
+    four buffers (with ``miss_rgb`` in ``rgb``), so a restart need not fill it again."""
+
+    def __init__(self, width: int, height: int):
+        self.rgb = np.zeros((height, width, 3), np.uint8)
+        self.t = np.full((height, width), np.inf)
+        self.ids = np.full((height, width), -1, np.int32)
+        self.normals = np.zeros((height, width, 3), np.float32)
+        self.miss = np.zeros((-(-height // TILE), -(-width // TILE)), bool)
+        self.miss_rgb: tuple | None = None
+
+
 class _Generation:
     """Everything one (re)start owns: the view, the buffers, the pass plan, progress."""
 
-    def __init__(self, number: int, view: View, aa: bool, buffers):
+    def __init__(self, number: int, view: View, aa: bool, buffers: _Buffers):
         self.number = number
         self.view = view
         W, H = view.width, view.height
-        self.rgb, self.t, self.ids, self.normals = buffers
+        self.buffers = buffers
+        self.rgb, self.t, self.ids, self.normals = buffers.rgb, buffers.t, buffers.ids, buffers.normals
         s = 8
         while s < TILE and W * H > COARSE_RAYS * s * s:
             s *= 2
@@ -171,10 +186,15 @@ def _empty_tiles(view: View) -> np.ndarray:
     return ~(meet_y[:, None] & meet_x[None, :])
 
 
-def _nearest(n: int, step: int) -> np.ndarray:
-    """For each of n pixels along an axis that starts on the lattice, the index of the
-    nearest of its ceil(n/step) lattice points (a tie goes to the later one)."""
-    return np.minimum((np.arange(n) + step // 2) // step, (n - 1) // step)
+def _spread(grid: np.ndarray, height: int, width: int, step: int) -> np.ndarray:
+    """A height×width image from the samples ``grid`` on the lattice of pixels
+    (step·m, step·n): every pixel takes its nearest lattice sample (a tie goes to the
+    later one), so sample k along an axis covers the pixels [k·step − step/2,
+    k·step + step/2) that lie in the image."""
+    def counts(n: int) -> np.ndarray:
+        return np.bincount(np.minimum((np.arange(n) + step // 2) // step, (n - 1) // step))
+
+    return grid.repeat(counts(height), axis=0).repeat(counts(width), axis=1)
 
 
 def _centre_order(rects, width: int, height: int):
@@ -310,10 +330,9 @@ class ProgressiveRenderer:
                         **{k: v for k, v in settings.items() if k in VIEW_OPTIONS})
             W, H = view.width, view.height
             if old is not None and (old.view.width, old.view.height) == (W, H):
-                buffers = (old.rgb, old.t, old.ids, old.normals)   # old work is dropped by the check
+                buffers = old.buffers  # old work is dropped by the generation check
             else:
-                buffers = (np.zeros((H, W, 3), np.uint8), np.full((H, W), np.inf),
-                           np.full((H, W), -1, np.int32), np.zeros((H, W, 3), np.float32))
+                buffers = _Buffers(W, H)
             g = _Generation(0 if old is None else old.number + 1, view, bool(settings["aa"]), buffers)
             with self._lock:
                 self._g = g
@@ -386,18 +405,29 @@ class ProgressiveRenderer:
             finished_seconds=None if g.t_done is None else g.t_done - g.t0, done=g.finished)
 
     def _fill_empty(self, g: _Generation) -> None:
-        """Write the miss values into the empty tiles (before any task of g exists,
-        so only older work, which is dropped, could touch the buffers)."""
-        if not g.empty.any():
-            return
+        """Write the miss values into the empty tiles that do not hold them yet (before
+        any task of g exists, so only older work, which is dropped, could touch the
+        buffers), one rectangle per run of such tiles in a row of tiles."""
         W, H = g.view.width, g.view.height
-        mask = np.repeat(np.repeat(g.empty, TILE, axis=0), TILE, axis=1)[:H, :W]
-        g.rgb[mask] = g.view.miss_rgb()
-        g.t[mask] = np.inf
-        g.ids[mask] = -1
-        g.normals[mask] = 0.0
+        buf = g.buffers
+        miss = g.view.miss_rgb()
+        todo = g.empty & ~buf.miss if buf.miss_rgb == tuple(miss) else g.empty
+        for ty in np.flatnonzero(todo.any(axis=1)):
+            runs = np.diff(np.r_[0, todo[ty].astype(np.int8), 0])
+            for a, b in zip(np.flatnonzero(runs == 1), np.flatnonzero(runs == -1)):
+                rows = slice(ty * TILE, min((ty + 1) * TILE, H))
+                cols = slice(a * TILE, min(b * TILE, W))
+                g.rgb[rows, cols] = miss
+                g.t[rows, cols] = np.inf
+                g.ids[rows, cols] = -1
+                g.normals[rows, cols] = 0.0
+        # Tiles that are not empty now will be traced: they are not known misses.
+        buf.miss = g.empty.copy()
+        buf.miss_rgb = tuple(miss)
+        tw = np.minimum(TILE, W - np.arange(g.empty.shape[1]) * TILE)
+        th = np.minimum(TILE, H - np.arange(g.empty.shape[0]) * TILE)
         with self._lock:
-            g.resolved += int(mask.sum())
+            g.resolved += int((th[:, None] * tw[None, :])[g.empty].sum())
 
     def _advance(self, g: _Generation, finished: int | None) -> None:
         """After pass ``finished`` (None at the start): its closing work, then queue the
@@ -456,20 +486,27 @@ class ProgressiveRenderer:
         g = task.gen
         x0, y0, w, h = task.rect
         step = g.steps[task.pass_index]
-        IY, IX = np.mgrid[y0:y0 + h:step, x0:x0 + w:step]
-        new = ~g.empty[IY // TILE, IX // TILE]
-        if task.pass_index > 0:  # the coarser lattice was traced before
-            new &= ((IX // step) % 2 == 1) | ((IY // step) % 2 == 1)
-        ix, iy = IX[new], IY[new]
-        n = len(ix)
-        s = g.view.trace(ix + 0.5, iy + 0.5) if n else None
+        # The tile's lattice: columns x0, x0 + step, ... and rows y0, y0 + step, ...
+        xs = np.arange(x0, x0 + w, step)
+        ys = np.arange(y0, y0 + h, step)
+        per_tile = TILE // step  # lattice points per tile along an axis
+        empty = g.empty[y0 // TILE:-(-(y0 + h) // TILE), x0 // TILE:-(-(x0 + w) // TILE)]
+        empty = empty.repeat(per_tile, 0).repeat(per_tile, 1)
+        new = ~empty[:len(ys), :len(xs)]
+        if task.pass_index > 0:  # the coarser lattice (even lattice indices) was traced before
+            new &= (np.arange(len(ys)) % 2 == 1)[:, None] | (np.arange(len(xs)) % 2 == 1)[None, :]
+        x = np.broadcast_to(xs + 0.5, new.shape)[new]
+        y = np.broadcast_to((ys + 0.5)[:, None], new.shape)[new]
+        n = len(x)
+        s = g.view.trace(x, y) if n else None
+        lattice = (slice(y0, y0 + h, step), slice(x0, x0 + w, step))
         with self._lock:
             if not self._current(g):
                 return False
-            if n:
-                g.t[iy, ix] = s.t
-                g.ids[iy, ix] = s.ids
-                g.normals[iy, ix] = s.normals
+            if n:  # row-major order of ``new``, as the samples were made
+                g.t[lattice][new] = s.t
+                g.ids[lattice][new] = s.ids
+                g.normals[lattice][new] = s.normals
                 if s.rgb is None:  # depth: grey by the nearest and farthest hit so far
                     hit = np.isfinite(s.t)
                     if hit.any():
@@ -479,11 +516,11 @@ class ProgressiveRenderer:
                 else:
                     colours = s.rgb
                 if step == 1:
-                    g.rgb[iy, ix] = colours
+                    g.rgb[lattice][new] = colours
                 else:  # every pixel of the tile shows its nearest lattice sample
-                    grid = g.rgb[y0:y0 + h:step, x0:x0 + w:step].copy()
+                    grid = g.rgb[lattice].copy()
                     grid[new] = colours
-                    g.rgb[y0:y0 + h, x0:x0 + w] = grid[_nearest(h, step)[:, None], _nearest(w, step)]
+                    g.rgb[y0:y0 + h, x0:x0 + w] = _spread(grid, h, w, step)
                 self._dirty.append(task.rect)
             g.rays += n
             g.resolved += n
@@ -500,7 +537,7 @@ class ProgressiveRenderer:
             lo, hi = depth_range(lattice)
             grey = depth_grey(lattice, lo, hi)
             if step > 1:
-                grey = grey[_nearest(g.view.height, step)[:, None], _nearest(g.view.width, step)]
+                grey = _spread(grey, g.view.height, g.view.width, step)
         else:
             grey = None
         with self._lock:
