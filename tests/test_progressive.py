@@ -217,6 +217,25 @@ def test_empty_tiles_cast_no_ray(island, monkeypatch):
     assert set(zip((hx // TILE).tolist(), (hy // TILE).tolist())) <= touched
 
 
+def test_restarts_that_move_the_empty_tiles_stay_exact(island):
+    """Empty tiles keep their miss values across restarts at one size; tiles that turn
+    empty, and a mode with another miss colour, are filled again."""
+    W, H = 320, 200
+    base = island.centre + np.array([0.0, 0.0, 6.0])
+    views = [(dx, mode, finish) for dx, mode, finish in
+             [(-2.0, "shaded", True), (2.0, "shaded", False), (2.0, "flat", True), (-2.0, "flat", True),
+              (-1.0, "flat", False),
+              (3.0, "depth", True), (-3.0, "shaded", True), (0.0, "ids", True)]]
+    with ProgressiveRenderer(island, Camera(base, (0, 0, -1), (0, 1, 0), 0.5), W, H) as pr:
+        pr.wait(60)
+        for dx, mode, finish in views:
+            cam = Camera(base + np.array([dx, 0.0, 0.0]), (0, 0, -1), (0, 1, 0), 0.5)
+            pr.restart(camera=cam, mode=mode)
+            if finish:
+                assert pr.wait(60)
+                assert_same(pr, render(island, cam, W, H, mode))
+
+
 def test_nothing_in_view_casts_no_ray(island, monkeypatch):
     cam = Camera(island.centre + np.array([0.0, 0.0, 5.0]), (0, 0, 1), (0, 1, 0), 0.5)  # looking away
     rec = TraceRecorder(monkeypatch)
