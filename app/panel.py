@@ -95,12 +95,14 @@ class PanelActions:
     screenshot: bool = False
 
 
-def setup(content_scale: float) -> None:
-    """Fonts and sizes for the screen's content scale (call once after
-    ``imgui.create_context``): a TrueType font at 15 px × scale, every size scaled."""
+def setup(ui_scale: float) -> None:
+    """Fonts and sizes for the screen (call once after ``imgui.create_context``): a
+    TrueType font at 15 × ``ui_scale`` window units, every size scaled by ``ui_scale``
+    (the content scale over the framebuffer-to-window ratio: 2 on a 2× X11 or Windows
+    screen, 1 on a Retina Mac, where imgui already draws at framebuffer pixels)."""
     io = imgui.get_io()
     io.set_ini_filename(None)  # no imgui.ini left in the user's folder
-    scale = max(float(content_scale), 0.5)
+    scale = max(float(ui_scale), 0.5)
     font_file = _font_file()
     if font_file:
         io.fonts.add_font_from_file_ttf(font_file, FONT_PIXELS * scale)

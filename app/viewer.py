@@ -67,10 +67,13 @@ def progressive_renderer(scene: Scene, camera: Camera, width: int, height: int, 
     return ProgressiveRenderer(scene, camera, width, height, **options)
 
 
-def open_window(width: int, height: int, title: str, *, null_platform: bool = False):
+def open_window(width: int, height: int, title: str, *, null_platform: bool = False,
+                scale_framebuffer: bool = True):
     """Initialise GLFW and open a window with a current OpenGL 3.3 core context.
 
     ``null_platform`` uses GLFW's null platform with an EGL context (no X server; tests).
+    ``scale_framebuffer=False`` keeps the framebuffer at the window's size in screen
+    coordinates on macOS and Wayland high-DPI screens (where it would be larger).
     Raises NoWindow with GLFW's reason when there is no display or no GL 3.3.
     """
     glfw.ERROR_REPORTING = "ignore"  # errors are read with get_error and reported once
@@ -85,6 +88,7 @@ def open_window(width: int, height: int, title: str, *, null_platform: bool = Fa
     glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
     if null_platform:
         glfw.window_hint(glfw.CONTEXT_CREATION_API, glfw.EGL_CONTEXT_API)
+    glfw.window_hint(glfw.SCALE_FRAMEBUFFER, bool(scale_framebuffer))
     window = glfw.create_window(int(width), int(height), title, None, None)
     if not window:
         reason = _glfw_error() or "no OpenGL 3.3 core context"
@@ -159,7 +163,9 @@ class Viewer:
         self.renderer = None
         self._closed = False
 
-        self.window = open_window(width, height, self._title(scene_path), null_platform=null_platform)
+        # --screenshot asks for W×H pixels: no high-DPI framebuffer scaling then.
+        self.window = open_window(width, height, self._title(scene_path), null_platform=null_platform,
+                                  scale_framebuffer=screenshot_path is None)
         self._address = ctypes.cast(self.window, ctypes.c_void_p).value
         try:
             self.ctx = moderngl.create_context(require=330)
@@ -170,8 +176,11 @@ class Viewer:
         self.fb_size = self._framebuffer_size()
         self.display = Display(self.ctx, *self.fb_size)
         imgui.create_context()
+        # Content scale 2 with a framebuffer twice the window (macOS) already draws imgui
+        # at twice the pixels; with window = framebuffer (Windows, X11) sizes must grow.
         xs, ys = glfw.get_window_content_scale(self.window)
-        panel.setup(max(xs, ys))
+        ww = max(glfw.get_window_size(self.window)[0], 1)
+        panel.setup(max(xs, ys) * ww / self.fb_size[0])
         imgui.backends.glfw_init_for_opengl(self._address, False)
         imgui.backends.opengl3_init("#version 330")
         self._install_callbacks()
