@@ -56,6 +56,14 @@ def applies(view) -> bool:
     return True
 
 
+def column_table(width: int, tx: float) -> np.ndarray:
+    """(W,) float64: Camera.directions' horizontal coordinate a = (2x/W − 1)·tanΘ at
+    the pixel centres x = i + 0.5, by the same operations (the kernels look it up
+    there instead of dividing per ray)."""
+    x = np.arange(width, dtype=np.float64) + 0.5
+    return (2.0 * x / float(width) - 1.0) * tx
+
+
 class FastView:
     """The per-view constants of the kernels (camera basis, lights, material tables)."""
 
@@ -67,6 +75,7 @@ class FastView:
         self.W = float(view.width)
         self.H = float(view.height)
         self.tx, self.ty = cam.tan_half_angles(view.width, view.height)
+        self.a_tab = column_table(view.width, self.tx)
         self.basis = np.ascontiguousarray(np.stack([cam.right, cam.up, cam.towards]), dtype=np.float64)
         self.eye32 = np.asarray(view.eye, dtype=np.float32)
         self.mode = MODE_CODES[view.mode]
@@ -106,14 +115,14 @@ class FastView:
                    np.empty((n, 3), np.uint8) if want_rgb else None)
         t, ids, normals, value, rgb = out
         d32 = np.empty((n, 3), np.float32)
-        _directions32(x, y, self.W, self.H, self.tx, self.ty, self.basis, d32)
+        _directions32(x, y, self.W, self.H, self.tx, self.ty, self.basis, self.a_tab, d32)
         res = self.emb.intersect(self.eye32, d32, np.full(n, _TFAR, np.float32))
         nl = len(self.light_col) if self.mode == 0 else 0
-        hit_rows = np.empty(n if self.mode == 0 else 0, np.int64)
+        hit_rows = np.empty(n if self.mode == 0 else 0, np.int32)
         nl_buf = np.empty((nl, n))
         vr_buf = np.empty((nl, n))
         ex_buf = np.empty((nl, n))
-        nh = _surface(x, y, self.W, self.H, self.tx, self.ty, self.basis,
+        nh = _surface(x, y, self.W, self.H, self.tx, self.ty, self.basis, self.a_tab,
                       res["tfar"], res["primID"], res["geomID"], res["u"], res["v"],
                       self.mesh_ids, self.face_offset, self.corner, self.face, self.smooth,
                       self.prim_material, self.mat_kd, self.mat_n, self.mat_spec, self.light_dir,
@@ -174,14 +183,14 @@ def _srgb_thresholds() -> np.ndarray:
 #: holds at most one threshold (the steepest step, 1/(12.92·255), is wider than 1/4096)
 _BINS = 4096
 SRGB_THRESHOLDS = _srgb_thresholds()
-_SRGB_GUESS = (np.searchsorted(SRGB_THRESHOLDS, np.arange(_BINS + 1) / _BINS, side="right") - 1).astype(np.int64)
+_SRGB_GUESS = (np.searchsorted(SRGB_THRESHOLDS, np.arange(_BINS + 1) / _BINS, side="right") - 1).astype(np.uint8)
 
 
 @njit(nogil=True, cache=True)
 def srgb_u8(c, thresholds, guess):  # pragma: no cover - compiled
     """``to_u8(srgb_encode(clip(c, 0, 1)))`` of a float64 linear colour, by table."""
     c = min(max(c, 0.0), 1.0)
-    k = guess[np.int64(c * 4096.0)]
+    k = np.int64(guess[np.int64(c * 4096.0)])
     while c >= thresholds[k + 1]:
         k += 1
     return np.uint8(k)
@@ -193,15 +202,23 @@ def _u8(c):  # pragma: no cover - compiled
 
 
 @njit(nogil=True, cache=True)
-def _directions32(x, y, W, H, tx, ty, basis, out):  # pragma: no cover - compiled
+def _directions32(x, y, W, H, tx, ty, basis, a_tab, out):  # pragma: no cover - compiled
     # Camera.directions, operation for operation (its comments say why); the basis
     # is read into scalars first so that the loop keeps them in registers.
     r0, r1, r2 = basis[0, 0], basis[0, 1], basis[0, 2]
     u0, u1, u2 = basis[1, 0], basis[1, 1], basis[1, 2]
     w0, w1, w2 = basis[2, 0], basis[2, 1], basis[2, 2]
+    y_last = np.nan
+    b = 0.0
     for i in range(len(x)):
-        a = (2.0 * x[i] / W - 1.0) * tx
-        b = (1.0 - 2.0 * y[i] / H) * ty
+        xv = x[i]
+        if xv >= 0.0 and xv < W and xv == math.floor(xv) + 0.5:  # a pixel centre: by table
+            a = a_tab[np.int64(xv)]
+        else:
+            a = (2.0 * xv / W - 1.0) * tx
+        if y[i] != y_last:  # rows of samples share y: one division per row
+            y_last = y[i]
+            b = (1.0 - 2.0 * y_last / H) * ty
         inv = 1.0 / math.sqrt(1.0 + a * a + b * b)
         out[i, 0] = np.float32((w0 + a * r0 + b * u0) * inv)
         out[i, 1] = np.float32((w1 + a * r1 + b * u1) * inv)
@@ -209,7 +226,7 @@ def _directions32(x, y, W, H, tx, ty, basis, out):  # pragma: no cover - compile
 
 
 @njit(nogil=True, cache=True)
-def _surface(x, y, W, H, tx, ty, basis, tfar, prim_id, geom_id, bu, bv,
+def _surface(x, y, W, H, tx, ty, basis, a_tab, tfar, prim_id, geom_id, bu, bv,
              mesh_ids, face_offset, corner, face, smooth,
              prim_material, mat_kd, mat_n, mat_spec, light_dir, bg, miss_rgb, mode,
              t_out, ids_out, n_out, value_out, rgb_out, hit_rows, nl_buf, vr_buf, ex_buf):  # pragma: no cover
@@ -223,6 +240,8 @@ def _surface(x, y, W, H, tx, ty, basis, tfar, prim_id, geom_id, bu, bv,
     one32 = np.float32(1.0)
     nlights = light_dir.shape[0]
     nh = 0
+    y_last = np.nan
+    b = 0.0
     for i in range(len(x)):
         pm = prim_id[i]
         if pm < 0:
@@ -240,8 +259,14 @@ def _surface(x, y, W, H, tx, ty, basis, tfar, prim_id, geom_id, bu, bv,
         f = face_offset[g] + pm
         t_out[i] = np.float64(tfar[i])
         ids_out[i] = pid
-        a = (2.0 * x[i] / W - 1.0) * tx
-        b = (1.0 - 2.0 * y[i] / H) * ty
+        xv = x[i]
+        if xv >= 0.0 and xv < W and xv == math.floor(xv) + 0.5:  # a pixel centre: by table
+            a = a_tab[np.int64(xv)]
+        else:
+            a = (2.0 * xv / W - 1.0) * tx
+        if y[i] != y_last:  # rows of samples share y: one division per row
+            y_last = y[i]
+            b = (1.0 - 2.0 * y_last / H) * ty
         inv = 1.0 / math.sqrt(1.0 + a * a + b * b)
         d0 = (w0 + a * r0 + b * u0) * inv
         d1 = (w1 + a * r1 + b * u1) * inv

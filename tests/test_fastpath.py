@@ -112,9 +112,11 @@ def test_srgb_table_is_the_formula():
 
 def test_pixel_centres_match_camera_directions():
     cam = Camera((0.3, -0.2, 4.0), (0.05, 0.1, -1.0), (0.0, 1.0, 0.2), 0.6)
-    x = np.arange(0.5, 64, 1.0).repeat(3)
-    y = np.tile([0.5, 17.25, 47.5], 64)
+    # pixel centres (looked up by column), jittered and outside positions (computed)
+    x = np.concatenate([np.arange(0.5, 64, 1.0), [0.0, 3.7, 63.99, 64.5, -0.5, 1e300]]).repeat(3)
+    y = np.tile([0.5, 17.25, 47.5], len(x) // 3)
     out = np.empty((len(x), 3), np.float32)
     tx, ty = cam.tan_half_angles(64, 48)
-    fastpath._directions32(x, y, 64.0, 48.0, tx, ty, np.stack([cam.right, cam.up, cam.towards]), out)
+    fastpath._directions32(x, y, 64.0, 48.0, tx, ty, np.stack([cam.right, cam.up, cam.towards]),
+                           fastpath.column_table(64, tx), out)
     assert np.array_equal(out, cam.directions(64, 48, x, y).astype(np.float32))
