@@ -409,8 +409,10 @@ class Viewer:
         w, h = glfw.get_framebuffer_size(self.window)
         return max(int(w), 1), max(int(h), 1)
 
-    def _apply_pending(self) -> None:
-        """Turn the input gathered since the last frame into at most one restart."""
+    def _apply_pending(self) -> bool:
+        """Turn the input gathered since the last frame into at most one restart;
+        True if anything changed."""
+        changed = bool(self._pending_drop or self._pending_size or self._restart)
         if self._pending_drop:
             paths, self._pending_drop = self._pending_drop, None
             if self.open_file(paths[0]) and len(paths) > 1:
@@ -427,12 +429,15 @@ class Viewer:
             if "camera" in changes:
                 self.rendered_camera = changes["camera"]
             self.rendered_options = dict(self.options)
+        return changed
 
     def frame(self) -> bool:
         """One frame: apply input, upload dirty rectangles, save a screenshot that is
-        due, draw. Returns True while there is work left for later frames (the image
-        is refining or a screenshot is waiting for it)."""
-        self._apply_pending()
+        due, and draw if anything changed (on llvmpipe the full-screen quad is what a
+        frame costs). Returns True while there is work left for later frames (the
+        image is refining or a screenshot is waiting for it)."""
+        woken, self._woken = self._woken, False
+        changed = self._apply_pending()
         done = self.renderer.done  # read before poll(): then poll() has every last rectangle
         rects = self.renderer.poll()
         if rects:
@@ -441,7 +446,9 @@ class Viewer:
                 self.display.upload(image, rects)
         if self._screenshot_wanted and done:
             self._save_screenshot()
-        self._draw()
+            changed = True
+        if changed or rects or woken or self._settle > 0:
+            self._draw()
         return not done or bool(rects) or self._screenshot_wanted
 
     def _draw(self) -> None:
@@ -507,7 +514,6 @@ class Viewer:
         """The event loop until the window closes; returns the exit status."""
         while not glfw.window_should_close(self.window):
             busy = self.frame()
-            self._woken = False
             if busy:
                 glfw.wait_events_timeout(REFINE_POLL_S)
             elif self._settle > 0:
