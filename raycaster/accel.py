@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .shapes import Shape
 
@@ -96,12 +97,12 @@ def _inverse(d: np.ndarray) -> np.ndarray:
 
 @dataclass
 class QueryStats:
-    """What the last query cost: rays, shape tests (one ray against one shape),
-    traversal steps (numpy iterations) and rounds of grouped shape tests."""
+    """What the last query cost: rays, shape tests (one ray against one shape), nodes
+    or cells visited, and rounds of grouped shape tests."""
 
     rays: int = 0
     tests: int = 0
-    steps: int = 0
+    visits: int = 0
     rounds: int = 0
 
     @property
@@ -127,6 +128,9 @@ class Accel:
     duplicates = False
     #: rays walked at once (the traversal state is a few hundred bytes per ray)
     CHUNK = 1 << 15
+    #: leaves a ray may reach in the first round, and the growth from round to round
+    FIRST_QUOTA = 4
+    QUOTA_GROWTH = 4
 
     def __init__(self, shapes, ids=None):
         start = time.perf_counter()
@@ -274,29 +278,17 @@ class Accel:
         walk = self._walk(osub, dsub, self._slacked(limit, onorm))
         seen = np.empty(0, dtype=np.int64)
         s = len(self.shapes)
-        quota = 1
+        quota = self.FIRST_QUOTA
         while True:
             active = np.nonzero(~walk.done)[0]
             if len(active) == 0:
                 break
             self.stats.rounds += 1
-            count = np.zeros(m, dtype=np.int64)
-            er, el = [], []
-            stepping = active
-            lim = self._slacked(limit, onorm)
-            while len(stepping):
-                self.stats.steps += 1
-                r, leaf = walk.step(stepping, lim[stepping])
-                if len(r):
-                    er.append(r)
-                    el.append(leaf)
-                    count[r] += 1
-                stepping = stepping[~walk.done[stepping] & (count[stepping] < quota)]
-            quota *= 2
-            if not er:
+            r, leaf, visits = walk.advance(active, self._slacked(limit, onorm), quota)
+            self.stats.visits += visits
+            quota *= self.QUOTA_GROWTH
+            if len(r) == 0:
                 continue
-            r = np.concatenate(er)
-            leaf = np.concatenate(el)
             # (ray, leaf) -> (ray, shape) pairs
             a = self.leaf_start[leaf]
             cnt = self.leaf_start[leaf + 1] - a
@@ -360,64 +352,385 @@ def _rays(o, d):
     return o, d, True
 
 
+# ==================================================================== kernels
+# Compiled with numba (a dependency of the project already): the traversal of one
+# round and the SAH builds. The numpy wavefront they replace (one numpy step per node
+# and ray batch) spent 70–90 % of a query in its per-step bookkeeping; see the module
+# docstring for the figures.
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _box_entry(lo, hi, j, o, inv, r):
+    """Entry and exit t of ray r into box j, entry clipped to 0; an axis where 0·inf is
+    NaN (origin on the slab plane of a parallel ray) imposes no limit."""
+    tn = 0.0
+    tf = np.inf
+    for a in range(3):
+        t0 = (lo[j, a] - o[r, a]) * inv[r, a]
+        t1 = (hi[j, a] - o[r, a]) * inv[r, a]
+        if t0 != t0 or t1 != t1:
+            continue
+        if t0 > t1:
+            t0, t1 = t1, t0
+        if t0 > tn:
+            tn = t0
+        if t1 < tf:
+            tf = t1
+    return tn, tf
+
+
+@njit(cache=True, nogil=True)
+def _tree_advance(node_lo, node_hi, children, node_leaf, o, inv, limit, snode, st, sp, done,
+                  active, quota, out_r, out_l):
+    """Move each active ray through the tree (ordered: children pushed far first) until
+    it reaches ``quota`` leaves or its stack empties; the leaves go to out_r/out_l.
+    Returns (leaves written, nodes visited)."""
+    arity = children.shape[1]
+    ct = np.empty(arity)
+    cc = np.empty(arity, np.int64)
+    n_out = 0
+    visits = 0
+    for ii in range(active.shape[0]):
+        r = active[ii]
+        lim = limit[r]
+        emitted = 0
+        while sp[r] > 0 and emitted < quota:
+            sp[r] -= 1
+            top = sp[r]
+            if st[r, top] > lim:
+                continue
+            node = snode[r, top]
+            visits += 1
+            leaf = node_leaf[node]
+            if leaf >= 0:
+                out_r[n_out] = r
+                out_l[n_out] = leaf
+                n_out += 1
+                emitted += 1
+                continue
+            m = 0
+            for j in range(arity):
+                c = children[node, j]
+                if c < 0:
+                    continue
+                tn, tf = _box_entry(node_lo, node_hi, c, o, inv, r)
+                if tn <= tf and tn <= lim:
+                    k = m
+                    while k > 0 and ct[k - 1] < tn:  # descending t: the nearest last
+                        ct[k] = ct[k - 1]
+                        cc[k] = cc[k - 1]
+                        k -= 1
+                    ct[k] = tn
+                    cc[k] = c
+                    m += 1
+            for k in range(m):
+                snode[r, sp[r]] = cc[k]
+                st[r, sp[r]] = ct[k]
+                sp[r] += 1
+        if sp[r] == 0:
+            done[r] = True
+    return n_out, visits
+
+
+@njit(cache=True, nogil=True)
+def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit, done,
+                  active, quota, out_r, out_l):
+    """3D-DDA (Amanatides & Woo) of each active ray until it reaches ``quota`` non-empty
+    cells or leaves the grid or passes its limit; the next boundary t is computed from
+    the cell index each step (no drift). Returns (cells written, cells visited)."""
+    n_out = 0
+    visits = 0
+    for ii in range(active.shape[0]):
+        r = active[ii]
+        lim = min(limit[r], tend[r])
+        emitted = 0
+        while emitted < quota:
+            if not tcur[r] <= lim:
+                done[r] = True
+                break
+            visits += 1
+            flat = (cell[r, 0] * res[1] + cell[r, 1]) * res[2] + cell[r, 2]
+            if leaf_start[flat + 1] > leaf_start[flat]:
+                out_r[n_out] = r
+                out_l[n_out] = flat
+                n_out += 1
+                emitted += 1
+            best = np.inf
+            ax = -1
+            for a in range(3):
+                s = step[r, a]
+                if s == 0:
+                    continue
+                edge = glo[a] + (cell[r, a] + (1 if s > 0 else 0)) * h[a]
+                t = (edge - o[r, a]) * inv[r, a]
+                if t < best:
+                    best = t
+                    ax = a
+            if ax < 0:
+                done[r] = True
+                break
+            cell[r, ax] += step[r, ax]
+            tcur[r] = best
+            if cell[r, ax] < 0 or cell[r, ax] >= res[ax]:
+                done[r] = True
+                break
+    return n_out, visits
+
+
+@njit(cache=True, inline="always")
+def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
+    e0 = max(hi0 - lo0, 0.0)
+    e1 = max(hi1 - lo1, 0.0)
+    e2 = max(hi2 - lo2, 0.0)
+    return e0 * e1 + e1 * e2 + e2 * e0
+
+
+@njit(cache=True)
+def _bvh_build(lo, hi, order, max_leaf, trav_cost):
+    """Binary BVH by a full SAH sweep over the items presorted by centroid on each axis
+    (``order`` (3, n); a split partitions the other two lists stably, so no sorting
+    here); among equal costs the most even split (boxes all alike: the median).
+    Returns node boxes, children (M, 2), each node's item range [a, b) in the returned
+    item list (a = −1 for inner nodes) and that list."""
+    n = lo.shape[0]
+    P = order.copy()
+    side = np.zeros(n, np.uint8)
+    tmp = np.empty(n, np.int64)
+    cap = 2 * n
+    nlo = np.empty((cap, 3))
+    nhi = np.empty((cap, 3))
+    child = -np.ones((cap, 2), np.int64)
+    leaf_a = -np.ones(cap, np.int64)
+    leaf_b = np.zeros(cap, np.int64)
+    sn = np.empty(cap, np.int64)
+    sa = np.empty(cap, np.int64)
+    sb = np.empty(cap, np.int64)
+    left_cost = np.empty(n)
+    for ax in range(3):
+        nlo[0, ax] = np.inf
+        nhi[0, ax] = -np.inf
+    for it in range(n):
+        for ax in range(3):
+            nlo[0, ax] = min(nlo[0, ax], lo[it, ax])
+            nhi[0, ax] = max(nhi[0, ax], hi[it, ax])
+    m = 1
+    top = 1
+    sn[0] = 0
+    sa[0] = 0
+    sb[0] = n
+    while top > 0:
+        top -= 1
+        node, a, b = sn[top], sa[top], sb[top]
+        cnt = b - a
+        split = -1
+        best_axis = 0
+        if cnt > 1:
+            best = np.inf
+            best_i = -1
+            half = 0.5 * cnt
+            for axis in range(3):
+                l0 = l1 = l2 = np.inf
+                h0 = h1 = h2 = -np.inf
+                for i in range(cnt - 1):
+                    it = P[axis, a + i]
+                    l0, l1, l2 = min(l0, lo[it, 0]), min(l1, lo[it, 1]), min(l2, lo[it, 2])
+                    h0, h1, h2 = max(h0, hi[it, 0]), max(h1, hi[it, 1]), max(h2, hi[it, 2])
+                    left_cost[i] = _half_area(l0, l1, l2, h0, h1, h2) * (i + 1)
+                l0 = l1 = l2 = np.inf
+                h0 = h1 = h2 = -np.inf
+                for i in range(cnt - 1, 0, -1):  # the right part is P[axis, a+i:b]
+                    it = P[axis, a + i]
+                    l0, l1, l2 = min(l0, lo[it, 0]), min(l1, lo[it, 1]), min(l2, lo[it, 2])
+                    h0, h1, h2 = max(h0, hi[it, 0]), max(h1, hi[it, 1]), max(h2, hi[it, 2])
+                    cost = left_cost[i - 1] + _half_area(l0, l1, l2, h0, h1, h2) * (cnt - i)
+                    if cost < best or (cost == best and abs(i - half) < abs(best_i - half)):
+                        best = cost
+                        best_i = i
+                        best_axis = axis
+            parent = _half_area(nlo[node, 0], nlo[node, 1], nlo[node, 2], nhi[node, 0], nhi[node, 1], nhi[node, 2])
+            if cnt > max_leaf or (parent > 0 and trav_cost + best / parent < cnt):
+                split = best_i
+        if split < 0:
+            leaf_a[node] = a
+            leaf_b[node] = b
+            continue
+        mid = a + split
+        for i in range(a, b):
+            side[P[best_axis, i]] = 1 if i >= mid else 0
+        for ax in range(3):
+            if ax == best_axis:
+                continue
+            k = 0
+            for want in range(2):
+                for i in range(a, b):
+                    if side[P[ax, i]] == want:
+                        tmp[k] = P[ax, i]
+                        k += 1
+            for i in range(cnt):
+                P[ax, a + i] = tmp[i]
+        for c in range(2):
+            ca = a if c == 0 else mid
+            cb = mid if c == 0 else b
+            k = m + c
+            for ax in range(3):
+                nlo[k, ax] = np.inf
+                nhi[k, ax] = -np.inf
+            for i in range(ca, cb):
+                it = P[0, i]
+                for ax in range(3):
+                    nlo[k, ax] = min(nlo[k, ax], lo[it, ax])
+                    nhi[k, ax] = max(nhi[k, ax], hi[it, ax])
+        child[node, 0] = m
+        child[node, 1] = m + 1
+        sn[top], sa[top], sb[top] = m + 1, mid, b
+        sn[top + 1], sa[top + 1], sb[top + 1] = m, a, mid
+        top += 2
+        m += 2
+    return nlo[:m], nhi[:m], child[:m], leaf_a[:m], leaf_b[:m], P[0].copy()
+
+
+@njit(cache=True)
+def _bsp_build(lo, hi, max_leaf, trav_cost, max_depth, bins):
+    """kd-tree by binned SAH: on each axis the planes between ``bins`` equal slices of
+    the node, costed from histograms of the items' box ends; an item goes to each
+    closed half it touches. Returns node boxes, children (M, 2), each node's item range
+    [a, b) in ``refs`` (a = −1 for inner nodes) and refs."""
+    n = lo.shape[0]
+    refs = np.empty(4 * n + 16, np.int64)
+    for i in range(n):
+        refs[i] = i
+    used = n
+    cap = 64
+    nlo = np.empty((cap, 3))
+    nhi = np.empty((cap, 3))
+    child = -np.ones((cap, 2), np.int64)
+    leaf_a = -np.ones(cap, np.int64)
+    leaf_b = np.zeros(cap, np.int64)
+    for ax in range(3):
+        nlo[0, ax] = np.inf
+        nhi[0, ax] = -np.inf
+    for it in range(n):
+        for ax in range(3):
+            nlo[0, ax] = min(nlo[0, ax], lo[it, ax])
+            nhi[0, ax] = max(nhi[0, ax], hi[it, ax])
+    m = 1
+    stack = np.empty((2 * max_depth + 4, 4), np.int64)  # node, start, count, depth
+    stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0, 0, n, 0
+    top = 1
+    c_lo = np.empty(bins, np.int64)
+    c_hi = np.empty(bins, np.int64)
+    ext = np.empty(3)
+    while top > 0:
+        top -= 1
+        node, start, cnt, depth = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+        best_axis = -1
+        best_plane = 0.0
+        if cnt > max_leaf and depth < max_depth:
+            for ax in range(3):
+                ext[ax] = nhi[node, ax] - nlo[node, ax]
+            parent = ext[0] * ext[1] + ext[1] * ext[2] + ext[2] * ext[0]
+            best = np.inf
+            for axis in range(3):
+                b0 = nlo[node, axis]
+                w = ext[axis] / bins
+                if not w > 0:
+                    continue
+                c_lo[:] = 0
+                c_hi[:] = 0
+                for i in range(start, start + cnt):
+                    it = refs[i]
+                    c_lo[min(max(int((lo[it, axis] - b0) / w), 0), bins - 1)] += 1
+                    c_hi[min(max(int((hi[it, axis] - b0) / w), 0), bins - 1)] += 1
+                nl = 0
+                ended = 0
+                u = ext[(axis + 1) % 3]
+                v = ext[(axis + 2) % 3]
+                for k in range(1, bins):
+                    nl += c_lo[k - 1]  # items starting below the plane
+                    ended += c_hi[k - 1]  # items ending below it
+                    nr = cnt - ended
+                    xl = k * w
+                    xr = ext[axis] - xl
+                    cost = (xl * (u + v) + u * v) * nl + (xr * (u + v) + u * v) * nr
+                    if cost < best:
+                        best = cost
+                        best_axis = axis
+                        best_plane = b0 + xl
+            if best_axis >= 0 and parent > 0 and trav_cost + best / parent >= cnt:
+                best_axis = -1
+        if best_axis < 0:
+            leaf_a[node] = start
+            leaf_b[node] = start + cnt
+            continue
+        if used + 2 * cnt > refs.shape[0]:
+            grown = np.empty(2 * (used + 2 * cnt), np.int64)
+            grown[:used] = refs[:used]
+            refs = grown
+        if m + 2 > nlo.shape[0]:
+            cap = 2 * (m + 2)
+            g_lo = np.empty((cap, 3))
+            g_hi = np.empty((cap, 3))
+            g_child = -np.ones((cap, 2), np.int64)
+            g_a = -np.ones(cap, np.int64)
+            g_b = np.zeros(cap, np.int64)
+            g_lo[:m] = nlo[:m]
+            g_hi[:m] = nhi[:m]
+            g_child[:m] = child[:m]
+            g_a[:m] = leaf_a[:m]
+            g_b[:m] = leaf_b[:m]
+            nlo, nhi, child, leaf_a, leaf_b = g_lo, g_hi, g_child, g_a, g_b
+        for c in range(2):
+            k = m + c
+            s0 = used
+            for i in range(start, start + cnt):
+                it = refs[i]
+                if (c == 0 and lo[it, best_axis] <= best_plane) or (c == 1 and hi[it, best_axis] >= best_plane):
+                    refs[used] = it
+                    used += 1
+            for ax in range(3):
+                nlo[k, ax] = nlo[node, ax]
+                nhi[k, ax] = nhi[node, ax]
+            if c == 0:
+                nhi[k, best_axis] = best_plane
+            else:
+                nlo[k, best_axis] = best_plane
+            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3] = k, s0, used - s0, depth + 1
+            top += 1
+        child[node, 0] = m
+        child[node, 1] = m + 1
+        m += 2
+    return nlo[:m], nhi[:m], child[:m], leaf_a[:m], leaf_b[:m], refs[:used]
+
+
 # ====================================================================== trees
 class _TreeWalk:
-    """Ordered stack traversal of a tree of boxes, one node per active ray and step:
-    children are pushed far first, so the nearest is visited next."""
+    """Ordered stack traversal of a tree of boxes, per ray: children are pushed far
+    first, so the nearest is visited next; the stacks persist between rounds."""
 
     def __init__(self, tree: "_BoxTree", o, d, limit):
         n = len(d)
         self.tree = tree
-        self.o = o
+        self.o = np.ascontiguousarray(o)
         self.inv = _inverse(d)
         depth = tree.stack_depth
-        self.node = np.empty((n, depth), dtype=np.int64)
-        self.t = np.empty((n, depth))
+        self.snode = np.empty((n, depth), dtype=np.int64)
+        self.st = np.empty((n, depth))
         self.sp = np.zeros(n, dtype=np.int64)
-        tn, tf = _slab(tree.node_lo[0], tree.node_hi[0], o, self.inv)
+        tn, tf = _slab(tree.node_lo[0], tree.node_hi[0], self.o, self.inv)
         ok = (tn <= tf) & (tn <= limit)
-        self.node[ok, 0] = 0
-        self.t[ok, 0] = tn[ok]
+        self.snode[ok, 0] = 0
+        self.st[ok, 0] = tn[ok]
         self.sp[ok] = 1
         self.done = ~ok
 
-    def step(self, rows, limit):
-        tree = self.tree
-        rows_in = rows
-        sp = self.sp[rows] - 1
-        node = self.node[rows, sp]
-        tn = self.t[rows, sp]
-        self.sp[rows] = sp
-        keep = tn <= limit
-        rows, node, sp, limit = rows[keep], node[keep], sp[keep], limit[keep]
-        leaf = tree.node_leaf[node]
-        at_leaf = leaf >= 0
-        out_r, out_l = rows[at_leaf], leaf[at_leaf]
-        inner = ~at_leaf
-        if inner.any():
-            rows, node, sp, limit = rows[inner], node[inner], sp[inner], limit[inner]
-            ch = tree.children[node]  # (m, A), −1 for none
-            valid = ch >= 0
-            c = np.maximum(ch, 0)
-            o = self.o[rows][:, None, :]
-            inv = self.inv[rows][:, None, :]
-            ctn, ctf = _slab(tree.node_lo[c], tree.node_hi[c], o, inv)
-            ok = valid & (ctn <= ctf) & (ctn <= limit[:, None])
-            key = np.where(ok, ctn, -np.inf)
-            order = np.argsort(-key, axis=1, kind="stable")  # far first, nearest last, misses after
-            for j in range(ch.shape[1]):
-                col = order[:, j]
-                okj = ok[np.arange(len(rows)), col]
-                if not okj.any():
-                    continue
-                rr = rows[okj]
-                pos = sp[okj]
-                self.node[rr, pos] = c[okj, col[okj]]
-                self.t[rr, pos] = ctn[okj, col[okj]]
-                sp[okj] += 1
-            self.sp[rows] = sp
-        self.done[rows_in[self.sp[rows_in] == 0]] = True
-        return out_r, out_l
+    def advance(self, active, limit, quota):
+        """(rays, leaves, nodes visited) of one round (see ``_tree_advance``)."""
+        t = self.tree
+        out_r = np.empty(len(active) * quota, dtype=np.int64)
+        out_l = np.empty(len(active) * quota, dtype=np.int64)
+        k, visits = _tree_advance(t.node_lo, t.node_hi, t.children, t.node_leaf, self.o, self.inv, limit,
+                                  self.snode, self.st, self.sp, self.done, active, quota, out_r, out_l)
+        return out_r[:k], out_l[:k], visits
 
 
 class _BoxTree(Accel):
@@ -429,14 +742,25 @@ class _BoxTree(Accel):
     def _walk(self, o, d, limit):
         return _TreeWalk(self, o, d, limit)
 
-    def _finish_tree(self, lo, hi, children, leaf_of, leaves) -> None:
-        self.node_lo = np.asarray(lo, dtype=np.float64).reshape(-1, 3)
-        self.node_hi = np.asarray(hi, dtype=np.float64).reshape(-1, 3)
-        self.children = np.asarray(children, dtype=np.int64).reshape(len(self.node_lo), -1)
-        self.node_leaf = np.asarray(leaf_of, dtype=np.int64)
-        counts = np.array([len(x) for x in leaves], dtype=np.int64)
-        self.leaf_start = np.concatenate(([0], np.cumsum(counts)))
-        self.leaf_items = (np.concatenate(leaves) if leaves else np.empty(0)).astype(np.int64)
+    def _finish_ranges(self, lo, hi, children, leaf_a, leaf_b, refs) -> None:
+        """The tree from a builder's arrays: node boxes, children, each node's item range
+        [a, b) in ``refs`` (item indices) or a = −1 for an inner node."""
+        is_leaf = leaf_a >= 0
+        leaf_of = np.full(len(leaf_a), -1, dtype=np.int64)
+        leaf_of[is_leaf] = np.arange(int(is_leaf.sum()))
+        a, b = leaf_a[is_leaf], leaf_b[is_leaf]
+        cnt = b - a
+        offs = np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        self._finish_tree(lo, hi, children, leaf_of, np.concatenate(([0], np.cumsum(cnt))),
+                          self.items[refs[np.repeat(a, cnt) + offs]])
+
+    def _finish_tree(self, lo, hi, children, leaf_of, leaf_start, leaf_items) -> None:
+        self.node_lo = np.ascontiguousarray(lo, dtype=np.float64).reshape(-1, 3)
+        self.node_hi = np.ascontiguousarray(hi, dtype=np.float64).reshape(-1, 3)
+        self.children = np.ascontiguousarray(children, dtype=np.int64).reshape(len(self.node_lo), -1)
+        self.node_leaf = np.ascontiguousarray(leaf_of, dtype=np.int64)
+        self.leaf_start = np.asarray(leaf_start, dtype=np.int64)
+        self.leaf_items = np.asarray(leaf_items, dtype=np.int64)
         # depth of the tree, for the size of the traversal stack
         self.depth = 0
         frontier = self.children[0]
@@ -465,62 +789,14 @@ class BVH(_BoxTree):
 
     kind = "bvh"
     MAX_LEAF = 4
-    #: cost of a node visit relative to one shape test
-    TRAVERSAL_COST = 0.5
+    #: cost of a node visit relative to one shape test (a compiled box test against a
+    #: numpy call per shape: traversal is cheap here)
+    TRAVERSAL_COST = 0.2
 
     def _build(self):
-        lo, hi = self.item_lo, self.item_hi
-        cen = 0.5 * (lo + hi)
-        n = len(lo)
-        perm = np.arange(n)
-        nodes_lo, nodes_hi, children, leaf_of, leaves = [], [], [], [], []
-
-        def new_node(a, b):
-            idx = perm[a:b]
-            nodes_lo.append(lo[idx].min(axis=0))
-            nodes_hi.append(hi[idx].max(axis=0))
-            children.append([-1, -1])
-            leaf_of.append(-1)
-            return len(nodes_lo) - 1
-
-        work = [(new_node(0, n), 0, n)]
-        while work:
-            m, a, b = work.pop()
-            cnt = b - a
-            split = None
-            if cnt > 1:
-                idx = perm[a:b]
-                parent_area = _area(nodes_lo[m], nodes_hi[m])
-                best = (np.inf, -1, -1, None)
-                for axis in range(3):
-                    srt = idx[np.argsort(cen[idx, axis], kind="stable")]
-                    l_lo = np.minimum.accumulate(lo[srt], axis=0)[:-1]
-                    l_hi = np.maximum.accumulate(hi[srt], axis=0)[:-1]
-                    r_lo = np.minimum.accumulate(lo[srt][::-1], axis=0)[::-1][1:]
-                    r_hi = np.maximum.accumulate(hi[srt][::-1], axis=0)[::-1][1:]
-                    left_n = np.arange(1, cnt)
-                    cost = _area(l_lo, l_hi) * left_n + _area(r_lo, r_hi) * (cnt - left_n)
-                    # among equal costs the most even split (boxes all alike: the median)
-                    tie = np.flatnonzero(cost <= cost.min())
-                    i = int(tie[np.argmin(np.abs(tie - (cnt - 2) / 2.0))])
-                    if cost[i] < best[0]:
-                        best = (float(cost[i]), axis, i, srt)
-                cost = self.TRAVERSAL_COST + best[0] / parent_area if parent_area > 0 else float(cnt)
-                if cnt > self.MAX_LEAF or cost < cnt:
-                    split = best
-            if split is None:
-                leaf_of[m] = len(leaves)
-                leaves.append(self.items[perm[a:b]])
-                continue
-            _, axis, i, srt = split
-            perm[a:b] = srt
-            mid = a + i + 1
-            left = new_node(a, mid)
-            right = new_node(mid, b)
-            children[m] = [left, right]
-            work.append((right, mid, b))
-            work.append((left, a, mid))
-        self._finish_tree(nodes_lo, nodes_hi, children, leaf_of, leaves)
+        cen = self.item_lo + self.item_hi
+        order = np.ascontiguousarray(np.argsort(cen, axis=0, kind="stable").T)
+        self._finish_ranges(*_bvh_build(self.item_lo, self.item_hi, order, self.MAX_LEAF, self.TRAVERSAL_COST))
 
 
 class Octree(_BoxTree):
@@ -530,7 +806,7 @@ class Octree(_BoxTree):
 
     kind = "octree"
     duplicates = True
-    MAX_LEAF = 8
+    MAX_LEAF = 2
     MAX_DEPTH = 10
 
     def _build(self):
@@ -595,7 +871,9 @@ class Octree(_BoxTree):
             children[parents, octant] = kids
         leaf_of = np.full(total, -1, dtype=np.int64)
         leaf_of[np.array(leaf_nodes, dtype=np.int64)] = np.arange(len(leaf_nodes))
-        self._finish_tree(np.concatenate(box_lo), np.concatenate(box_hi), children, leaf_of, leaves)
+        leaf_start = np.concatenate(([0], np.cumsum([len(x) for x in leaves])))
+        self._finish_tree(np.concatenate(box_lo), np.concatenate(box_hi), children, leaf_of, leaf_start,
+                          np.concatenate(leaves))
 
 
 class BSP(_BoxTree):
@@ -605,117 +883,41 @@ class BSP(_BoxTree):
 
     kind = "bsp"
     duplicates = True
-    MAX_LEAF = 4
-    TRAVERSAL_COST = 0.5
-    MAX_CANDIDATES = 64  # planes tried per axis and node (evenly among the box faces)
+    MAX_LEAF = 1
+    TRAVERSAL_COST = 0.1
+    BINS = 32  # planes tried per axis and node: between this many equal slices
 
     def _build(self):
-        lo, hi = self.item_lo, self.item_hi
-        n = len(lo)
-        max_depth = int(8 + 1.3 * math.log2(max(n, 1)))
-        nodes_lo = [lo.min(axis=0)]
-        nodes_hi = [hi.max(axis=0)]
-        children = [[-1, -1]]
-        leaf_of = [-1]
-        leaves = []
-        work = [(0, np.arange(n), 0)]
-        while work:
-            m, idx, depth = work.pop()
-            cnt = len(idx)
-            best = None
-            if cnt > self.MAX_LEAF and depth < max_depth:
-                blo, bhi = nodes_lo[m], nodes_hi[m]
-                parent_area = _area(blo, bhi)
-                best_cost = np.inf
-                for axis in range(3):
-                    a_lo = np.sort(lo[idx, axis])
-                    a_hi = np.sort(hi[idx, axis])
-                    cand = np.unique(np.concatenate((a_lo, a_hi)))
-                    cand = cand[(cand > blo[axis]) & (cand < bhi[axis])]
-                    if len(cand) == 0:
-                        continue
-                    if len(cand) > self.MAX_CANDIDATES:
-                        cand = cand[np.linspace(0, len(cand) - 1, self.MAX_CANDIDATES).astype(np.int64)]
-                    nl = np.searchsorted(a_lo, cand, side="right")
-                    nr = cnt - np.searchsorted(a_hi, cand, side="left")
-                    l_hi = np.tile(bhi, (len(cand), 1))
-                    l_hi[:, axis] = cand
-                    r_lo = np.tile(blo, (len(cand), 1))
-                    r_lo[:, axis] = cand
-                    cost = _area(blo, l_hi) * nl + _area(r_lo, bhi) * nr
-                    i = int(np.argmin(cost))
-                    if cost[i] < best_cost:
-                        best_cost = float(cost[i])
-                        best = (axis, float(cand[i]))
-                if best is not None and parent_area > 0:
-                    if self.TRAVERSAL_COST + best_cost / parent_area >= cnt:
-                        best = None
-            if best is None:
-                leaf_of[m] = len(leaves)
-                leaves.append(self.items[idx])
-                continue
-            axis, plane = best
-            left = idx[lo[idx, axis] <= plane]
-            right = idx[hi[idx, axis] >= plane]
-            lhi = nodes_hi[m].copy()
-            lhi[axis] = plane
-            rlo = nodes_lo[m].copy()
-            rlo[axis] = plane
-            ids = []
-            for clo, chi, part in ((nodes_lo[m], lhi, left), (rlo, nodes_hi[m], right)):
-                nodes_lo.append(clo)
-                nodes_hi.append(chi)
-                children.append([-1, -1])
-                leaf_of.append(-1)
-                ids.append(len(nodes_lo) - 1)
-                work.append((ids[-1], part, depth + 1))
-            children[m] = ids
-        self._finish_tree(nodes_lo, nodes_hi, children, leaf_of, leaves)
+        max_depth = int(8 + 1.3 * math.log2(len(self.item_lo)))
+        self._finish_ranges(*_bsp_build(self.item_lo, self.item_hi, self.MAX_LEAF, self.TRAVERSAL_COST,
+                                        max_depth, self.BINS))
 
 
 # ======================================================================= grid
 class _GridWalk:
-    """3D-DDA (Amanatides & Woo) through the grid's cells, one cell per active ray and
-    step; the next-boundary t is recomputed from the cell index each step (no drift)."""
+    """3D-DDA through the grid's cells, per ray (see ``_grid_advance``)."""
 
     def __init__(self, g: "Grid", o, d, limit):
         self.g = g
-        self.o = o
+        self.o = np.ascontiguousarray(o)
         self.inv = _inverse(d)
-        tn, tf = _slab(g.lo, g.hi, o, self.inv)
+        tn, tf = _slab(g.lo, g.hi, self.o, self.inv)
         self.tend = np.minimum(tf, limit)
         ok = tn <= self.tend
         self.tcur = np.where(ok, tn, 0.0)  # where the ray enters its current cell
-        p = o + self.tcur[:, None] * d
+        p = self.o + self.tcur[:, None] * d
         self.cell = np.clip(np.floor((p - g.lo) / g.h), 0, g.res - 1).astype(np.int64)
-        self.step_dir = np.where(d > 0, 1, np.where(d < 0, -1, 0)).astype(np.int64)
+        self.step = np.where(d > 0, 1, np.where(d < 0, -1, 0)).astype(np.int64)
         self.done = ~ok
 
-    def step(self, rows, limit):
+    def advance(self, active, limit, quota):
+        """(rays, cells, cells visited) of one round."""
         g = self.g
-        near = self.tcur[rows] <= limit
-        self.done[rows[~near]] = True
-        rows, limit = rows[near], limit[near]
-        cell = self.cell[rows]
-        flat = (cell[:, 0] * g.res[1] + cell[:, 1]) * g.res[2] + cell[:, 2]
-        nonempty = g.leaf_start[flat + 1] > g.leaf_start[flat]
-        out_r, out_l = rows[nonempty], flat[nonempty]
-        # the next boundary on each axis, then move to the nearest
-        sd = self.step_dir[rows]
-        edge = g.lo + (cell + (sd > 0)) * g.h
-        with np.errstate(invalid="ignore"):
-            tnext = (edge - self.o[rows]) * self.inv[rows]
-        tnext = np.where(sd == 0, np.inf, tnext)
-        axis = np.argmin(tnext, axis=1)
-        i = np.arange(len(rows))
-        t_enter = tnext[i, axis]
-        cell[i, axis] += sd[i, axis]
-        self.cell[rows] = cell
-        self.tcur[rows] = t_enter
-        inside = np.all((cell >= 0) & (cell < g.res), axis=1)
-        stop = ~inside | ~(t_enter <= np.minimum(self.tend[rows], limit))
-        self.done[rows[stop]] = True
-        return out_r, out_l
+        out_r = np.empty(len(active) * quota, dtype=np.int64)
+        out_l = np.empty(len(active) * quota, dtype=np.int64)
+        k, visits = _grid_advance(g.lo, g.h, g.res, g.leaf_start, self.o, self.inv, self.step, self.cell,
+                                  self.tcur, self.tend, limit, self.done, active, quota, out_r, out_l)
+        return out_r[:k], out_l[:k], visits
 
 
 class Grid(Accel):
@@ -726,7 +928,7 @@ class Grid(Accel):
     kind = "grid"
     traversed = True
     duplicates = True
-    DENSITY = 2.0
+    DENSITY = 8.0
     MAX_RES = 128
     MAX_REFS_PER_SHAPE = 8
 
