@@ -344,8 +344,12 @@ class ProgressiveRenderer:
                     except queue.Empty:
                         break
                 self._publish(g)
-            self._fill_empty(g)
-            self._advance(g, None)
+            try:
+                self._fill_empty(g)
+                self._advance(g, None)
+            except Exception as exc:  # g has no task left to finish it: make wait() say so
+                self._fail(g, exc)
+                raise
 
     def close(self) -> None:
         """Stop the workers (work in flight is dropped) and wait for them to end."""
@@ -386,11 +390,15 @@ class ProgressiveRenderer:
                     last = self._aa_task(task)
                 if last:
                     self._advance(g, task.pass_index)
-            except Exception as exc:  # reported by poll() and wait()
-                with self._lock:
-                    if self._current(g):
-                        g.error = exc
-                        self._cond.notify_all()
+            except Exception as exc:
+                self._fail(g, exc)
+
+    def _fail(self, g: _Generation, exc: Exception) -> None:
+        """Record the error that stopped generation g: poll() and wait() raise it."""
+        with self._lock:
+            if self._current(g):
+                g.error = exc
+                self._cond.notify_all()
 
     def _publish(self, g: _Generation) -> None:
         """Replace the stats snapshot (lock held): readers take it without the lock."""

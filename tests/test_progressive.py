@@ -261,7 +261,7 @@ def test_restart_mid_pass_never_leaks_an_old_generation(monkeypatch):
     pass. After restart(B): every rectangle poll() reports is green, and a pixel that
     changed since the restart is green."""
     scene = two_sphere_scene()
-    W, H = 96, 64
+    W, H = 200, 72  # two tiles in the last pass: both workers write
     cam_a = Camera((0, 0, 60), (0, 0, -1), (0, 1, 0), 0.3)
     cam_b = Camera((0, 0, -13), (0, 0, 1), (0, 1, 0), 0.3)
     green = np.array([0, 255, 0], np.uint8)
