@@ -8,7 +8,8 @@ is the render size; cursor positions are mapped to framebuffer pixels. Input is
 coalesced: however many events arrive between two frames, the renderer restarts at
 most once per frame, so a drag or a held key shows the coarse pass at once and the
 image refines as soon as the input stops. When the image is finished and nothing
-moves, the loop blocks in ``glfw.wait_events`` (no CPU).
+moves, the loop sleeps in GLFW's event wait and draws nothing (no CPU), returning to
+Python four times a second only so that Ctrl-C in the terminal works.
 """
 from __future__ import annotations
 
@@ -19,8 +20,6 @@ import os
 import sys
 import time
 import warnings
-from typing import Callable
-
 import numpy as np
 
 # imgui_bundle first: the libglfw loaded first is the one the process keeps, and only
@@ -33,6 +32,7 @@ import moderngl  # noqa: E402
 
 from raycaster import cli as core_cli
 from raycaster.camera import Camera
+from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
 from raycaster.scene import Scene
 from raycaster.scenefile import load_scene
@@ -53,18 +53,8 @@ IDLE_WAKE_S = 0.25
 MODE_KEYS = {getattr(glfw, f"KEY_{i + 1}"): m for i, m in enumerate(MODES)}
 DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": False}
 
-RendererFactory = Callable[..., object]
-
-
 class NoWindow(RuntimeError):
     """No display or no OpenGL 3.3 context: the viewer cannot open."""
-
-
-def progressive_renderer(scene: Scene, camera: Camera, width: int, height: int, **options):
-    """The default renderer: ``raycaster.ProgressiveRenderer``."""
-    from raycaster.progressive import ProgressiveRenderer
-
-    return ProgressiveRenderer(scene, camera, width, height, **options)
 
 
 def open_window(width: int, height: int, title: str, *, null_platform: bool = False,
@@ -143,24 +133,21 @@ class Viewer:
     screenshot_path : if given, save the first finished image there (replacing it) and
         close: the ``--screenshot`` path for scripts.
     null_platform : GLFW's null platform with EGL (tests, no X server).
-    renderer_factory : ``f(scene, camera, W, H, **options)`` -> a ProgressiveRenderer.
     """
 
     def __init__(self, scene: Scene, scene_path: str, *, camera: Camera | None = None,
                  width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1],
                  options: dict[str, object] | None = None, screenshot_dir: str = ".",
-                 screenshot_path: str | None = None, null_platform: bool = False,
-                 renderer_factory: RendererFactory = progressive_renderer):
+                 screenshot_path: str | None = None, null_platform: bool = False):
         self.options = dict(DEFAULT_OPTIONS)
         self.options.update(options or {})
         self.screenshot_dir = screenshot_dir
         self.screenshot_path = screenshot_path
-        self.renderer_factory = renderer_factory
         self.message = ""
         self.message_is_error = False
         self.last_screenshot: str | None = None
         self.exit_code = 0
-        self.renderer = None
+        self.renderer: ProgressiveRenderer | None = None
         self._closed = False
 
         # --screenshot asks for W×H pixels: no high-DPI framebuffer scaling then.
@@ -213,7 +200,7 @@ class Viewer:
         self.target = orbit.default_target(self.home, scene.centre, scene.radius)
         if self.renderer is not None:
             self.renderer.close()
-        self.renderer = self.renderer_factory(scene, self.camera, W, H, **self.options)
+        self.renderer = ProgressiveRenderer(scene, self.camera, W, H, **self.options)
         self.rendered_camera, self.rendered_options = self.camera, dict(self.options)
         self._restart = {}
         self.display.resize(W, H)
@@ -549,7 +536,7 @@ class Viewer:
         glfw.terminate()
 
 
-def render_stats(renderer) -> panel.RenderStats:
+def render_stats(renderer: ProgressiveRenderer) -> panel.RenderStats:
     """The panel's view of ``ProgressiveRenderer.stats`` (a ``ProgressStats``)."""
     s = renderer.stats
     what = f"{s.step}×{s.step} blocks" if s.step else "anti-aliasing"
