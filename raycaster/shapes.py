@@ -164,21 +164,38 @@ class Triangle(Shape):
         self.n = n / nn if nn > 0 else np.zeros(3)
 
     def intersect(self, o, d):
-        # Möller–Trumbore in float64.
+        # Watertight, in float64 (Woop, Benthin & Wald, JCGT 2013): shear the vertices
+        # so that the ray runs along +z from the origin, then take the 2-D edge
+        # functions. Two triangles sharing an edge compute its function from the same
+        # two sheared vertices, with exactly opposite signs, so a ray through the edge
+        # meets at least one of them (Möller–Trumbore let about 3 % of such rays
+        # through: tests/test_stability.py::test_triangles_sharing_an_edge_have_no_crack).
         if self.degenerate:
             return np.full(d.shape[:-1], INF)
-        e1, e2 = self.e1, self.e2
-        pvec = np.cross(d, e2)
-        det = dot(pvec, e1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / det
-            tvec = o - self.v[0]
-            u = dot(tvec, pvec) * inv
-            qvec = np.cross(tvec, e1)
-            v = dot(d, qvec) * inv
-            t = dot(qvec, e2) * inv
-        ok = (det != 0) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        return np.where(ok, t, INF)
+        kz = np.argmax(np.abs(d), axis=-1)[..., None]
+        kx = (kz + 1) % 3
+        ky = (kx + 1) % 3
+        dz = np.take_along_axis(d, kz, -1)
+        kx, ky = np.where(dz < 0, ky, kx), np.where(dz < 0, kx, ky)  # keep the winding
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            sx = np.take_along_axis(d, kx, -1) / dz
+            sy = np.take_along_axis(d, ky, -1) / dz
+            sz = 1.0 / dz
+            xs, ys, zs = [], [], []
+            for vk in self.v:
+                p = np.broadcast_to(vk - o, d.shape)
+                pz = np.take_along_axis(p, kz, -1)
+                xs.append((np.take_along_axis(p, kx, -1) - sx * pz)[..., 0])
+                ys.append((np.take_along_axis(p, ky, -1) - sy * pz)[..., 0])
+                zs.append((sz * pz)[..., 0])
+            (ax, bx, cx), (ay, by, cy), (az, bz, cz) = xs, ys, zs
+            u = cx * by - cy * bx
+            v = ax * cy - ay * cx
+            w = bx * ay - by * ax
+            det = u + v + w
+            t = (u * az + v * bz + w * cz) / det
+        inside = ((u >= 0) & (v >= 0) & (w >= 0)) | ((u <= 0) & (v <= 0) & (w <= 0))
+        return np.where(inside & (det != 0) & (t > 0), t, INF)
 
     def normal(self, p):
         return np.broadcast_to(self.n, p.shape).copy()

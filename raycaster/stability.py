@@ -337,6 +337,33 @@ def watertightness(full: bool) -> list[dict]:
     return rows
 
 
+def shared_edges(full: bool) -> list[dict]:
+    """Pairs of analytic triangles (``tri`` primitives) sharing an edge, and rays
+    from random origins through random points of that edge from a side where the
+    two triangles lie on either side of it: each ray must hit one of them, at
+    t = |p − o|."""
+    rng = np.random.default_rng(11)
+    pairs, per = (200, 5_000) if full else (20, 2_000)
+    misses, worst = 0, 0.0
+    for _ in range(pairs):
+        a, b, c, e = rng.uniform(-1, 1, (4, 3))
+        sc = Scene([S.Triangle(a, b, c), S.Triangle(b, a, e)])
+        a, b, c, e = (x - sc.centre for x in (a, b, c, e))
+        o = rng.uniform(-3, 3, (per, 3))
+        p = a + rng.uniform(0, 1, (per, 1)) * (b - a)
+        n = np.cross(a - o, b - o)
+        across = np.sign(np.sum(n * (c - o), axis=1)) != np.sign(np.sum(n * (e - o), axis=1))
+        o, p = o[across], p[across]
+        d = (p - o) / np.linalg.norm(p - o, axis=1, keepdims=True)
+        h = sc.intersect(o, d)
+        misses += int(np.count_nonzero(h.prim < 0))
+        hit = h.prim >= 0
+        want = np.linalg.norm(p - o, axis=1)
+        worst = max(worst, float((np.abs(h.t[hit] - want[hit]) / want[hit]).max(initial=0.0)))
+    return [row("watertight: analytic triangles sharing an edge, rays through it (misses; worst rel t)",
+                pairs * per, misses, worst)]
+
+
 def _misses(scene: Scene, o: np.ndarray, d: np.ndarray, chunk: int = 1 << 17) -> int:
     count = 0
     for s in range(0, len(d), chunk):
@@ -728,7 +755,7 @@ def degenerate(full: bool) -> list[dict]:
 
 
 # --------------------------------------------------------------------- report
-CHECKS = (accuracy, watertightness, invariance, far_spheres, grazing, self_intersection, degenerate)
+CHECKS = (accuracy, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection, degenerate)
 
 
 def report(full: bool = False) -> list[dict]:

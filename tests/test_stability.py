@@ -36,6 +36,15 @@ def test_watertight_random_rays_never_miss():
     assert vertex and all(r["worst_error"] < 0.02 for r in vertex)
 
 
+def test_triangles_sharing_an_edge_have_no_crack():
+    """Core fix: Triangle.intersect was Möller–Trumbore, which let about 3 % of rays
+    through the shared edge of two triangles pass between them."""
+    (r,) = st.shared_edges(False)
+    assert r["rays"] >= 20_000
+    assert r["failures"] == 0
+    assert r["worst_error"] <= 1e-9      # random, some oblique, incidences
+
+
 def test_winding_number_tells_inside_from_outside():
     v, f = st.icosphere(3)
     w = st.winding_number(v, f, np.array([[0.0, 0.0, 0.0], [0.5, 0.3, -0.2], [1.5, 0.0, 0.0], [0.0, 3.0, 0.0]]))
