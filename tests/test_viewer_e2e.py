@@ -148,11 +148,16 @@ def test_drag_wheel_screenshot_and_quit(display, tmp_path):
         ref = raycaster.render(scene, cam, W, H).rgb
         assert np.array_equal(rgb, ref), int(np.any(rgb != ref, axis=2).sum())
 
-        # The window shows the same pixels (right of the panel), read back from the X server.
-        time.sleep(0.3)
-        screen = grab_window(display, win)
-        assert screen.shape == (H, W, 3)
+        # The window shows the same pixels (right of the panel), read back from the X server
+        # (the frame that shows the finished image is swapped just after the file is saved).
         region = (slice(0, H), slice(PANEL_RIGHT, W))
+        deadline = time.monotonic() + 10
+        while True:
+            screen = grab_window(display, win)
+            assert screen.shape == (H, W, 3)
+            if np.array_equal(screen[region], ref[region]) or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
         assert np.array_equal(screen[region], ref[region]), int(np.any(screen[region] != ref[region], axis=2).sum())
 
         xdotool(display, "key", "Escape")
