@@ -5,7 +5,8 @@ shortly after.
 threads (one per core) and writes every finished task into one numpy framebuffer:
 
 * **Exact passes.** The first pass traces the pixels (s·m, s·n), one in every s×s
-  block (s = 8, more for very large images); each later pass halves s and traces
+  block (s = 8; more for very large images, or where the last first pass was too
+  slow to show within a frame); each later pass halves s and traces
   only the pixels of the finer lattice that no earlier pass traced. A pixel not yet
   traced shows the nearest lattice sample of the tile that wrote it (a tile does not
   wait for its neighbours' samples). After the 1×1 pass every pixel has been traced
@@ -19,9 +20,10 @@ threads (one per core) and writes every finished task into one numpy framebuffer
 * **Empty space.** A 64×64 tile that the projection of the scene's bounding box
   does not touch (with a two-pixel margin) is filled with the miss values without a
   ray. An unbounded shape (a plane) makes every tile non-empty.
-* **Order and size of work.** Each pass cuts the image into tiles of at least
-  4,096 rays (notes/performance.md: smaller tasks do not scale on two threads),
-  handed out nearest the image centre first. Passes follow one another: a pass
+* **Order and size of work.** Each pass cuts the image into tiles of 4,096 to
+  6,144 rays (notes/performance.md: smaller tasks do not scale on two threads; larger
+  ones make a restart wait longer for the work in flight), handed out nearest the
+  image centre first. Passes follow one another: a pass
   starts when the last task of the previous one is written.
 * **Generations.** ``restart`` bumps a generation: every write to the framebuffer
   and every dirty rectangle is checked against it under one lock, so work of an
@@ -54,8 +56,11 @@ TILE = 64
 MARGIN = 2.0
 #: the least rays a task should carry for two threads to scale
 MIN_RAYS = 4096
-#: the first pass's block side grows past 8 until that pass traces at most this many rays
+#: the first pass's block side grows past 8 (to 64 at most) until that pass traces at
+#: most this many rays, and until one worker, at the rate it traced the last first
+#: pass, would trace them in FIRST_PASS_SECONDS
 COARSE_RAYS = 65536
+FIRST_PASS_SECONDS = 0.015
 #: anti-aliasing: passes, samples per pixel per pass, and the 8-bit contrast between
 #: 4-neighbours that makes a pixel an edge (a different primitive id always does)
 AA_PASSES = 4
@@ -115,14 +120,15 @@ class _Buffers:
 class _Generation:
     """Everything one (re)start owns: the view, the buffers, the pass plan, progress."""
 
-    def __init__(self, number: int, view: View, aa: bool, buffers: _Buffers):
+    def __init__(self, number: int, view: View, aa: bool, buffers: _Buffers, coarse_rate: float):
         self.number = number
         self.view = view
         W, H = view.width, view.height
         self.buffers = buffers
         self.rgb, self.t, self.ids, self.normals = buffers.rgb, buffers.t, buffers.ids, buffers.normals
         s = 8
-        while s < TILE and W * H > COARSE_RAYS * s * s:
+        budget = min(COARSE_RAYS, coarse_rate * FIRST_PASS_SECONDS)
+        while s < TILE and W * H > budget * s * s:
             s *= 2
         self.steps = [s >> k for k in range(s.bit_length())]  # s, s/2, ..., 1
         self.aa_passes = AA_PASSES if aa and view.mode in AA_MODES else 0
@@ -131,6 +137,7 @@ class _Generation:
         self.pending = 0
         self.rays = 0
         self.resolved = 0
+        self.coarse_busy = 0.0  # seconds the first pass's tasks spent tracing
         self.depth_lo, self.depth_hi = math.inf, -math.inf
         self.t0 = time.perf_counter()
         self.t_first: float | None = None
@@ -234,6 +241,7 @@ class ProgressiveRenderer:
         self._g: _Generation | None = None
         self._dirty: list[tuple[int, int, int, int]] = []
         self._snap: ProgressStats | None = None
+        self._coarse_rate = math.inf  # rays/s of one worker in the last first pass
         self._closed = False
         self._threads: list[threading.Thread] = []
         self.restart(camera, width, height, mode=mode, shadows=shadows, smooth=smooth, aa=aa,
@@ -333,7 +341,8 @@ class ProgressiveRenderer:
                 buffers = old.buffers  # old work is dropped by the generation check
             else:
                 buffers = _Buffers(W, H)
-            g = _Generation(0 if old is None else old.number + 1, view, bool(settings["aa"]), buffers)
+            g = _Generation(0 if old is None else old.number + 1, view, bool(settings["aa"]), buffers,
+                            self._coarse_rate)
             with self._lock:
                 self._g = g
                 self._settings = settings
@@ -477,11 +486,14 @@ class ProgressiveRenderer:
             chunk = MIN_RAYS // AA_SAMPLES
             return [_Task(g, p, chunk=slice(a, min(a + chunk, n))) for a in range(0, n, chunk)], []
         h = g.steps[p]
-        side = TILE * h if p == 0 else 2 * TILE * h  # >= 4,096 new samples per full tile
+        # A whole tile holds 4,096 new samples in the first pass, 6,144 in later ones
+        # (3/4 of its lattice): enough for two threads, little for a restart to wait for.
+        sy = TILE * h
+        sx = sy if p == 0 else 2 * sy
         tasks, empty_rects = [], []
-        for y in range(0, H, side):
-            for x in range(0, W, side):
-                rect = (x, y, min(side, W - x), min(side, H - y))
+        for y in range(0, H, sy):
+            for x in range(0, W, sx):
+                rect = (x, y, min(sx, W - x), min(sy, H - y))
                 if g.empty[y // TILE:-(-(y + rect[3]) // TILE), x // TILE:-(-(x + rect[2]) // TILE)].all():
                     if p == 0:
                         empty_rects.append(rect)
@@ -506,11 +518,15 @@ class ProgressiveRenderer:
         x = np.broadcast_to(xs + 0.5, new.shape)[new]
         y = np.broadcast_to((ys + 0.5)[:, None], new.shape)[new]
         n = len(x)
+        t0 = time.perf_counter()
         s = g.view.trace(x, y) if n else None
+        busy = time.perf_counter() - t0
         lattice = (slice(y0, y0 + h, step), slice(x0, x0 + w, step))
         with self._lock:
             if not self._current(g):
                 return False
+            if task.pass_index == 0:
+                g.coarse_busy += busy
             if n:  # row-major order of ``new``, as the samples were made
                 g.t[lattice][new] = s.t
                 g.ids[lattice][new] = s.ids
@@ -556,6 +572,8 @@ class ProgressiveRenderer:
                 self._dirty = [(0, 0, g.view.width, g.view.height)]
             if p == 0:
                 g.t_first = time.perf_counter()
+                if g.rays and g.coarse_busy > 0:
+                    self._coarse_rate = g.rays / g.coarse_busy
             self._publish(g)
 
     # ----------------------------------------------------------- anti-aliasing

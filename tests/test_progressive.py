@@ -174,6 +174,22 @@ def test_coarse_pass_shows_the_block_corner_samples(showcase, monkeypatch):
     np.testing.assert_array_equal(pr.image, ref.rgb)
 
 
+def test_a_slow_first_pass_makes_the_next_one_coarser(island, monkeypatch):
+    """At 20 ms per trace call a first pass of 8×8 blocks cannot show within
+    FIRST_PASS_SECONDS: the restart takes larger blocks, and still ends exact."""
+    W, H = 130, 67
+    cam = island.default_camera(W, H)
+    TraceRecorder(monkeypatch, delay=lambda: 0.02)
+    with ProgressiveRenderer(island, cam, W, H, "normals") as pr:
+        assert pr.wait(60)
+        assert pr.stats.passes == 4  # 8, 4, 2, 1
+        pr.restart(camera=cam.replace(half_angle=0.45))
+        assert pr.wait(60)
+        assert pr.stats.passes >= 5  # 16 (or more), 8, 4, 2, 1
+        monkeypatch.undo()
+        assert_same(pr, render(island, cam.replace(half_angle=0.45), W, H, "normals"))
+
+
 # ------------------------------------------------------------------ ray counts
 def test_every_pixel_is_traced_exactly_once(showcase, monkeypatch):
     W, H = 203, 131  # odd, not a multiple of any tile or block
