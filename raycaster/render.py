@@ -19,7 +19,9 @@ import numpy as np
 from .camera import Camera
 from .scene import Scene
 from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
+from .accel import PRIMARY_MIN_SHAPES
 from .accel import check_kind as check_accel
+from .accel import resolve_kind as resolve_accel
 from .shapes import dot
 
 #: tiles of the one-shot render: >= 64×64 so that two threads scale (performance notes)
@@ -62,9 +64,10 @@ class View:
     mode : display mode (``shaded``, ``flat``, ``normals``, ``depth``, ``ids``).
     shadows : cast shadow rays in ``shaded`` mode.
     smooth : interpolated vertex normals on meshes (else face normals).
-    accel : the acceleration structure for shadow rays over the analytic shapes
-        (raycaster.accel.CHOICES; every choice gives the same image). Primary rays keep
-        the screen-space culling of ``candidates``, which is faster for them.
+    accel : the acceleration structure for rays over the analytic shapes
+        (raycaster.accel.CHOICES; every choice gives the same image): shadow rays, and
+        primary rays from ``accel.PRIMARY_MIN_SHAPES`` bounded shapes on; below that
+        primary rays keep the screen-space culling of ``candidates``, faster there.
     """
 
     def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
@@ -82,6 +85,8 @@ class View:
         self.shadows = bool(shadows)
         self.smooth = bool(smooth)
         self.accel = check_accel(accel)
+        self._primary_accel = (scene.bounded_shape_count >= PRIMARY_MIN_SHAPES
+                               and resolve_accel(self.accel, scene.bounded_shape_count) != "none")
         self._shading_scene = _WithAccel(scene, self.accel)
         self.eye = camera.eye - scene.centre  # float64, centred
         self.rects = self._shape_rects()
@@ -175,7 +180,10 @@ class View:
         scene = self.scene
         d = self.camera.directions(self.width, self.height, x, y)
         o = self.eye
-        hits = scene.intersect(o, d, self.candidates(x, y, bbox) if n else [])
+        if self._primary_accel:
+            hits = scene.intersect(o, d, accel=self.accel)
+        else:
+            hits = scene.intersect(o, d, self.candidates(x, y, bbox) if n else [])
         rows = np.nonzero(hits.prim >= 0)[0]
         normals = np.zeros((n, 3), dtype=np.float32)
         value = None
