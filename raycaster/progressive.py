@@ -162,27 +162,22 @@ class _Task:
 
 def _empty_tiles(view: View) -> np.ndarray:
     """(ceil(H/64), ceil(W/64)) bool: True for tiles that no primary ray can hit
-    anything in, by the projection of the scene's bounding box (centred coordinates,
-    conservative: an unbounded shape, or a box that straddles the eye's plane, makes
-    every tile non-empty; a box wholly behind it every tile empty)."""
+    anything in, by the projection of the scene's bounding box (conservative: an
+    unbounded shape, or a box that reaches the eye's plane, makes every tile
+    non-empty; a box wholly behind it every tile empty)."""
     W, H = view.width, view.height
     nty, ntx = -(-H // TILE), -(-W // TILE)
     scene = view.scene
     if any(not sh.bounded for sh in scene.shapes):
         return np.zeros((nty, ntx), bool)
-    lo = scene.bounds_lo - scene.centre
-    hi = scene.bounds_hi - scene.centre
+    lo, hi = scene.bounds_lo, scene.bounds_hi
     corners = np.array([[(hi if (c >> k) & 1 else lo)[k] for k in range(3)] for c in range(8)])
-    rel = corners - view.eye
-    cam = view.camera
-    z = rel @ cam.towards
+    # A box in front of the eye projects inside the hull of its projected corners.
+    x, y, z = view.camera.project(corners, W, H)
     if not np.any(z > 0):
         return np.ones((nty, ntx), bool)
-    if np.any(z <= 1e-9 * np.max(np.abs(rel))):
+    if np.any(z <= 0):
         return np.zeros((nty, ntx), bool)
-    tx, ty = cam.tan_half_angles(W, H)
-    x = ((rel @ cam.right) / (z * tx) + 1.0) * 0.5 * W
-    y = (1.0 - (rel @ cam.up) / (z * ty)) * 0.5 * H
     x0, x1 = x.min() - MARGIN, x.max() + MARGIN
     y0, y1 = y.min() - MARGIN, y.max() + MARGIN
     # A tile covers image positions [c·64, c·64 + 64) × [r·64, r·64 + 64).
