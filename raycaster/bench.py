@@ -516,7 +516,7 @@ def section_aa(cfg: Config, ctx: dict) -> list[Table]:
             ms = (time.perf_counter() - t0) * 1e3
             rmse, wrong = _image_error(pr.image, ref)
         tab.add("progressive aa=True (edges only)", None, ms, rmse, 100 * wrong)
-    tab.notes.append("one run per row (the reference's noise is below one 8-bit level only at high spp)")
+    tab.notes.append("ms: one run per row; the reference is itself a finite sample (its own noise is in every row)")
     ctx["plots"]["aa"] = curve
     return [tab]
 
@@ -571,12 +571,14 @@ def _peer_rows(cfg: Config, scene: Scene, cam: Camera, W: int, H: int):
     try:
         import mitsuba as mi
     except Exception as exc:
-        skipped["Mitsuba 3 ray_intersect"] = f"mitsuba not importable ({exc})"
+        skipped["Mitsuba 3 ray_intersect_preliminary"] = f"mitsuba not importable ({exc})"
     else:
         try:
-            cont["Mitsuba 3 ray_intersect"] = _mitsuba(mi, scene, eye32, d_all)
+            go = _mitsuba(mi, scene, eye32, d_all)
+            agree["Mitsuba 3 ray_intersect_preliminary"] = float(np.mean(np.isfinite(np.array(go().t)) == hits))
+            cont["Mitsuba 3 ray_intersect_preliminary"] = go
         except Exception as exc:  # a variant that this machine cannot run (no libLLVM)
-            skipped["Mitsuba 3 ray_intersect"] = f"mitsuba could not run: {exc}"
+            skipped["Mitsuba 3 ray_intersect_preliminary"] = f"mitsuba could not run: {exc}"
     return cont, len(d_all), float(hits.mean()), skipped, agree
 
 
@@ -599,6 +601,7 @@ def _mitsuba(mi, scene: Scene, eye32, d):
     def go():
         si = ms.ray_intersect_preliminary(rays)
         dr.eval(si.t)
+        dr.sync_thread()  # the llvm backend runs kernels asynchronously
         return si
 
     return go
@@ -670,7 +673,7 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
     """5. Meshes, images and sphere counts: build time, ms per image, rays/s, memory."""
     W, H = cfg.scale_size
     mt = Table("scaling_meshes", f"meshes at {W}x{H} (shaded, headlight)",
-               ["triangles", "Embree build ms", "ms/image", "Mrays/s", "peak memory MB"])
+               ["triangles", "normals ms", "Embree build ms", "ms/image", "Mrays/s", "peak memory MB"])
     curves = {"meshes": [], "images": [], "spheres": []}
     for tri in cfg.scale_triangles:
         v, f = bumpy_sphere(tri)
@@ -678,14 +681,16 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
             scene = mesh_scene_of(v, f, f"bumpy sphere {tri}")
             cam = mesh_camera(scene)
             t0 = time.perf_counter()
+            scene.meshes[0].corner_normals  # angle-weighted vertex normals, per face corner
+            t1 = time.perf_counter()
             scene.embree._commit()
-            build = (time.perf_counter() - t0) * 1e3
+            t2 = time.perf_counter()
             ms = median_time(lambda: render(scene, cam, W, H), cfg.repeats) * 1e3
-        mt.add(scene.triangle_count, build, ms, W * H / ms / 1e3, mem.peak_mb)
+        mt.add(scene.triangle_count, (t1 - t0) * 1e3, (t2 - t1) * 1e3, ms, W * H / ms / 1e3, mem.peak_mb)
         curves["meshes"].append((scene.triangle_count, ms))
         if tri == cfg.scale_triangles[min(2, len(cfg.scale_triangles) - 1)]:  # 1M in the full run
             image_scene, image_cam = scene, cam
-    mt.notes.append("build: Embree's TriangleMesh and BVH; peak memory: the process's resident size above "
+    mt.notes.append("normals: the shading normals' table; build: Embree's TriangleMesh and BVH; peak memory: the process's resident size above "
                     "its level before the mesh was made, sampled every 2 ms while making, building and rendering")
     it = Table("scaling_images", f"images, {image_scene.triangle_count:,}-triangle mesh",
                ["image", "rays", "ms/image", "Mrays/s"])
@@ -719,8 +724,8 @@ def section_work(cfg: Config, ctx: dict) -> list[Table]:
 
     W, H = cfg.scale_size
     tab = Table("work_skipped", f"work skipped at {W}x{H}",
-                ["scene", "pixels", "rays cast", "pixels without a ray %", "shape tests", "naive tests",
-                 "tests skipped %"])
+                ["scene", "pixels", "rays cast", "pixels without a ray %", "empty tiles", "tiles",
+                 "shape tests", "naive tests", "tests skipped %"])
     count = cfg.sphere_counts[-1]
     r = 3.0 / (2.5 * math.ceil(math.sqrt(count)))
     far = Camera((0.0, 0.0, 30.0), (0, 0, -1), (0, 1, 0), 0.5)
@@ -743,13 +748,15 @@ def section_work(cfg: Config, ctx: dict) -> list[Table]:
             for _k, rows in view.candidates(X.ravel(), Y.ravel(), (xs[0], xs[-1], ys[0], ys[-1])):
                 tests += w * h if rows is None else len(rows)
         naive = len(scene.shapes) * W * H
-        rays = None
+        rays = empty = ntiles = None
         if prog is not None:
             with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
                 pr.wait()
                 rays = pr.stats.rays
-        tab.add(name, W * H, rays, None if rays is None else 100 * (1 - rays / (W * H)), tests, naive,
-                100 * (1 - tests / naive) if naive else None)
+            tiles_empty = prog._empty_tiles(view)  # the renderer's own test of its 64×64 tiles
+            empty, ntiles = int(tiles_empty.sum()), int(tiles_empty.size)
+        tab.add(name, W * H, rays, None if rays is None else 100 * (1 - rays / (W * H)), empty, ntiles,
+                tests, naive, 100 * (1 - tests / naive) if naive else None)
     tab.notes.append("shape tests: primary rays tried against analytic shapes by render()'s screen-space "
                      "culling (meshes go to Embree's BVH); rays cast: the progressive renderer's count, which "
                      "skips tiles the scene's projected bounds miss")
@@ -865,6 +872,9 @@ def run(args) -> int:
     t_start = time.perf_counter()
     v, f = bumpy_sphere(cfg.peer_triangles)
     ctx = {"plots": {}, "peer_scene": mesh_scene_of(v, f, f"bumpy sphere {len(f)}")}
+    # Load the compiled kernels and Embree's device before anything is timed or weighed.
+    tiny = mesh_scene_of(*bumpy_sphere(64), "warm-up")
+    render(tiny, mesh_camera(tiny), 16, 9)
     tables: list[Table] = []
     for title, fn in SECTIONS:
         print(f"\n## {title}")
