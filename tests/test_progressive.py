@@ -44,7 +44,7 @@ def knot():
 
 @pytest.fixture(scope="module")
 def island():
-    """Meshes and analytic shapes with no plane: a bounded scene, off the image centre."""
+    """A mesh and an analytic shape, no plane: a bounded scene, so some tiles are empty."""
     mats = [Material(kd=(0.9, 0.2, 0.1)), Material(kd=(0.1, 0.6, 0.9), ks=(0.5, 0.5, 0.5), n=30)]
     prims = [cube((-1.0, -0.5, -0.5), (0.0, 0.5, 0.5), 0), Sphere((0.6, 0.2, 0.3), 0.45, 1)]
     return Scene(prims, mats, background=(0.2, 0.25, 0.3), ambient=(0.1, 0.1, 0.1))
