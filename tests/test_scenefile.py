@@ -231,7 +231,9 @@ def test_include_is_relative_numbers_its_own_materials_and_joins_the_group(tmp_p
     write(tmp_path / "parts" / "part.scn",
           "material 0 0 0  0 0 1  0 0 0  0 0 0  0 0 0  1 1 0\n"
           "sphere 0  0 0 0 1\nsphere -1  0 3 0 1\ninclude deeper/leaf.scn\n")
-    write(tmp_path / "parts" / "deeper" / "leaf.scn", "box -1  0 0 0  1 1 1\n")
+    write(tmp_path / "parts" / "deeper" / "leaf.scn", "box -1  0 0 0  1 1 1\nmesh -1 tet.off\n")
+    trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+                    process=False).export(str(tmp_path / "parts" / "deeper" / "tet.off"))
     s = load_text(tmp_path, """
 material 0 0 0  1 0 0  0 0 0  0 0 0  0 0 0  1 1 0
 material 0 0 0  0 1 0  0 0 0  0 0 0  0 0 0  1 1 0
@@ -241,13 +243,15 @@ begin 1   1 0 0 0   0 1 0 0   0 0 1 20   0 0 0 1
 end
 sphere 1  5 0 0 1
 """)
-    assert s.prim_kind == ["sphere", "sphere", "sphere", "box", "sphere"]
+    assert s.prim_kind == ["sphere", "sphere", "sphere", "box", "mesh", "sphere"]  # meshes beside their file
     # the included file's material 0 is its own (blue), -1 is the enclosing group's (1)
     np.testing.assert_array_equal(s.material_of(1).kd, [0, 0, 1])
-    assert list(s.prim_material) == [0, 2, 1, 1, 1]
+    assert list(s.prim_material) == [0, 2, 1, 1, 1, 1]
     np.testing.assert_allclose(np.array(shape(s, 1).bounds()), [[-1, -1, 19], [1, 1, 21]], atol=1e-12)
     b = shape(s, 3)
     np.testing.assert_allclose(b.bounds()[0], [0, 0, 20], atol=1e-12)
+    lo, hi = s.meshes[0].shifted(s.centre).bounds()  # the group moves the included mesh too
+    np.testing.assert_allclose(lo, [0, 0, 20], atol=1e-12), np.testing.assert_allclose(hi, [1, 1, 21], atol=1e-12)
 
 
 # ---------------------------------------------------------------- errors
