@@ -270,6 +270,9 @@ class _Reader:
     def cmd_begin(self, cmd):
         m = self.material(cmd)
         v = self.numbers(cmd, 16, "matrix entries")
+        if not np.array_equal(v[12:], [0.0, 0.0, 0.0, 1.0]):
+            raise self.error(cmd, "the matrix's last row must be 0 0 0 1 (an affine transform), got "
+                                  + " ".join(f"{x:g}" for x in v[12:]))
         self.b.push(self, cmd, v.reshape(4, 4), m)
 
     def cmd_end(self, cmd):

@@ -275,6 +275,8 @@ ERRORS = [
     ("sphere -1 0 0 0 1\nend\n", 2, "end", "without a matching 'begin'"),
     ("begin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n sphere -1 0 0 0 1\n", 1, "begin", "without a matching 'end'"),
     ("polygon -1 2 0 0 0 1 0 0\n", 1, "2", "at least 3"),
+    ("\nbegin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0.5 0 1\nend\n", 2, "begin", "last row must be 0 0 0 1"),
+    ("begin -1 1 0 0 0 0 0 0 0 0 0 1 0 0 0 0 1\nsphere -1 0 0 0 1\nend\n", 2, "sphere", "singular"),
     ("polygon -1 3 0 0 0 1 1 1 2 2 2\n", 1, "polygon", "degenerate"),
     ("polygon -1 4\n 0 0 0 1 0 0 1 1 1 0 1 0\n", 1, "polygon", "not planar"),
     ("box -1 0 0 0 1 0 1\n", 1, "box", "zero extent"),
