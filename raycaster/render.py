@@ -19,7 +19,7 @@ import numpy as np
 from .camera import Camera
 from .scene import Scene
 from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
-from .accel import PRIMARY_MIN_SHAPES
+from .accel import PRIMARY_MIN_SHAPES, SPARSE_PIXELS
 from .accel import check_kind as check_accel
 from .accel import resolve_kind as resolve_accel
 from .shapes import dot
@@ -85,8 +85,8 @@ class View:
         self.shadows = bool(shadows)
         self.smooth = bool(smooth)
         self.accel = check_accel(accel)
-        self._primary_accel = (scene.bounded_shape_count >= PRIMARY_MIN_SHAPES
-                               and resolve_accel(self.accel, scene.bounded_shape_count) != "none")
+        self._has_structure = resolve_accel(self.accel, scene.bounded_shape_count) != "none"
+        self._primary_accel = self._has_structure and scene.bounded_shape_count >= PRIMARY_MIN_SHAPES
         self._shading_scene = _WithAccel(scene, self.accel)
         self.eye = camera.eye - scene.centre  # float64, centred
         self.rects = self._shape_rects()
@@ -169,6 +169,18 @@ class View:
                 out.append((int(k), np.nonzero(inside)[0]))
         return out
 
+    def _primary_through_structure(self, x, y, bbox) -> bool:
+        """Whether these samples' rays go through the structure rather than culling: on
+        big scenes, for a single ray (a pick) and for sparse samples (fewer than one per
+        ``SPARSE_PIXELS`` pixels of their bounding box, as in coarse passes), where the
+        screen rectangles of many shapes meet the box but few of its samples."""
+        if not self._has_structure:
+            return False
+        if self._primary_accel or len(x) == 1:
+            return True
+        x0, x1, y0, y1 = (x.min(), x.max(), y.min(), y.max()) if bbox is None else bbox
+        return len(x) * SPARSE_PIXELS < (x1 - x0 + 1.0) * (y1 - y0 + 1.0)
+
     def trace(self, x: np.ndarray, y: np.ndarray, bbox=None) -> Samples:
         """Trace samples at image positions (x, y) in pixel units (pixel centres at
         i + 0.5, j + 0.5). ``bbox`` (x0, x1, y0, y1) may be given when known."""
@@ -180,7 +192,7 @@ class View:
         scene = self.scene
         d = self.camera.directions(self.width, self.height, x, y)
         o = self.eye
-        if self._primary_accel:
+        if n and self._primary_through_structure(x, y, bbox):
             hits = scene.intersect(o, d, accel=self.accel)
         else:
             hits = scene.intersect(o, d, self.candidates(x, y, bbox) if n else [])

@@ -351,3 +351,27 @@ def test_primary_rays_through_a_structure_render_identically(monkeypatch):
         np.testing.assert_array_equal(r.ids, ref.ids, err_msg=kind)
         np.testing.assert_array_equal(r.t, ref.t, err_msg=kind)
         np.testing.assert_array_equal(r.rgb, ref.rgb, err_msg=kind)
+
+
+def test_sparse_samples_and_picks_match_brute_force():
+    # Scattered samples and single rays (picking) go through the structure.
+    from raycaster.render import View
+
+    scene = _thousand_spheres()
+    W, H = 640, 480
+    cam = scene.default_camera(W, H)
+    rng = np.random.default_rng(17)
+    x = rng.uniform(0, W, 300)
+    y = rng.uniform(0, H, 300)
+    d = cam.directions(W, H, x, y)
+    ref = scene.intersect(cam.eye - scene.centre, d, accel="none")
+    assert (ref.prim >= 0).mean() > 0.3
+    for kind in ("auto",) + STRUCTURES:
+        view = View(scene, cam, W, H, "ids", accel=kind)
+        assert view._primary_through_structure(x, y, None)
+        s = view.trace(x, y)
+        np.testing.assert_array_equal(s.ids, ref.prim, err_msg=kind)
+        np.testing.assert_array_equal(s.t, ref.t, err_msg=kind)
+        for i in range(0, 300, 60):
+            one = view.trace(x[i:i + 1], y[i:i + 1])
+            assert one.ids[0] == ref.prim[i] and one.t[0] == ref.t[i]
