@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 from imgui_bundle import imgui
 
+from raycaster.accel import CHOICES as ACCEL_CHOICES
 from raycaster.shading import MODES
 
 from .orbit import MAX_HALF_ANGLE_DEG, MIN_HALF_ANGLE_DEG
@@ -44,6 +45,9 @@ OPTIONS: list[Toggle | Choice] = [
     Toggle("shadows", "shadows", "shadow rays in shaded mode"),
     Toggle("smooth", "smooth normals", "interpolated vertex normals on meshes (else face normals)"),
     Toggle("aa", "anti-aliasing", "extra jittered samples at edges once the exact image is done"),
+    Choice("accel", "acceleration", ACCEL_CHOICES,
+           "structure over the analytic shapes for shadow rays, picks, sparse passes and big scenes "
+           "(same image with each; auto: none for a handful of shapes, else BVH)"),
 ]
 
 CONTROLS = """\
