@@ -493,13 +493,27 @@ def _exact_sphere(o, d, c, r):
     return margin, None
 
 
+def _round_shapes(c: np.ndarray, r: float) -> dict[str, S.Shape]:
+    """The same sphere three ways: a Sphere, an Ellipsoid with equal radii and a unit
+    sphere under a uniform scale."""
+    M = np.diag([r, r, r, 1.0])
+    M[:3, 3] = c
+    return {"sphere": S.Sphere(c, r), "ellipsoid": S.Ellipsoid(c, (r, r, r)),
+            "transformed sphere": S.Transformed(S.Sphere((0.0, 0.0, 0.0), 1.0), M)}
+
+
 def far_spheres(full: bool) -> list[dict]:
-    """Spheres at distance/radius up to 1e6 and rays grazing their silhouette, against
-    the exact discriminant: no false miss where Δ > 1e-9·r² (and no false hit where
-    Δ < −1e-9·r²), and t within 16·ε·(|f|·r/√Δ + t) of the exact root."""
+    """Spheres (also as ellipsoids and transformed unit spheres) at distance/radius up
+    to 1e6 and rays grazing their silhouette, against the exact discriminant: no false
+    miss where Δ > 1e-9·r² (and no false hit where Δ < −1e-9·r²), and t within
+    16·ε·(|f|·r/√Δ + t) of the exact root."""
     rng = np.random.default_rng(7)
     n = 20_000 if full else 1_500
-    false, bad_t, worst, hits = 0, 0, 0.0, 0
+    kinds = list(_round_shapes(np.zeros(3), 1.0))
+    false = dict.fromkeys(kinds, 0)
+    bad_t = dict.fromkeys(kinds, 0)
+    worst = dict.fromkeys(kinds, 0.0)
+    hits = dict.fromkeys(kinds, 0)
     for _ in range(n):
         r = 10.0 ** rng.uniform(-3, 3)
         rho = 10.0 ** rng.uniform(0.3, 6)
@@ -517,23 +531,27 @@ def far_spheres(full: bool) -> list[dict]:
             s = rng.uniform(0, 1)
         d = c + s * r * e - o
         d /= np.linalg.norm(d)
-        t = float(S.Sphere(c, r).intersect(o, d[None])[0])
         margin, t_exact = _exact_sphere(o, d, c, r)
         tol = 1e-9 * r * r
-        if t_exact is not None and margin > tol and not math.isfinite(t):
-            false += 1
-        elif margin < -tol and math.isfinite(t):
-            false += 1
-        if t_exact is not None and math.isfinite(t) and margin > 0:
-            hits += 1
-            fl = float(np.linalg.norm(o - c))
-            bound = 16 * EPS64 * (fl * r / math.sqrt(float(margin)) + t_exact)
-            ratio = abs(t - t_exact) / bound
-            worst = max(worst, ratio)
-            bad_t += ratio > 1.0
-    return [row("far/tangent spheres: false misses or hits vs the exact discriminant", n, false, false / n),
-            row("far/tangent spheres: t error over the conditioning bound 16eps(|f|r/sqrtD + t)", hits, bad_t,
-                worst)]
+        for kind, shape in _round_shapes(c, r).items():
+            t = float(shape.intersect(o, d[None])[0])
+            if t_exact is not None and margin > tol and not math.isfinite(t):
+                false[kind] += 1
+            elif margin < -tol and math.isfinite(t):
+                false[kind] += 1
+            if t_exact is not None and math.isfinite(t) and margin > 0:
+                hits[kind] += 1
+                fl = float(np.linalg.norm(o - c))
+                ratio = abs(t - t_exact) / (16 * EPS64 * (fl * r / math.sqrt(float(margin)) + t_exact))
+                worst[kind] = max(worst[kind], ratio)
+                bad_t[kind] += ratio > 1.0
+    rows = []
+    for kind in kinds:
+        rows.append(row(f"far/tangent {kind}s: false misses or hits vs the exact discriminant", n, false[kind],
+                        false[kind] / n))
+        rows.append(row(f"far/tangent {kind}s: t error over the bound 16eps(|f|r/sqrtD + t)", hits[kind],
+                        bad_t[kind], worst[kind]))
+    return rows
 
 
 # ------------------------------------------------------------------- grazing
