@@ -335,7 +335,7 @@ def section_convergence(cfg: Config, ctx: dict) -> list[Table]:
             last = None
             while True:
                 st = pr.stats
-                key = (st.pass_index, round(st.fraction, 2))
+                key = (st.pass_index, int(st.fraction * 10))  # each pass, and each tenth done
                 if key != last or st.done:
                     snaps.append((time.perf_counter() - t0, st.pass_index, st.step, st.fraction, pr.image.copy()))
                     last = key
