@@ -12,15 +12,26 @@ primitive id wins, so the result is exactly that of testing every shape
 (``Scene.intersect`` / ``Scene.occluded``). Shapes with unbounded ``bounds()``
 (planes) stay out of the structure and are tested on every ray.
 
-Traversal is a wavefront over arrays of active rays: each step moves every active ray
-one node (trees) or one cell (grid) on, in numpy; leaves reached are collected as
-(ray, leaf, entry t) pairs and, after a round, tested grouped by shape (one
-``Shape.intersect`` call per shape and round, over all its rays). Round r lets each
-ray collect up to 2**r leaves, front to back, so that a ray whose hit is in its first
-leaves stops early while the number of rounds (and of Python-level calls) stays
-logarithmic. A ray stops once the next leaf begins beyond its best t (nearest) or once
-it is blocked (any-hit). Pruning is conservative: item boxes are padded and the
-comparison has a relative slack, so that rounding can only add tests, never drop one.
+Queries run in rounds over the arrays of active rays. In a round a compiled kernel
+moves each active ray front to back through the structure (ordered stack traversal
+of the trees, 3D-DDA through the grid) until it has reached ``quota`` leaves or is
+done; the (ray, leaf) pairs are expanded to (ray, shape) pairs (de-duplicated where a
+shape sits in several leaves) and tested grouped by shape: one ``Shape.intersect``
+call per shape and round, over all its rays. The quota grows 4, 16, 64, ... so that
+a ray whose hit is in its first leaves stops early while rounds (and Python-level
+calls) stay few. A ray stops once the next leaf begins beyond its best t (nearest)
+or once it is blocked (any-hit). Pruning is conservative: item boxes are padded and
+comparisons have a relative slack, so rounding can only add tests, never drop one.
+
+Why numba (already a dependency): the first version walked the same rounds as numpy
+wavefronts, one numpy step per node level over all active rays (commit b7ee702).
+Measured on the shared 2-core machine (under load, cProfile): 50,000 rays on 1,000
+spheres with the BVH spent 0.53 s of 0.80 s in those steps, 0.087 s compiled; at
+100,000 spheres 20,000 rays took 2.9 s (numpy) against 1.15 s, and the per-node
+Python SAH builds took 16 s (BVH) and 19 s (kd-tree) against 0.75 s and 0.8 s. The
+price is compiling the kernels once (about 5–8 s each for the builders on a loaded
+machine; ``cache=True`` keeps them on disk, 0.5 s to load). What remains is mostly
+the per-shape cost of ``Shape.intersect`` calls.
 """
 from __future__ import annotations
 
@@ -785,11 +796,6 @@ class _BoxTree(Accel):
     def describe(self) -> str:
         return (f"{super().describe()}; {len(self.node_lo)} nodes, {len(self.leaf_start) - 1} leaves, "
                 f"depth {self.depth}, {len(self.leaf_items)} references")
-
-
-def _area(lo, hi):
-    e = np.maximum(hi - lo, 0.0)
-    return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
 
 
 class BVH(_BoxTree):

@@ -375,3 +375,31 @@ def test_sparse_samples_and_picks_match_brute_force():
         for i in range(0, 300, 60):
             one = view.trace(x[i:i + 1], y[i:i + 1])
             assert one.ids[0] == ref.prim[i] and one.t[0] == ref.t[i]
+
+
+def test_cli_and_progressive_renderer_take_the_choice(tmp_path):
+    from raycaster import cli
+    from raycaster.progressive import ProgressiveRenderer
+
+    out = {}
+    for kind in ("none", "bvh", "grid"):
+        path = tmp_path / f"{kind}.npy"
+        assert cli.main(["render", "-o", str(path), "--width", "64", "--height", "48", "--mode", "shaded",
+                         "--accel", kind]) == 0
+        out[kind] = np.load(path)
+    np.testing.assert_array_equal(out["bvh"], out["none"])
+    np.testing.assert_array_equal(out["grid"], out["none"])
+    with pytest.raises(SystemExit):
+        cli.main(["render", "-o", str(tmp_path / "x.png"), "--accel", "kdtree"])
+
+    rng = np.random.default_rng(18)
+    scene = Scene([Sphere(rng.uniform(-5, 5, 3), 0.6) for _ in range(120)])
+    cam = scene.default_camera(64, 48)
+    ref = render(scene, cam, 64, 48, accel="none")
+    with ProgressiveRenderer(scene, cam, 64, 48, accel="octree") as pr:
+        assert pr.wait(60)
+        np.testing.assert_array_equal(pr.image, ref.rgb)
+        pr.restart(accel="bsp")
+        assert pr.wait(60)
+        np.testing.assert_array_equal(pr.ids, ref.ids)
+        np.testing.assert_array_equal(pr.t, ref.t)
