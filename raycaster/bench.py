@@ -607,6 +607,42 @@ def _mitsuba(mi, scene: Scene, eye32, d):
     return go
 
 
+def stage_table(cfg: Config, scene: Scene, cam: Camera, W: int, H: int) -> Table:
+    """Where the time of the finished shaded image goes: each stage of the fused mesh
+    pipeline (raycaster.fastpath) over the whole frame on one thread, in the bands
+    that render() hands its threads; medians of ``cfg.repeats`` frames."""
+    from . import fastpath
+    from .render import View
+
+    fast = View(scene, cam, W, H)._fast
+    if fast is None:
+        raise Skipped("the scene does not take the fused mesh path")
+    rows = max(1, -(-fastpath.BAND_RAYS // W))
+    xs = np.arange(W, dtype=np.float64) + 0.5
+    bands = [(np.tile(xs, min(H, y0 + rows) - y0), np.repeat(np.arange(y0, min(H, y0 + rows)) + 0.5, W))
+             for y0 in range(0, H, rows)]
+    per: dict[str, list[float]] = {k: [] for k in fastpath.STAGES}
+    for k in range(cfg.repeats + 1):
+        clock: dict[str, float] = {}
+        for x, y in bands:
+            fast.trace(x, y, clock=clock)
+        if k:  # the first frame warms the caches
+            for stage in fastpath.STAGES:
+                per[stage].append(clock[stage])
+    med = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
+    total = sum(med.values())
+    tab = Table("stages", f"where the time goes: the shaded {W}x{H} frame on one thread, by stage",
+                ["stage", "ms/frame", "share %"])
+    for stage, ms in med.items():
+        tab.add(stage, ms, 100 * ms / total)
+    tab.add("total", total, 100.0)
+    rest = total - med["Embree"]
+    tab.notes.append(f"everything but Embree costs {100 * rest / med['Embree']:.0f} % of Embree's own time: with "
+                     f"both cores busy the finished image can reach at most about "
+                     f"{med['Embree'] / total:.2f} x the raw two-thread rate")
+    return tab
+
+
 def section_peers(cfg: Config, ctx: dict) -> list[Table]:
     """4. Peers on the same rays and mesh, and the speed targets."""
     W, H = cfg.peer_size
@@ -636,6 +672,10 @@ def section_peers(cfg: Config, ctx: dict) -> list[Table]:
         tab.notes.append(f"Open3D cast_rays (rays only, no shading) against our finished image: "
                          f"ours takes {1 / ratio(times, ours, 'Open3D cast_rays (default threads)'):.2f} x its time")
     tabs = [tab]
+    try:
+        tabs.append(stage_table(cfg, scene, cam, W, H))
+    except Skipped as exc:
+        tab.notes.append(f"stages: skipped: {exc}")
     try:
         prog = _progressive()
     except Skipped as exc:

@@ -25,12 +25,15 @@ casts shadows with ``shadows=True``) go the general way.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from numba import njit
 
 from .shading import srgb_encode, to_u8
 
+#: the stages that ``FastView.trace(clock=...)`` times
+STAGES = ("rays", "Embree", "surface", "specular power", "Phong + sRGB")
 MODE_CODES = {"shaded": 0, "flat": 1, "normals": 2, "ids": 3, "depth": 4}
 
 #: the far bound the general path gives Embree where no analytic shape was hit:
@@ -99,12 +102,16 @@ class FastView:
         self.miss_rgb = to_u8(srgb_encode(miss) if view.mode == "shaded" else bg)
         self.smooth = bool(view.smooth)
 
-    def trace(self, x: np.ndarray, y: np.ndarray, out=None):
+    def trace(self, x: np.ndarray, y: np.ndarray, out=None, clock: dict | None = None):
         """Samples at image positions x, y (contiguous float64, pixel units): see
         ``View.trace``. ``out`` may give the arrays to fill, (t, ids, normals, value,
         rgb) of the shapes and dtypes of ``Samples`` (value, rgb None where the mode
-        has none): the one-shot render passes views of its framebuffers."""
+        has none): the one-shot render passes views of its framebuffers. ``clock``, if
+        given, gathers the seconds spent in each stage (for ``raycast bench``)."""
         from .render import Samples
+
+        tick = time.perf_counter
+        t0 = tick()
 
         n = len(x)
         want_value = self.mode <= 2
@@ -116,7 +123,9 @@ class FastView:
         t, ids, normals, value, rgb = out
         d32 = np.empty((n, 3), np.float32)
         _directions32(x, y, self.W, self.H, self.tx, self.ty, self.basis, self.a_tab, d32)
+        t1 = tick()
         res = self.emb.intersect(self.eye32, d32, np.full(n, _TFAR, np.float32))
+        t2 = tick()
         nl = len(self.light_col) if self.mode == 0 else 0
         hit_rows = np.empty(n if self.mode == 0 else 0, np.int32)
         nl_buf = np.empty((nl, n))
@@ -129,14 +138,20 @@ class FastView:
                       self.bg, self.miss_rgb, self.mode, t, ids, normals,
                       _EMPTY_F32 if value is None else value, _EMPTY_U8 if rgb is None else rgb,
                       hit_rows, nl_buf, vr_buf, ex_buf)
+        t3 = t4 = tick()
         if self.mode == 0 and nh:
             # numpy's power, as shading.phong calls it (array ** array), so that the
             # specular term is the general path's to the last bit.
             pw_buf = np.empty((nl, nh))
             for j in range(nl):
                 np.power(vr_buf[j, :nh], ex_buf[j, :nh], out=pw_buf[j])
+            t4 = tick()
             _phong(nh, hit_rows, ids, self.prim_material, self.mat_base, self.mat_kd, self.mat_ks,
                    self.mat_spec, self.light_col, nl_buf, pw_buf, SRGB_THRESHOLDS, _SRGB_GUESS, value, rgb)
+        if clock is not None:
+            t5 = tick()
+            for stage, dt in zip(STAGES, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+                clock[stage] = clock.get(stage, 0.0) + dt
         return Samples(t, ids, normals, value, rgb)
 
     def render_into(self, executor, t, ids, normals, value, rgb) -> None:
