@@ -23,8 +23,8 @@ from . import reference as ref
 from . import shapes as S
 from .camera import Camera
 from .meshes import Mesh
-from .render import View, render
-from .scene import Light, Material, Scene
+from .render import render
+from .scene import Scene
 from .shading import SHAPE_OFFSET, shadow_offset
 
 EPS64 = 2.0 ** -53
@@ -142,13 +142,14 @@ def analytic_primitives() -> dict[str, S.Shape]:
 
 
 def accuracy_scenes(full: bool) -> list[tuple[str, Scene, Camera]]:
-    """(name, scene, camera): meshes of 1k–10k triangles (to 82k in full), every
+    """(name, scene, camera): meshes of 768–5k triangles (to 100k in full), every
     analytic primitive alone, and mixed scenes; cameras at oblique views."""
     meshes = [("icosphere 1k", icosphere(3)), ("icosphere 5k", icosphere(4)),
               ("jittered uv sphere 4.5k", jittered_uv_sphere(48)), ("subdivided cube 768", subdivided_cube(3)),
               ("torus 4k", torus())]
     if full:
-        meshes += [("icosphere 20k", icosphere(5)), ("icosphere 82k", icosphere(6))]
+        meshes += [("icosphere 20k", icosphere(5)), ("icosphere 82k", icosphere(6)),
+                   ("jittered uv sphere 99k", jittered_uv_sphere(158))]
     tp = teapot()
     if tp is not None:
         meshes.append(("teapot 1.5k", tp))

@@ -184,22 +184,21 @@ def primitives(draw):
 def cameras(draw):
     az = draw(hs.floats(0, 2 * math.pi))
     el = draw(hs.floats(-1.4, 1.4))
-    dist = draw(hs.floats(1.8, 30.0))
+    dist = draw(hs.floats(0.05, 30.0))  # the eye may be inside a primitive
     half = draw(hs.floats(math.radians(1.0), math.radians(80.0)))
     w = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
     jitter = draw(vec) * 0.05
-    return Camera(dist * w, -w + jitter, (0.0, 1.0, 0.0), half), dist
+    return Camera(dist * w, -w + jitter, (0.0, 1.0, 0.0), half)
 
 
 @settings(max_examples=40)
-@given(prims=hs.lists(primitives(), min_size=1, max_size=3), cam=cameras(),
+@given(prims=hs.lists(primitives(), min_size=1, max_size=3), camera=cameras(),
        far=hs.sampled_from([0.0, 1e3, 3e5, 1e7]))
-def test_random_scenes_agree_with_the_reference(prims, cam, far):
+def test_random_scenes_agree_with_the_reference(prims, camera, far):
     # Meshes that coincide exactly are left out: Embree picks any of them at equal t
     # (a known limitation, reported), where SCN-FORMAT.md wants the lower id.
     meshes = [p.vertices.tobytes() for p in prims if isinstance(p, Mesh)]
     assume(len(set(meshes)) == len(meshes))
-    camera, dist = cam
     offset = far * np.array([1.0, -0.5, 0.25])
     sc = Scene([st._translated(p, offset) for p in prims])
     camera = camera.replace(eye=camera.eye * max(1.0, sc.radius) + sc.centre)
