@@ -3,15 +3,15 @@
 Where a scene has no analytic shape, only Embree's float32 precision counts
 (DESIGN.md, Precision), and the general path's many numpy passes (directions,
 casts, gathers, normalisation, flip, Phong, sRGB, 8-bit) cost as much as the trace
-itself (notes/performance.md). Here two numba kernels do the work in one pass each,
+itself (notes/performance.md). Here three numba kernels do the work in a pass each,
 releasing the GIL so that the render's threads run them on both cores:
 
-* ``_directions32``: the float32 ray directions Embree needs, computed exactly as
-  ``Camera.directions`` computes them in float64 and then cast;
+* ``_directions``: the ray directions exactly as ``Camera.directions`` computes
+  them in float64 (kept for shading), and their float32 cast that Embree traces;
 * ``_surface``: from Embree's hits, t, ids and the shading normal (the face or the
   interpolated corner normal, in float32, normalised in float64, as
-  ``Scene.normals``) turned to the viewer, with the same float64 direction
-  recomputed; the finished colour in flat, normals and ids modes;
+  ``Scene.normals``) turned to the viewer; the finished colour in flat, normals
+  and ids modes;
 * ``_phong``: COS 426 Phong for directional lights (SCN-FORMAT.md), the clamp, sRGB
   and ``rint(255·clamp)`` — the sRGB curve by a table of the exact 8-bit thresholds
   of shading.py's formula, the specular power by numpy's own ``power`` between the
@@ -122,7 +122,8 @@ class FastView:
                    np.empty((n, 3), np.uint8) if want_rgb else None)
         t, ids, normals, value, rgb = out
         d32 = np.empty((n, 3), np.float32)
-        _directions32(x, y, self.W, self.H, self.tx, self.ty, self.basis, self.a_tab, d32)
+        d64 = np.empty((n, 3), np.float64)
+        _directions(x, y, self.W, self.H, self.tx, self.ty, self.basis, self.a_tab, d64, d32)
         t1 = tick()
         res = self.emb.intersect(self.eye32, d32, np.full(n, _TFAR, np.float32))
         t2 = tick()
@@ -131,8 +132,7 @@ class FastView:
         nl_buf = np.empty((nl, n))
         vr_buf = np.empty((nl, n))
         ex_buf = np.empty((nl, n))
-        nh = _surface(x, y, self.W, self.H, self.tx, self.ty, self.basis, self.a_tab,
-                      res["tfar"], res["primID"], res["geomID"], res["u"], res["v"],
+        nh = _surface(d64, res["tfar"], res["primID"], res["geomID"], res["u"], res["v"],
                       self.mesh_ids, self.face_offset, self.corner, self.face, self.smooth,
                       self.prim_material, self.mat_kd, self.mat_n, self.mat_spec, self.light_dir,
                       self.bg, self.miss_rgb, self.mode, t, ids, normals,
@@ -217,7 +217,7 @@ def _u8(c):  # pragma: no cover - compiled
 
 
 @njit(nogil=True, cache=True)
-def _directions32(x, y, W, H, tx, ty, basis, a_tab, out):  # pragma: no cover - compiled
+def _directions(x, y, W, H, tx, ty, basis, a_tab, out, out32):  # pragma: no cover - compiled
     # Camera.directions, operation for operation (its comments say why); the basis
     # is read into scalars first so that the loop keeps them in registers.
     r0, r1, r2 = basis[0, 0], basis[0, 1], basis[0, 2]
@@ -235,29 +235,31 @@ def _directions32(x, y, W, H, tx, ty, basis, a_tab, out):  # pragma: no cover - 
             y_last = y[i]
             b = (1.0 - 2.0 * y_last / H) * ty
         inv = 1.0 / math.sqrt(1.0 + a * a + b * b)
-        out[i, 0] = np.float32((w0 + a * r0 + b * u0) * inv)
-        out[i, 1] = np.float32((w1 + a * r1 + b * u1) * inv)
-        out[i, 2] = np.float32((w2 + a * r2 + b * u2) * inv)
+        d0 = (w0 + a * r0 + b * u0) * inv
+        d1 = (w1 + a * r1 + b * u1) * inv
+        d2 = (w2 + a * r2 + b * u2) * inv
+        out[i, 0] = d0
+        out[i, 1] = d1
+        out[i, 2] = d2
+        out32[i, 0] = np.float32(d0)
+        out32[i, 1] = np.float32(d1)
+        out32[i, 2] = np.float32(d2)
 
 
 @njit(nogil=True, cache=True)
-def _surface(x, y, W, H, tx, ty, basis, a_tab, tfar, prim_id, geom_id, bu, bv,
+def _surface(d64, tfar, prim_id, geom_id, bu, bv,
              mesh_ids, face_offset, corner, face, smooth,
              prim_material, mat_kd, mat_n, mat_spec, light_dir, bg, miss_rgb, mode,
              t_out, ids_out, n_out, value_out, rgb_out, hit_rows, nl_buf, vr_buf, ex_buf):  # pragma: no cover
     """Everything but the specular power: t, ids, the viewer-facing normal; the
     finished colour in flat, normals and ids modes; in shaded mode, per light, N·L
     and max(V·R, 0) with its exponent for the hit rows (compacted: entry h of the
-    buffers is ray hit_rows[h]). Returns the number of hits."""
-    r0, r1, r2 = basis[0, 0], basis[0, 1], basis[0, 2]
-    u0, u1, u2 = basis[1, 0], basis[1, 1], basis[1, 2]
-    w0, w1, w2 = basis[2, 0], basis[2, 1], basis[2, 2]
+    buffers is ray hit_rows[h]). ``d64`` are the rays' float64 directions. Returns
+    the number of hits."""
     one32 = np.float32(1.0)
     nlights = light_dir.shape[0]
     nh = 0
-    y_last = np.nan
-    b = 0.0
-    for i in range(len(x)):
+    for i in range(len(prim_id)):
         pm = prim_id[i]
         if pm < 0:
             t_out[i] = np.inf
@@ -274,18 +276,9 @@ def _surface(x, y, W, H, tx, ty, basis, a_tab, tfar, prim_id, geom_id, bu, bv,
         f = face_offset[g] + pm
         t_out[i] = np.float64(tfar[i])
         ids_out[i] = pid
-        xv = x[i]
-        if xv >= 0.0 and xv < W and xv == math.floor(xv) + 0.5:  # a pixel centre: by table
-            a = a_tab[np.int64(xv)]
-        else:
-            a = (2.0 * xv / W - 1.0) * tx
-        if y[i] != y_last:  # rows of samples share y: one division per row
-            y_last = y[i]
-            b = (1.0 - 2.0 * y_last / H) * ty
-        inv = 1.0 / math.sqrt(1.0 + a * a + b * b)
-        d0 = (w0 + a * r0 + b * u0) * inv
-        d1 = (w1 + a * r1 + b * u1) * inv
-        d2 = (w2 + a * r2 + b * u2) * inv
+        d0 = d64[i, 0]
+        d1 = d64[i, 1]
+        d2 = d64[i, 2]
         # Scene.normals: corner normals interpolated in float32, normalised in float64.
         ln = s0 = s1 = s2 = 0.0
         if smooth:

@@ -115,8 +115,10 @@ def test_pixel_centres_match_camera_directions():
     # pixel centres (looked up by column), jittered and outside positions (computed)
     x = np.concatenate([np.arange(0.5, 64, 1.0), [0.0, 3.7, 63.99, 64.5, -0.5, 1e300]]).repeat(3)
     y = np.tile([0.5, 17.25, 47.5], len(x) // 3)
-    out = np.empty((len(x), 3), np.float32)
+    out = np.empty((len(x), 3))
+    out32 = np.empty((len(x), 3), np.float32)
     tx, ty = cam.tan_half_angles(64, 48)
-    fastpath._directions32(x, y, 64.0, 48.0, tx, ty, np.stack([cam.right, cam.up, cam.towards]),
-                           fastpath.column_table(64, tx), out)
-    assert np.array_equal(out, cam.directions(64, 48, x, y).astype(np.float32))
+    fastpath._directions(x, y, 64.0, 48.0, tx, ty, np.stack([cam.right, cam.up, cam.towards]),
+                         fastpath.column_table(64, tx), out, out32)
+    want = cam.directions(64, 48, x, y)
+    assert np.array_equal(out, want) and np.array_equal(out32, want.astype(np.float32))
