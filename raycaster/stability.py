@@ -215,7 +215,96 @@ def accuracy(full: bool) -> tuple[list[dict], list[tuple[str, ref.Agreement]]]:
     for name, sc, cam in scenes:
         fast = render(sc, cam, W, H, "normals")
         per.append((name, ref.compare(sc, cam, W, H, fast)))
-    return accuracy_rows(per) + edge_rays(scenes, 20_000 if full else 2_000), per
+    n = 20_000 if full else 2_000
+    return accuracy_rows(per) + edge_rays(scenes, n) + analytic_edge_rays(scenes, n), per
+
+
+def _boundary_points(shape, eye: np.ndarray, n: int, rng) -> np.ndarray | None:
+    """n random points on the edges and silhouette of an analytic shape seen from
+    ``eye`` (centred coordinates): sphere-like shapes their silhouette, boxes their
+    edges, cylinders and cones their rims (and the apex), polygons their edges."""
+    u = rng.uniform(0, 1, (n, 1))
+    if isinstance(shape, S.Sphere):
+        return _silhouette(eye, np.diag([shape.radius] * 3 + [1.0]) + _tr(shape.center), n, rng)
+    if isinstance(shape, S.Ellipsoid):
+        return _silhouette(eye, np.diag(list(shape.radii) + [1.0]) + _tr(shape.center), n, rng)
+    if isinstance(shape, S.Transformed) and isinstance(shape.shape, S.Sphere) and not shape.shape.center.any():
+        return _silhouette(eye, shape.matrix @ np.diag([shape.shape.radius] * 3 + [1.0]), n, rng)
+    if isinstance(shape, S.Box):
+        corner = rng.integers(0, 2, (n, 3)).astype(float)
+        axis = rng.integers(0, 3, n)
+        corner[np.arange(n), axis] = u[:, 0]
+        return shape.lo + corner * (shape.hi - shape.lo)
+    if isinstance(shape, (S.Cylinder, S.Cone)):
+        a = rng.uniform(0, 2 * math.pi, n)
+        y = np.full(n, -0.5 * shape.height)
+        if isinstance(shape, S.Cylinder):
+            y[rng.uniform(size=n) < 0.5] *= -1.0
+        p = shape.center + np.c_[shape.radius * np.cos(a), y, shape.radius * np.sin(a)]
+        if isinstance(shape, S.Cone):
+            p[: n // 10] = shape.center + (0.0, 0.5 * shape.height, 0.0)
+        return p
+    if isinstance(shape, (S.Polygon, S.Triangle)):
+        ring = shape.vertices if isinstance(shape, S.Polygon) else shape.v
+        k = rng.integers(0, len(ring), n)
+        return ring[k] + u * (ring[(k + 1) % len(ring)] - ring[k])
+    return None
+
+
+def _tr(c) -> np.ndarray:
+    """A 4×4 with only the translation c (to add to a linear 4×4 with a 0 corner)."""
+    M = np.zeros((4, 4))
+    M[:3, 3] = c
+    return M
+
+
+def _silhouette(eye: np.ndarray, M: np.ndarray, n: int, rng) -> np.ndarray:
+    """Points of the silhouette, seen from ``eye``, of the unit sphere under the affine
+    map M (object -> centred coordinates): in object space the silhouette of the
+    unit sphere from e is the circle of centre e/|e|² and radius √(|e|² − 1)/|e|."""
+    A, b = M[:3, :3], M[:3, 3]
+    e = np.linalg.solve(A, eye - b)
+    L2 = e @ e
+    w = unit_vectors(n, rng)
+    w -= np.outer(w @ e, e) / L2
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    q = e / L2 + math.sqrt(L2 - 1.0) / math.sqrt(L2) * w
+    return q @ A.T + b
+
+
+def analytic_edge_rays(scenes, n: int) -> list[dict]:
+    """Rays from each analytic primitive's camera aimed exactly at points of its
+    edges and silhouette: disagreements with the reference must lie within
+    LATERAL_LIMIT float32 roundings of the edge; t is compared where both hit."""
+    rng = np.random.default_rng(12)
+    rays, diff, fails, worst = 0, 0, 0, 0.0
+    worst_t = 0.0
+    for _, sc, cam in scenes:
+        if sc.meshes or len(sc.shapes) != 1:
+            continue
+        eye = cam.eye - sc.centre
+        target = _boundary_points(sc.shapes[0], eye, n, rng)
+        if target is None:
+            continue
+        d = target - eye
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        fast = sc.intersect(eye, d)
+        want = ref.trace(sc, eye, d)
+        bad = np.nonzero(fast.prim.astype(np.int64) != want.ids)[0]
+        if len(bad):
+            tt = np.fmin(fast.t[bad], want.t[bad])
+            lat = ref.lateral_distance(sc, eye, d[bad], fast.prim[bad].astype(np.int64),
+                                       ref.U32 * (np.linalg.norm(eye) + tt))
+            fails += int(np.count_nonzero(lat > LATERAL_LIMIT))
+            worst = max(worst, float(lat.max()))
+        both = (fast.prim >= 0) & (want.ids >= 0)
+        worst_t = max(worst_t, float((np.abs(fast.t[both] - want.t[both]) / want.t[both]).max(initial=0.0)))
+        rays += n
+        diff += len(bad)
+    return [row(f"accuracy: rays at analytic edges and silhouettes, {diff} disagree: distance to an edge "
+                "(float32 roundings)", rays, fails, worst),
+            row("accuracy: rays at analytic edges and silhouettes, max relative t difference where both hit "
+                "(entry or exit: report only)", rays, 0, worst_t)]
 
 
 def edge_rays(scenes, n: int) -> list[dict]:

@@ -45,6 +45,8 @@ def test_every_disagreement_is_within_a_float32_rounding_of_an_edge(measured):
         assert np.all(a.lateral <= st.LATERAL_LIMIT), name
     r = find(rows, "accuracy: rays aimed at mesh edges")
     assert r["rays"] >= 10_000 and r["failures"] == 0
+    r = find(rows, "accuracy: rays at analytic edges and silhouettes, ")
+    assert r["rays"] >= 10_000 and r["failures"] == 0
 
 
 def test_mesh_t_error(measured):
