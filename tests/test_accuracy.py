@@ -16,8 +16,8 @@ def measured():
     return rows, per
 
 
-def find(rows, prefix):
-    (r,) = [r for r in rows if r["test"].startswith(prefix)]
+def find(rows, prefix, containing=""):
+    (r,) = [r for r in rows if r["test"].startswith(prefix) and containing in r["test"]]
     return r
 
 
@@ -45,7 +45,7 @@ def test_every_disagreement_is_within_a_float32_rounding_of_an_edge(measured):
         assert np.all(a.lateral <= st.LATERAL_LIMIT), name
     r = find(rows, "accuracy: rays aimed at mesh edges")
     assert r["rays"] >= 10_000 and r["failures"] == 0
-    r = find(rows, "accuracy: rays at analytic edges and silhouettes, ")
+    r = find(rows, "accuracy: rays at analytic edges and silhouettes", "distance to an edge")
     assert r["rays"] >= 10_000 and r["failures"] == 0
 
 
