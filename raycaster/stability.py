@@ -769,6 +769,52 @@ def self_intersection(full: bool) -> list[dict]:
     return rows
 
 
+def self_intersection_inside(full: bool) -> list[dict]:
+    """Shadow rays from the inner side of convex shapes (the eye inside, the light
+    behind the outward normal: shading.phong then tests the shape itself), offset
+    inward by phong's rule, at magnitudes 1e-3 … 1e6: each must meet the far wall
+    where the reference, from the same origin, does (|Δt| <= 1e-6·t), not its own
+    near wall."""
+    rng = np.random.default_rng(13)
+    n = 50_000 if full else 4_000
+    rows = []
+    for kind in ("sphere", "box", "cylinder", "cone", "ellipsoid"):
+        rays = fails = 0
+        worst = 0.0
+        for mag in (1e-3, 1e-1, 1e1, 1e3, 1e6):
+            size, at = (mag, np.zeros(3)) if mag <= 1 else (1.0, np.array([mag, 0.0, 0.0]))
+            shape = {"sphere": lambda: S.Sphere(at, size),
+                     "box": lambda: S.Box(at - size * np.array([1.0, 0.7, 0.8]), at + size * np.array([0.9, 1.0, 0.6])),
+                     "cylinder": lambda: S.Cylinder(at, size, 1.5 * size),
+                     "cone": lambda: S.Cone(at, size, 2.0 * size),
+                     "ellipsoid": lambda: S.Ellipsoid(at, size * np.array([1.0, 0.6, 0.8]))}[kind]()
+            sc = Scene([shape, S.Sphere(-at, size)]) if mag > 1 else Scene([shape])
+            eye = at - sc.centre + size * np.array([0.05, -0.3, 0.02])   # inside every shape here
+            d = unit_vectors(n, rng)
+            hits = sc.intersect(eye, d)
+            k = np.nonzero(hits.prim == 0)[0]
+            from .scene import Hits
+
+            h = Hits(hits.t[k], hits.prim[k], hits.face[k], hits.u[k], hits.v[k])
+            _, ng = sc.normals(eye, d[k], h, smooth=False)
+            p = eye + h.t[:, None] * d[k]
+            off = np.maximum(shadow_offset(eye, p, h.t, SHAPE_OFFSET), sc.radius * 2.0 ** -40)
+            L = unit_vectors(len(k), rng)
+            L = np.where((np.sum(L * ng, axis=1) > 0)[:, None], -L, L)      # into the shape
+            keep = np.sum(L * ng, axis=1) < -0.1                               # not grazing
+            so = (p - off[:, None] * ng)[keep]
+            L = L[keep]
+            t_fast = sc.shapes[0].intersect(so, L)
+            t_ref, _ = ref.hit_shape(sc.shapes[0], so, L)
+            rel = np.abs(t_fast - t_ref) / t_ref
+            rays += len(L)
+            fails += int(np.count_nonzero(~(rel <= 1e-6)))
+            worst = max(worst, float(np.nanmax(rel, initial=0.0)))
+        rows.append(row(f"self-intersection: shadow rays from inside a {kind}, magnitudes 1e-3..1e6 "
+                        "(self-hits; worst rel t)", rays, fails, worst))
+    return rows
+
+
 # ----------------------------------------------------------- degenerate input
 def degenerate_mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vertices, faces, which faces are good): an icosphere with bad triangles put in
@@ -863,7 +909,8 @@ def degenerate(full: bool) -> list[dict]:
 
 
 # --------------------------------------------------------------------- report
-CHECKS = (accuracy, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection, degenerate)
+CHECKS = (accuracy, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection,
+          self_intersection_inside, degenerate)
 
 
 def report(full: bool = False) -> list[dict]:

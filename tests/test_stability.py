@@ -88,6 +88,15 @@ def test_no_self_intersection_of_shadow_rays():
     assert all(r["rays"] > 10_000 for r in rows)
 
 
+def test_no_self_intersection_from_inside_convex_shapes():
+    """Shadow rays leaving the inner wall (the light behind the outward normal) test
+    the shape itself: they must reach the far wall where the reference does (without
+    the offset about a quarter of them hit their own wall)."""
+    rows = st.self_intersection_inside(False)
+    assert len(rows) == 5 and failing(rows) == []
+    assert all(r["rays"] > 10_000 and r["worst_error"] <= 1e-6 for r in rows)
+
+
 def test_degenerate_input():
     assert failing(st.degenerate(False)) == []
 
