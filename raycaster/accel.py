@@ -119,7 +119,8 @@ def _inverse(d: np.ndarray) -> np.ndarray:
 @dataclass
 class QueryStats:
     """What the last query cost: rays, shape tests (one ray against one shape), nodes
-    or cells visited, and rounds of grouped shape tests."""
+    or cells visited, and rounds of grouped shape tests. (Queries from several threads
+    at once share one Accel and so mix their counts; the answers are unaffected.)"""
 
     rays: int = 0
     tests: int = 0
@@ -152,6 +153,7 @@ class Accel:
     #: leaves a ray may reach in the first round, and the growth from round to round
     FIRST_QUOTA = 4
     QUOTA_GROWTH = 4
+    MAX_PAIRS = 1 << 21
 
     def __init__(self, shapes, ids=None):
         start = time.perf_counter()
@@ -305,7 +307,9 @@ class Accel:
             if len(active) == 0:
                 break
             self.stats.rounds += 1
-            r, leaf, visits = walk.advance(active, self._slacked(limit, onorm), quota)
+            # at most MAX_PAIRS leaves collected per round (the kernels' output buffers)
+            r, leaf, visits = walk.advance(active, self._slacked(limit, onorm),
+                                           max(1, min(quota, self.MAX_PAIRS // len(active))))
             self.stats.visits += visits
             quota *= self.QUOTA_GROWTH
             if len(r) == 0:
@@ -316,7 +320,7 @@ class Accel:
             pr = np.repeat(r, cnt)
             offs = np.arange(len(pr)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
             pk = self.leaf_items[np.repeat(a, cnt) + offs]
-            if self.duplicates:
+            if self.duplicates and len(pr):
                 # each (ray, shape) pair once, in this round and over all rounds
                 # (sorting: numpy's hash-based unique is far slower on these keys)
                 key = np.sort(pr * s + pk)
@@ -779,9 +783,16 @@ class _BoxTree(Accel):
         self.node_lo = np.ascontiguousarray(lo, dtype=np.float64).reshape(-1, 3)
         self.node_hi = np.ascontiguousarray(hi, dtype=np.float64).reshape(-1, 3)
         self.children = np.ascontiguousarray(children, dtype=np.int64).reshape(len(self.node_lo), -1)
-        self.node_leaf = np.ascontiguousarray(leaf_of, dtype=np.int64)
         self.leaf_start = np.asarray(leaf_start, dtype=np.int64)
         self.leaf_items = np.asarray(leaf_items, dtype=np.int64)
+        # an empty leaf (one side of a kd split) is never worth reaching: a childless
+        # inner node, which the traversal passes by
+        leaf_of = np.asarray(leaf_of, dtype=np.int64).copy()
+        at = leaf_of >= 0
+        empty = np.zeros(len(leaf_of), dtype=bool)
+        empty[at] = self.leaf_start[leaf_of[at] + 1] == self.leaf_start[leaf_of[at]]
+        leaf_of[empty] = -1
+        self.node_leaf = leaf_of
         # depth of the tree, for the size of the traversal stack
         self.depth = 0
         frontier = self.children[0]
@@ -824,6 +835,8 @@ class Octree(_BoxTree):
     duplicates = True
     MAX_LEAF = 2
     MAX_DEPTH = 10
+    #: a split whose children hold more than this many references per shape ends there
+    MAX_COPIES = 2.0
 
     def _build(self):
         lo, hi = self.item_lo, self.item_hi
@@ -838,7 +851,8 @@ class Octree(_BoxTree):
         # (node, item) pairs with the node as an index into the level
         ids = np.zeros(1, dtype=np.int64)
         llo, lhi = box_lo[0], box_hi[0]
-        parent_cnt = np.full(1, -1)
+        parent_cnt = np.full(1, len(lo))  # the root has no parent: no copies
+        parent_refs = np.zeros(1, dtype=np.int64)
         pn = np.zeros(len(lo), dtype=np.int64)
         pi = np.arange(len(lo))
         total = 1
@@ -848,16 +862,18 @@ class Octree(_BoxTree):
             pn, pi = pn[order], pi[order]
             cnt = np.bincount(pn, minlength=len(ids))
             start = np.concatenate(([0], np.cumsum(cnt)))
-            # A child holding all of its parent's shapes (shapes about one point, or all
-            # straddling the centre) would split the same way again: it is a leaf.
-            leaf = (cnt <= self.MAX_LEAF) | (depth >= self.MAX_DEPTH) | (cnt == parent_cnt)
+            # Once a split copies its shapes into many children (cells down to the
+            # shapes' size, or shapes all straddling the centre) splitting again only
+            # multiplies references: those children are leaves.
+            leaf = ((cnt <= self.MAX_LEAF) | (depth >= self.MAX_DEPTH)
+                    | (parent_refs > self.MAX_COPIES * parent_cnt))
             for j in np.nonzero(leaf)[0].tolist():
                 leaf_nodes.append(int(ids[j]))
                 leaves.append(self.items[pi[start[j]:start[j + 1]]])
             keep = ~leaf[pn]
             pn, pi = pn[keep], pi[keep]
             mid = 0.5 * (llo + lhi)
-            n_lo, n_hi, n_pc, n_pn, n_pi = [], [], [], [], []
+            n_lo, n_hi, n_pc, n_par, n_pn, n_pi = [], [], [], [], [], []
             made = 0
             for octant in range(8):
                 bits = np.array([(octant >> k) & 1 for k in range(3)], dtype=bool)
@@ -871,6 +887,7 @@ class Octree(_BoxTree):
                 n_lo.append(clo[parents])
                 n_hi.append(chi[parents])
                 n_pc.append(cnt[parents])
+                n_par.append(parents)
                 n_pn.append(local[pn[touch]])
                 n_pi.append(pi[touch])
                 made += len(parents)
@@ -881,6 +898,8 @@ class Octree(_BoxTree):
             box_hi.append(lhi)
             parent_cnt = np.concatenate(n_pc)
             pn, pi = np.concatenate(n_pn), np.concatenate(n_pi)
+            par = np.concatenate(n_par)  # each child's parent, as an index into the old level
+            parent_refs = np.bincount(par[pn], minlength=len(cnt))[par]  # references in its siblings
             depth += 1
         children = np.full((total, 8), -1, dtype=np.int64)
         for parents, octant, kids in links:

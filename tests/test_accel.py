@@ -403,3 +403,15 @@ def test_cli_and_progressive_renderer_take_the_choice(tmp_path):
         assert pr.wait(60)
         np.testing.assert_array_equal(pr.ids, ref.ids)
         np.testing.assert_array_equal(pr.t, ref.t)
+
+
+def test_empty_kd_leaves_and_far_shadow_rays():
+    # Two separated clusters: kd splits leave empty halves; shadow rays cross them.
+    rng = np.random.default_rng(19)
+    shapes = [Sphere(rng.normal(scale=0.5, size=3) + c, 0.1) for c in ((-20, 0, 0), (20, 0, 0)) for _ in range(150)]
+    o = rng.uniform(-25, 25, (3000, 3))
+    target = np.where(rng.random((3000, 1)) < 0.5, -20.0, 20.0) * np.array([1.0, 0, 0]) + rng.normal(
+        scale=0.5, size=(3000, 3))
+    d = target - o
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    _check(shapes, o, d, rng=rng)
