@@ -509,18 +509,48 @@ def perpendicular_frame(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(d, e1)
 
 
+def lit(scene, o: np.ndarray, d: np.ndarray, towards_light: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ids, lit) of primary rays under one directional light: ``lit`` where the ray
+    hits a surface whose face normal, turned to the viewer, faces the unit vector
+    ``towards_light`` (N·L > 0) and a shadow ray towards the light meets nothing.
+
+    The shadow ray leaves the hit point moved along the geometric normal, to the
+    light's side, by 2⁻³⁰·(|p| + |o| + t): far beyond float64 rounding, far below any
+    feature of the test scenes."""
+    d = np.asarray(d, dtype=np.float64)
+    o = np.broadcast_to(np.asarray(o, dtype=np.float64), d.shape)
+    h = trace(scene, o, d, smooth=False)
+    hit = h.ids >= 0
+    n = np.where((_dot(h.shading, d) > 0)[:, None], -h.shading, h.shading)
+    facing = hit & (_dot(n, towards_light) > 0)
+    k = np.nonzero(facing)[0]
+    p = o[k] + h.t[k, None] * d[k]
+    ng = h.geometric[k]
+    side = np.where(_dot(ng, towards_light) >= 0, 1.0, -1.0)
+    off = 2.0 ** -30 * (np.abs(p).max(axis=1) + np.abs(o[k]).max(axis=1) + h.t[k])
+    shadow = trace(scene, p + (side * off)[:, None] * ng, np.broadcast_to(towards_light, p.shape))
+    out = np.zeros(len(d), dtype=bool)
+    out[k] = ~np.isfinite(shadow.t)
+    return h.ids, out
+
+
 def lateral_distance(scene, o: np.ndarray, d: np.ndarray, want_ids: np.ndarray, scale: np.ndarray,
-                     ladder=tuple(2.0 ** (k / 2) for k in range(-12, 25))) -> np.ndarray:
+                     ladder=tuple(2.0 ** (k / 2) for k in range(-12, 25)), answer=None) -> np.ndarray:
     """How far a ray must be moved sideways for the reference to agree with an answer.
 
-    For each ray (o, d) (centred, d unit) and wanted primitive id (−1 = a miss), the
-    smallest δ = scale·ladder[k] such that the reference, with the ray's origin moved
-    by δ in one of eight directions perpendicular to d, returns ``want_ids``. The
-    result is in units of ``scale`` (inf where no step of the ladder agrees). A ray
-    that must be moved by less than a float32 rounding of its coordinates to agree
-    passes within that distance of an edge or silhouette: its disagreement is
-    rounding, not a crack.
+    For each ray (o, d) (centred, d unit) and wanted answer — by default the
+    primitive id (−1 = a miss) — the smallest δ = scale·ladder[k] such that the
+    reference, with the ray's origin moved by δ in one of eight directions
+    perpendicular to d, gives ``want_ids``. ``answer(o, d)`` may replace the
+    reference's ids with another per-ray answer (e.g. an id and a lit flag as one
+    integer). The result is in units of ``scale`` (inf where no step of the ladder
+    agrees). A ray that must be moved by less than a float32 rounding of its
+    coordinates to agree passes within that distance of an edge, a silhouette or a
+    shadow's edge: its disagreement is rounding, not a crack.
     """
+    if answer is None:
+        def answer(oo, dd):
+            return trace(scene, oo, dd).ids
     d = np.asarray(d, dtype=np.float64)
     n = len(d)
     o = np.broadcast_to(np.asarray(o, dtype=np.float64), d.shape)
@@ -535,7 +565,7 @@ def lateral_distance(scene, o: np.ndarray, d: np.ndarray, want_ids: np.ndarray, 
         shift = (scale[todo] * step)[:, None, None] * dirs[todo]          # (m, 8, 3)
         oo = (o[todo][:, None, :] + shift).reshape(-1, 3)
         dd = np.repeat(d[todo], 8, axis=0)
-        got = trace(scene, oo, dd).ids.reshape(-1, 8)
+        got = answer(oo, dd).reshape(-1, 8)
         agree = np.any(got == want_ids[todo][:, None], axis=1)
         out[todo[agree]] = step
         todo = todo[~agree]

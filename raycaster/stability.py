@@ -307,6 +307,46 @@ def analytic_edge_rays(scenes, n: int) -> list[dict]:
                 "(entry or exit: report only)", rays, 0, worst_t)]
 
 
+def shadows(full: bool) -> list[dict]:
+    """The mixed scene under one directional light, rendered shaded with shadow rays
+    through every acceleration structure: each pixel lit or in shadow as the
+    reference says (``reference.lit``), except within LATERAL_LIMIT float32 roundings
+    of a shadow's edge or a terminator."""
+    from .accel import CHOICES
+    from .scene import Light, Material
+
+    W, H = (128, 96) if full else (48, 36)
+    towards_light = np.array([0.4, 1.0, 0.6]) / np.linalg.norm([0.4, 1.0, 0.6])
+    prims = mixed_primitives()
+    for p in prims:
+        p.material = 0
+    sc = Scene(prims, [Material(ka=0.0, kd=1.0, ks=0.0)], [Light("directional", 1.0, direction=-towards_light)],
+               ambient=0.0)
+    cam = _orbit_camera(sc, 0.8, 0.5, 1.6)
+    o, d = ref.camera_rays(cam, W, H, *ref.pixel_positions(W, H), sc.centre)
+    ids_r, lit_r = ref.lit(sc, o, d, towards_light)
+
+    def answer(oo, dd):
+        i, l = ref.lit(sc, oo, dd, towards_light)
+        return 2 * i + l
+
+    rows = []
+    for kind in CHOICES:
+        res = render(sc, cam, W, H, "shaded", shadows=True, smooth=False, accel=kind)
+        ids_f = res.ids.reshape(-1).astype(np.int64)
+        lit_f = res.value.reshape(-1, 3)[:, 0] > 0
+        bad = np.nonzero((ids_f != ids_r) | (lit_f != lit_r))[0]
+        lat = np.zeros(0)
+        if len(bad):
+            t = np.where(np.isfinite(res.t.reshape(-1)[bad]), res.t.reshape(-1)[bad], 0.0)
+            lat = ref.lateral_distance(sc, o, d[bad], 2 * ids_f[bad] + lit_f[bad],
+                                       ref.U32 * (np.linalg.norm(o) + t), answer=answer)
+        rows.append(row(f"shadows (accel {kind}): {len(bad)} pixels differ from the reference's lit/shadowed; "
+                        "distance to an edge (float32 roundings)", W * H,
+                        int(np.count_nonzero(lat > LATERAL_LIMIT)), lat.max(initial=0.0)))
+    return rows
+
+
 def edge_rays(scenes, n: int) -> list[dict]:
     """Rays from each mesh scene's camera aimed exactly at points on mesh edges
     (interior edges and silhouettes): the rays most likely to disagree. Every
@@ -909,7 +949,7 @@ def degenerate(full: bool) -> list[dict]:
 
 
 # --------------------------------------------------------------------- report
-CHECKS = (accuracy, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection,
+CHECKS = (accuracy, shadows, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection,
           self_intersection_inside, degenerate)
 
 

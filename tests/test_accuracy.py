@@ -93,3 +93,31 @@ def test_a_broken_fast_path_is_caught():
     np.testing.assert_array_equal(a.disagree, [hit[len(hit) // 2]])
     assert a.lateral[0] > st.LATERAL_LIMIT          # the middle of a sphere is no edge
     assert np.nanmax(a.rel_t) == pytest.approx(1e-9, rel=1e-3)
+
+
+def test_shadows_through_every_structure_agree_with_the_reference():
+    rows = st.shadows(False)
+    from raycaster.accel import CHOICES
+
+    assert len(rows) == len(CHOICES)
+    assert [r for r in rows if r["failures"]] == []
+
+
+def test_reference_shadows_are_the_closed_form():
+    """Under a light straight above, a unit sphere resting on a plane shadows a disc
+    of radius 1 on it: the reference's lit flags on the plane say so."""
+    from raycaster import shapes as S
+    from raycaster.scene import Scene
+
+    sc = Scene([S.Sphere((0, 1, 0), 1.0), S.Plane((0, 0, 0), (0, 1, 0))])
+    rng = np.random.default_rng(4)
+    pts = np.c_[rng.uniform(-2, 2, 500), np.zeros(500), rng.uniform(-2, 2, 500)]
+    eye = np.array([0.3, 5.0, 4.0])
+    d = pts - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    ids, lit = ref.lit(sc, eye - sc.centre, d, np.array([0.0, 1.0, 0.0]))
+    on_plane = ids == 1
+    r = np.hypot(pts[:, 0], pts[:, 2])
+    sure = np.abs(r - 1.0) > 1e-6
+    assert on_plane.sum() > 300
+    np.testing.assert_array_equal(lit[on_plane & sure], r[on_plane & sure] > 1.0)
