@@ -858,16 +858,17 @@ def self_intersection_inside(full: bool) -> list[dict]:
 # ----------------------------------------------------------- degenerate input
 def degenerate_mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(vertices, faces, which faces are good): an icosphere with bad triangles put in
-    front of it — zero-area (three equal points), a repeated vertex index, exactly
-    collinear points, a NaN vertex and an inf vertex — eight of each."""
+    front of it — zero-area (three equal points), a repeated vertex index, two
+    vertices at one place, exactly collinear points, a NaN vertex and an inf vertex —
+    eight of each."""
     v, f = icosphere(2)
     extra_v, extra_f = [], []
     base = len(v)
     rng = np.random.default_rng(9)
-    for k in range(40):
+    for k in range(48):
         # dyadic, so that "collinear" is exact in float64
         c = np.round(np.array([rng.uniform(-0.8, 0.8), rng.uniform(-0.8, 0.8), 1.2]) * 64) / 64
-        kind = k % 5
+        kind = k % 6
         if kind == 0:
             pts = [c, c, c]
         elif kind == 1:
@@ -876,6 +877,8 @@ def degenerate_mesh() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             pts = [c - (0.25, 0.125, 0.0), c, c + (0.25, 0.125, 0.0)]
         elif kind == 3:
             pts = [c, c + (np.nan, 0.0, 0.0), c + (0.0, 0.3, 0.0)]
+        elif kind == 5:
+            pts = [c, c + (0.25, 0.0, 0.0), c + (0.25, 0.0, 0.0)]    # two vertices at one place
         else:
             pts = [c, c + (np.inf, 0.0, 0.0), c + (0.0, 0.3, 0.0)]
         i = base + len(extra_v)
@@ -916,7 +919,7 @@ def degenerate(full: bool) -> list[dict]:
     # disagreement far from every edge.
     agree = ref.compare(clean, cam, W, H, fast)
     fails += int(np.count_nonzero(agree.lateral > LATERAL_LIMIT))
-    rows.append(row("degenerate triangles (zero-area, repeated vertex, collinear, NaN, inf): NaN or hits",
+    rows.append(row("degenerate triangles (zero-area, duplicate vertices, collinear, NaN, inf): NaN or hits",
                     W * H, fails, agree.lateral.max(initial=0.0)))
 
     mixed = Scene(mixed_primitives())

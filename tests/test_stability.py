@@ -119,6 +119,22 @@ def test_degenerate_triangles_are_dropped_and_never_hit():
     np.testing.assert_allclose(h.t[h.prim >= 0], want.t[h.prim >= 0], rtol=1e-5)
 
 
+def test_nan_and_inf_image_positions_miss_in_every_mode():
+    from raycaster.render import View
+
+    sc = Scene(st.mixed_primitives())
+    cam = st._orbit_camera(sc, 0.8, 0.5, 1.6)
+    x = np.array([np.nan, np.inf, -np.inf, 10.0, 24.0])
+    y = np.array([5.0, 5.0, np.nan, np.inf, 18.0])
+    for mode in ("shaded", "flat", "normals", "depth", "ids"):
+        with np.errstate(all="ignore"):
+            s = View(sc, cam, 48, 36, mode).trace(x, y)
+        np.testing.assert_array_equal(s.ids[:4], -1)
+        assert s.ids[4] >= 0                     # the centre of the image sees the scene
+        assert not np.isnan(s.t).any() and not np.isnan(s.normals).any()
+        assert s.value is None or not np.isnan(s.value).any()
+
+
 def test_what_cannot_be_rendered_is_a_clear_error():
     nan_tri = np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]], float)
     with warnings.catch_warnings():
