@@ -803,22 +803,68 @@ def section_work(cfg: Config, ctx: dict) -> list[Table]:
     return [tab]
 
 
-def section_accel(cfg: Config, ctx: dict) -> list[Table]:
-    """The acceleration structures of the analytic shapes (issue 8), as accel reports them."""
-    try:
-        accel = importlib.import_module("raycaster.accel")
-    except ImportError as exc:
-        raise Skipped(f"raycaster.accel is not available ({exc})") from None
-    if not hasattr(accel, "bench_rows"):
-        raise Skipped("raycaster.accel has no bench_rows() yet")
-    rows = accel.bench_rows(cfg.quick)
-    if not rows:
-        raise Skipped("raycaster.accel.bench_rows returned nothing")
+#: address-space limit of the sections run in a child process: a section that would
+#: take more fails with MemoryError there instead of pushing a shared machine into
+#: its out-of-memory killer
+CHILD_MEMORY_GB = 8
+
+
+def rows_in_child(module: str, call: str, limit_gb: float = CHILD_MEMORY_GB) -> list[dict]:
+    """``raycaster.<module>.<call>`` evaluated in a child Python process under an
+    address-space limit; its list of row dicts comes back as JSON. Raises Skipped
+    when the module or function is missing and RuntimeError when the child fails."""
+    import json
+    import subprocess
+
+    code = (
+        "import json, sys\n"
+        "try:\n"
+        f"    import raycaster.{module} as m\n"
+        "except ModuleNotFoundError as exc:\n"
+        "    print(json.dumps({'missing': str(exc)})); sys.exit(0)\n"
+        f"fn = getattr(m, {call.split('(')[0]!r}, None)\n"
+        "if fn is None:\n"
+        f"    print(json.dumps({{'missing': 'raycaster.{module} has no {call.split('(')[0]}()'}})); sys.exit(0)\n"
+        f"rows = m.{call}\n"
+        "print(json.dumps({'rows': rows}, default=lambda o: o.item() if hasattr(o, 'item') else str(o)))\n"
+    )
+
+    def limit():  # in the child, before it runs
+        import resource
+
+        cap = int(limit_gb * 2 ** 30)
+        resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          preexec_fn=limit if os.name == "posix" else None)
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["(no message)"])[-1]
+        raise RuntimeError(f"raycaster.{module}.{call} failed in its child process (exit {proc.returncode}, "
+                           f"address space limited to {limit_gb:g} GB): {tail}")
+    answer = json.loads(proc.stdout.strip().splitlines()[-1])
+    if "missing" in answer:
+        raise Skipped(f"not available: {answer['missing']}")
+    return answer["rows"]
+
+
+def _rows_table(name: str, title: str, rows: list[dict]) -> Table:
     cols = list(rows[0].keys())
-    tab = Table("accel", "acceleration structures (raycaster.accel.bench_rows)", cols)
+    tab = Table(name, title, cols)
     for r in rows:
         tab.add(*[r.get(c) for c in cols])
-    return [tab]
+    return tab
+
+
+def section_accel(cfg: Config, ctx: dict) -> list[Table]:
+    """The acceleration structures of the analytic shapes (issue 8), as
+    ``raycaster.accel.bench_rows`` reports them (in a child process, memory-capped)."""
+    try:
+        rows = rows_in_child("accel", f"bench_rows({cfg.quick})")
+    except RuntimeError as exc:
+        raise Skipped(str(exc)) from None
+    if not rows:
+        raise Skipped("raycaster.accel.bench_rows returned nothing")
+    return [_rows_table("accel", "acceleration structures (raycaster.accel.bench_rows)", rows)]
 
 
 SECTIONS = [
@@ -931,14 +977,13 @@ def run(args) -> int:
     print("\n## stability (--stability)")
     if args.stability:
         try:
-            stability = importlib.import_module("raycaster.stability")
-        except ImportError as exc:
-            print(f"skipped: not available ({exc})")
+            rows = rows_in_child("stability", f"report({not cfg.quick})")
+        except (Skipped, RuntimeError) as exc:
+            print(f"skipped: {exc}")
         else:
-            rows = stability.report(not cfg.quick)
+            stability = importlib.import_module("raycaster.stability")
             stability.print_table(rows)
-            cols = ["test", "rays", "failures", "worst_error"]
-            tables.append(Table("stability", "stability", cols, [[r[c] for c in cols] for r in rows]))
+            tables.append(_rows_table("stability", "stability (raycaster.stability.report)", rows))
     else:
         print("skipped: run with --stability")
     if out is not None:

@@ -87,3 +87,15 @@ def test_unshared_tessellation_keeps_cap_normals():
     vv, ff, nn = bench._unshared(v, f, lambda p: np.broadcast_to([0.0, 0.0, -1.0], p.shape), caps=True)
     assert vv.shape == (6, 3) and np.array_equal(ff, [[0, 1, 2], [3, 4, 5]])
     assert np.allclose(nn[:3], [0, 1, 0]) and np.allclose(nn[3:], [0, 0, -1])
+
+
+def test_rows_in_child_reports_missing_and_failing_calls():
+    # a round trip through the child process and JSON
+    lines = bench.rows_in_child("bench", "machine_lines()")
+    assert lines[-1] == bench.machine_lines()[-1]  # the library versions
+    with pytest.raises(bench.Skipped, match="no_such_module"):
+        bench.rows_in_child("no_such_module", "f()")
+    with pytest.raises(bench.Skipped, match="has no no_such_function"):
+        bench.rows_in_child("bench", "no_such_function()")
+    with pytest.raises(RuntimeError, match="KeyError"):
+        bench.rows_in_child("bench", "ratio({}, 'a', 'b')")
