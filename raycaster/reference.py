@@ -423,6 +423,24 @@ def watertight(tri: np.ndarray, o: np.ndarray, d: np.ndarray):
     return best_t, best_f, bary, fn
 
 
+def vertex_normals(mesh) -> np.ndarray:
+    """(V, 3) unit vertex normals of a mesh (``.vertices``, ``.faces``,
+    ``.file_normals``): the file's where it has them, else (SCN-FORMAT.md) the
+    angle-weighted sum of the adjacent faces' unit normals, the corner angle taken
+    as atan2(|a × b|, a·b)."""
+    if getattr(mesh, "file_normals", None) is not None:
+        return np.asarray(mesh.file_normals, dtype=np.float64)
+    tri = mesh.vertices[mesh.faces]
+    fn = _unit(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
+    out = np.zeros_like(mesh.vertices, dtype=np.float64)
+    for k in range(3):
+        a = tri[:, (k + 1) % 3] - tri[:, k]
+        b = tri[:, (k + 2) % 3] - tri[:, k]
+        angle = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), _dot(a, b))
+        np.add.at(out, mesh.faces[:, k], fn * angle[:, None])
+    return _unit(out)
+
+
 # -------------------------------------------------------------------- the scene
 @dataclass
 class RefHits:
@@ -465,7 +483,7 @@ def trace(scene, o: np.ndarray, d: np.ndarray, smooth: bool = True) -> RefHits:
             sk = nk
             hit = face >= 0
             if smooth and hit.any():
-                vn = prim.vertex_normals[prim.faces[face[hit]]]      # (h, 3, 3)
+                vn = vertex_normals(prim)[prim.faces[face[hit]]]      # (h, 3, 3)
                 s = np.einsum("hk,hkc->hc", bary[hit], vn)
                 ls = np.linalg.norm(s, axis=1)
                 s = np.where(ls[:, None] > 0, s / np.where(ls > 0, ls, 1.0)[:, None], nk[hit])

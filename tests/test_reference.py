@@ -219,3 +219,14 @@ def test_lateral_distance_measures_a_silhouette_gap():
     got = ref.lateral_distance(sc, o, d, np.zeros(4, np.int64), scale)
     assert np.all(got >= gap / scale * (1 - 1e-6))
     assert np.all(got <= gap / scale * math.sqrt(2) * 1.0001 + 2 ** -6)
+
+
+def test_angle_weighted_vertex_normals_of_a_cube_point_along_the_diagonals():
+    """Each corner of a cube sees three faces through a right angle in all (however
+    each face is split in two): its angle-weighted normal is the corner's diagonal."""
+    import trimesh
+
+    m = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    mesh = Mesh(np.asarray(m.vertices), np.asarray(m.faces))
+    n = ref.vertex_normals(mesh)
+    np.testing.assert_allclose(n, np.sign(mesh.vertices) / math.sqrt(3), atol=1e-15)
