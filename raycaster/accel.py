@@ -502,6 +502,69 @@ def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit
     return n_out, visits
 
 
+@njit(cache=True, nogil=True)
+def _kd_advance(split_axis, split_pos, children, node_leaf, o, inv, limit, snode, st0, st1, sp, done,
+                active, quota, out_r, out_l):
+    """The classic kd-tree (BSP) traversal of each active ray: at an inner node the
+    ray's interval [t0, t1] meets the plane at ts; it visits the near child alone if
+    ts lies beyond t1 (or behind the origin), the far child alone if before t0, else
+    the near child with [t0, ts] and, later, the far one with [ts, t1] (stacked). A
+    ray parallel to a plane stays on its side (on the plane: the low side, which holds
+    every shape touching the plane too). Stops at ``quota`` leaves. Returns (leaves
+    written, nodes visited)."""
+    n_out = 0
+    visits = 0
+    for ii in range(active.shape[0]):
+        r = active[ii]
+        lim = limit[r]
+        emitted = 0
+        while sp[r] > 0 and emitted < quota:
+            sp[r] -= 1
+            top = sp[r]
+            node = snode[r, top]
+            t0 = st0[r, top]
+            t1 = st1[r, top]
+            if t0 > lim:
+                continue
+            while True:
+                visits += 1
+                leaf = node_leaf[node]
+                if leaf >= 0:
+                    out_r[n_out] = r
+                    out_l[n_out] = leaf
+                    n_out += 1
+                    emitted += 1
+                    break
+                if children[node, 0] < 0:  # an empty leaf
+                    break
+                a = split_axis[node]
+                p = split_pos[node]
+                oa = o[r, a]
+                ia = inv[r, a]
+                if abs(ia) == np.inf:
+                    node = children[node, 0] if oa <= p else children[node, 1]
+                    continue
+                below = oa < p or (oa == p and ia < 0)
+                near = children[node, 0] if below else children[node, 1]
+                far = children[node, 1] if below else children[node, 0]
+                ts = (p - oa) * ia
+                if ts > t1 or ts <= 0:
+                    node = near
+                elif ts < t0:
+                    node = far
+                else:
+                    if ts <= lim:
+                        snode[r, sp[r]] = far
+                        st0[r, sp[r]] = ts
+                        st1[r, sp[r]] = t1
+                        sp[r] += 1
+                    node = near
+                    t1 = ts
+        if sp[r] == 0:
+            done[r] = True
+    return n_out, visits
+
+
 @njit(cache=True, inline="always")
 def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
     e0 = max(hi0 - lo0, 0.0)
@@ -758,6 +821,36 @@ class _TreeWalk:
         return out_r[:k], out_l[:k], visits
 
 
+class _KdWalk:
+    """The kd-tree walk, per ray (see ``_kd_advance``); stacks of (node, t0, t1)."""
+
+    def __init__(self, tree: "BSP", o, d, limit):
+        n = len(d)
+        self.tree = tree
+        self.o = np.ascontiguousarray(o)
+        self.inv = _inverse(d)
+        depth = tree.depth + 2
+        self.snode = np.empty((n, depth), dtype=np.int64)
+        self.st0 = np.empty((n, depth))
+        self.st1 = np.empty((n, depth))
+        self.sp = np.zeros(n, dtype=np.int64)
+        tn, tf = _slab(tree.node_lo[0], tree.node_hi[0], self.o, self.inv)
+        ok = (tn <= tf) & (tn <= limit)
+        self.snode[ok, 0] = 0
+        self.st0[ok, 0] = tn[ok]
+        self.st1[ok, 0] = tf[ok]
+        self.sp[ok] = 1
+        self.done = ~ok
+
+    def advance(self, active, limit, quota):
+        t = self.tree
+        out_r = np.empty(len(active) * quota, dtype=np.int64)
+        out_l = np.empty(len(active) * quota, dtype=np.int64)
+        k, visits = _kd_advance(t.split_axis, t.split_pos, t.children, t.node_leaf, self.o, self.inv, limit,
+                                self.snode, self.st0, self.st1, self.sp, self.done, active, quota, out_r, out_l)
+        return out_r[:k], out_l[:k], visits
+
+
 class _BoxTree(Accel):
     """A tree of boxes: node_lo/node_hi (M, 3), children (M, A) (−1 none), node_leaf (M,)
     (leaf index or −1); node 0 is the root."""
@@ -811,8 +904,8 @@ class _BoxTree(Accel):
 
 class BVH(_BoxTree):
     """Bounding volume hierarchy, binary, split by the surface-area heuristic (a full
-    sweep over the items sorted by centroid on each axis); leaves of at most
-    ``MAX_LEAF`` shapes, fewer where SAH says a split does not pay."""
+    sweep over the items sorted by centroid on each axis); a node with more than
+    ``MAX_LEAF`` shapes always splits, a smaller one where SAH says the split pays."""
 
     kind = "bvh"
     MAX_LEAF = 4
@@ -912,9 +1005,11 @@ class Octree(_BoxTree):
 
 
 class BSP(_BoxTree):
-    """BSP tree with axis-aligned planes (a kd-tree), planes chosen by the surface-area
-    heuristic among the shapes' box faces; a shape straddling a plane goes to both sides
-    (closed half-spaces, so a shape touching the plane is on both)."""
+    """BSP tree with axis-aligned planes (a kd-tree), each plane chosen by the
+    surface-area heuristic among ``BINS`` − 1 evenly spaced planes per axis of the node;
+    a shape straddling a plane goes to both sides (closed half-spaces, so a shape
+    touching the plane is on both). Traversed by ray intervals against the planes
+    (``_kd_advance``), not by boxes."""
 
     kind = "bsp"
     duplicates = True
@@ -926,6 +1021,17 @@ class BSP(_BoxTree):
         max_depth = int(8 + 1.3 * math.log2(len(self.item_lo)))
         self._finish_ranges(*_bsp_build(self.item_lo, self.item_hi, self.MAX_LEAF, self.TRAVERSAL_COST,
                                         max_depth, self.BINS))
+        # each inner node's plane: where its low child's box ends short of its own
+        inner = np.nonzero(self.children[:, 0] >= 0)[0]
+        low = self.children[inner, 0]
+        self.split_axis = np.full(len(self.node_lo), -1, dtype=np.int64)
+        self.split_pos = np.zeros(len(self.node_lo))
+        axis = np.argmax(self.node_hi[low] < self.node_hi[inner], axis=1)
+        self.split_axis[inner] = axis
+        self.split_pos[inner] = self.node_hi[low, axis]
+
+    def _walk(self, o, d, limit):
+        return _KdWalk(self, o, d, limit)
 
 
 # ======================================================================= grid
