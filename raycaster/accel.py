@@ -1196,7 +1196,7 @@ def bench_rows(quick: bool) -> list[dict]:
                 t_shadow = time.perf_counter() - t0
                 shadow = a.stats
                 common = {"scene": layout, "spheres": count, "structure": kind,
-                          "build s": round(a.build_seconds, 4), "memory MB": round(a.nbytes() / 1e6, 3)}
+                          "build ms": round(a.build_seconds * 1e3, 2), "memory MB": round(a.nbytes() / 1e6, 3)}
                 for shadows, rays, secs, tests, visits in (
                         (False, n, t_near, near.tests, near.visits),
                         (True, n + int(hit.sum()), t_near + t_shadow, near.tests + shadow.tests,
