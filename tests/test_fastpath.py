@@ -102,12 +102,14 @@ def test_srgb_table_is_the_formula():
     # Every threshold and its neighbouring doubles, and a dense sweep of [−0.1, 1.1].
     thr = fastpath.SRGB_THRESHOLDS[1:-1]
     c = np.concatenate([thr, np.nextafter(thr, -np.inf), np.nextafter(thr, np.inf),
-                        np.linspace(-0.1, 1.1, 200_001), [0.0, 1.0, 2.0, -1.0]])
+                        np.linspace(-0.1, 1.1, 200_001), [0.0, 1.0, 2.0, -1.0, np.inf, -np.inf]])
     want = to_u8(srgb_encode(np.clip(c, 0.0, 1.0)))
     got = _srgb_all(c, fastpath.SRGB_THRESHOLDS, fastpath._SRGB_GUESS)
     assert np.array_equal(got, want)
     # the formula never decreases, so thresholds describe it completely
-    assert np.all(np.diff(want[3 * len(thr):-4].astype(int)) >= 0)
+    assert np.all(np.diff(want[3 * len(thr):-6].astype(int)) >= 0)
+    # NaN (never a hit's colour) stays inside the table: 0, as rint(NaN) casts on x86
+    assert _srgb_all(np.array([np.nan]), fastpath.SRGB_THRESHOLDS, fastpath._SRGB_GUESS)[0] == 0
 
 
 def test_pixel_centres_match_camera_directions():
