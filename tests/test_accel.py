@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from raycaster import accel
 from raycaster.accel import build
@@ -415,3 +417,33 @@ def test_empty_kd_leaves_and_far_shadow_rays():
     d = target - o
     d /= np.linalg.norm(d, axis=1)[:, None]
     _check(shapes, o, d, rng=rng)
+
+_coord = st.integers(-4, 4).map(lambda v: v * 0.5)
+_shape = st.one_of(
+    st.builds(lambda c, r: Sphere(c, r), st.tuples(_coord, _coord, _coord), st.sampled_from([0.25, 0.5, 1.0])),
+    st.builds(lambda c, e: Box(c, (c[0] + e, c[1] + e, c[2] + 0.5)), st.tuples(_coord, _coord, _coord),
+              st.sampled_from([0.5, 1.0, 3.0])),
+)
+_ray = st.tuples(st.tuples(_coord, _coord, _coord),
+                 st.tuples(*[st.sampled_from([-1.0, -0.5, 0.0, 0.5, 1.0])] * 3))
+
+
+@given(st.lists(_shape, min_size=1, max_size=40), st.lists(_ray, min_size=1, max_size=40))
+def test_lattice_scenes_property(shapes, rays):
+    # Shapes and ray origins on a half-unit lattice, directions along axes and
+    # diagonals: many rays run along or start on cell and split planes, many shapes
+    # touch or coincide.
+    o = np.array([r[0] for r in rays])
+    d = np.array([r[1] for r in rays])
+    d[np.all(d == 0, axis=1), 2] = 1.0
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    ids = np.arange(len(shapes))
+    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
+    tmax = np.where(np.isfinite(ref_t), ref_t, 5.0) * 0.75 + 0.1
+    ref_b = _brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
+    for kind in STRUCTURES:
+        a = build(shapes, kind)
+        t, k = a.nearest(o, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=kind)
+        np.testing.assert_array_equal(t, ref_t, err_msg=kind)
+        np.testing.assert_array_equal(a.occluded(o, d, tmax), ref_b, err_msg=kind)
