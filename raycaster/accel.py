@@ -153,7 +153,7 @@ class Accel:
     #: leaves a ray may reach in the first round, and the growth from round to round
     FIRST_QUOTA = 4
     QUOTA_GROWTH = 4
-    MAX_PAIRS = 1 << 21
+    MAX_PAIRS = 1 << 20
 
     def __init__(self, shapes, ids=None):
         start = time.perf_counter()
@@ -307,7 +307,8 @@ class Accel:
             if len(active) == 0:
                 break
             self.stats.rounds += 1
-            # at most MAX_PAIRS leaves collected per round (the kernels' output buffers)
+            # at most MAX_PAIRS (ray, shape) pairs per round, and leaves in the kernels'
+            # output buffers (memory stays bounded however long the rays' walks)
             r, leaf, visits = walk.advance(active, self._slacked(limit, onorm),
                                            max(1, min(quota, self.MAX_PAIRS // len(active))))
             self.stats.visits += visits
@@ -405,21 +406,25 @@ def _box_entry(lo, hi, j, o, inv, r):
 
 
 @njit(cache=True, nogil=True)
-def _tree_advance(node_lo, node_hi, children, node_leaf, o, inv, limit, snode, st, sp, done,
-                  active, quota, out_r, out_l):
+def _tree_advance(node_lo, node_hi, children, node_leaf, leaf_start, o, inv, limit, snode, st, sp, done,
+                  active, quota, max_pairs, out_r, out_l):
     """Move each active ray through the tree (ordered: children pushed far first) until
     it reaches ``quota`` leaves or its stack empties; the leaves go to out_r/out_l.
-    Returns (leaves written, nodes visited)."""
+    The round ends early once its leaves hold ``max_pairs`` shapes (rays not yet
+    moved stay as they are). Returns (leaves written, nodes visited)."""
     arity = children.shape[1]
     ct = np.empty(arity)
     cc = np.empty(arity, np.int64)
     n_out = 0
     visits = 0
+    pairs = 0
     for ii in range(active.shape[0]):
+        if pairs >= max_pairs:
+            break
         r = active[ii]
         lim = limit[r]
         emitted = 0
-        while sp[r] > 0 and emitted < quota:
+        while sp[r] > 0 and emitted < quota and pairs < max_pairs:
             sp[r] -= 1
             top = sp[r]
             if st[r, top] > lim:
@@ -432,6 +437,7 @@ def _tree_advance(node_lo, node_hi, children, node_leaf, o, inv, limit, snode, s
                 out_l[n_out] = leaf
                 n_out += 1
                 emitted += 1
+                pairs += leaf_start[leaf + 1] - leaf_start[leaf]
                 continue
             m = 0
             for j in range(arity):
@@ -459,17 +465,21 @@ def _tree_advance(node_lo, node_hi, children, node_leaf, o, inv, limit, snode, s
 
 @njit(cache=True, nogil=True)
 def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit, done,
-                  active, quota, out_r, out_l):
+                  active, quota, max_pairs, out_r, out_l):
     """3D-DDA (Amanatides & Woo) of each active ray until it reaches ``quota`` non-empty
     cells or leaves the grid or passes its limit; the next boundary t is computed from
-    the cell index each step (no drift). Returns (cells written, cells visited)."""
+    the cell index each step (no drift). The round ends early once its cells hold
+    ``max_pairs`` shapes. Returns (cells written, cells visited)."""
     n_out = 0
     visits = 0
+    pairs = 0
     for ii in range(active.shape[0]):
+        if pairs >= max_pairs:
+            break
         r = active[ii]
         lim = min(limit[r], tend[r])
         emitted = 0
-        while emitted < quota:
+        while emitted < quota and pairs < max_pairs:
             if not tcur[r] <= lim:
                 done[r] = True
                 break
@@ -480,6 +490,7 @@ def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit
                 out_l[n_out] = flat
                 n_out += 1
                 emitted += 1
+                pairs += leaf_start[flat + 1] - leaf_start[flat]
             best = np.inf
             ax = -1
             for a in range(3):
@@ -503,22 +514,25 @@ def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit
 
 
 @njit(cache=True, nogil=True)
-def _kd_advance(split_axis, split_pos, children, node_leaf, o, inv, limit, snode, st0, st1, sp, done,
-                active, quota, out_r, out_l):
+def _kd_advance(split_axis, split_pos, children, node_leaf, leaf_start, o, inv, limit, snode, st0, st1, sp,
+                done, active, quota, max_pairs, out_r, out_l):
     """The classic kd-tree (BSP) traversal of each active ray: at an inner node the
     ray's interval [t0, t1] meets the plane at ts; it visits the near child alone if
     ts lies beyond t1 (or behind the origin), the far child alone if before t0, else
     the near child with [t0, ts] and, later, the far one with [ts, t1] (stacked). A
     ray parallel to a plane stays on its side (on the plane: the low side, which holds
-    every shape touching the plane too). Stops at ``quota`` leaves. Returns (leaves
-    written, nodes visited)."""
+    every shape touching the plane too). Stops at ``quota`` leaves, and the round once
+    its leaves hold ``max_pairs`` shapes. Returns (leaves written, nodes visited)."""
     n_out = 0
     visits = 0
+    pairs = 0
     for ii in range(active.shape[0]):
+        if pairs >= max_pairs:
+            break
         r = active[ii]
         lim = limit[r]
         emitted = 0
-        while sp[r] > 0 and emitted < quota:
+        while sp[r] > 0 and emitted < quota and pairs < max_pairs:
             sp[r] -= 1
             top = sp[r]
             node = snode[r, top]
@@ -534,6 +548,7 @@ def _kd_advance(split_axis, split_pos, children, node_leaf, o, inv, limit, snode
                     out_l[n_out] = leaf
                     n_out += 1
                     emitted += 1
+                    pairs += leaf_start[leaf + 1] - leaf_start[leaf]
                     break
                 if children[node, 0] < 0:  # an empty leaf
                     break
@@ -816,8 +831,9 @@ class _TreeWalk:
         t = self.tree
         out_r = np.empty(len(active) * quota, dtype=np.int64)
         out_l = np.empty(len(active) * quota, dtype=np.int64)
-        k, visits = _tree_advance(t.node_lo, t.node_hi, t.children, t.node_leaf, self.o, self.inv, limit,
-                                  self.snode, self.st, self.sp, self.done, active, quota, out_r, out_l)
+        k, visits = _tree_advance(t.node_lo, t.node_hi, t.children, t.node_leaf, t.leaf_start, self.o, self.inv,
+                                  limit, self.snode, self.st, self.sp, self.done, active, quota, t.MAX_PAIRS,
+                                  out_r, out_l)
         return out_r[:k], out_l[:k], visits
 
 
@@ -846,8 +862,9 @@ class _KdWalk:
         t = self.tree
         out_r = np.empty(len(active) * quota, dtype=np.int64)
         out_l = np.empty(len(active) * quota, dtype=np.int64)
-        k, visits = _kd_advance(t.split_axis, t.split_pos, t.children, t.node_leaf, self.o, self.inv, limit,
-                                self.snode, self.st0, self.st1, self.sp, self.done, active, quota, out_r, out_l)
+        k, visits = _kd_advance(t.split_axis, t.split_pos, t.children, t.node_leaf, t.leaf_start, self.o,
+                                self.inv, limit, self.snode, self.st0, self.st1, self.sp, self.done, active,
+                                quota, t.MAX_PAIRS, out_r, out_l)
         return out_r[:k], out_l[:k], visits
 
 
@@ -1057,7 +1074,8 @@ class _GridWalk:
         out_r = np.empty(len(active) * quota, dtype=np.int64)
         out_l = np.empty(len(active) * quota, dtype=np.int64)
         k, visits = _grid_advance(g.lo, g.h, g.res, g.leaf_start, self.o, self.inv, self.step, self.cell,
-                                  self.tcur, self.tend, limit, self.done, active, quota, out_r, out_l)
+                                  self.tcur, self.tend, limit, self.done, active, quota, g.MAX_PAIRS,
+                                  out_r, out_l)
         return out_r[:k], out_l[:k], visits
 
 

@@ -447,3 +447,16 @@ def test_lattice_scenes_property(shapes, rays):
         np.testing.assert_array_equal(k, ref_k, err_msg=kind)
         np.testing.assert_array_equal(t, ref_t, err_msg=kind)
         np.testing.assert_array_equal(a.occluded(o, d, tmax), ref_b, err_msg=kind)
+
+
+def test_small_round_budget_changes_nothing(monkeypatch):
+    # Rounds cut short by the pair budget leave rays for later rounds: same answers.
+    monkeypatch.setattr(accel.Accel, "MAX_PAIRS", 7)
+    rng = np.random.default_rng(20)
+    shapes = [Sphere(rng.uniform(-8, 8, 3), rng.uniform(0.2, 1.5)) for _ in range(120)]
+    shapes.append(Plane((0, -9, 0), (0, 1, 0)))
+    o, d = _rays(rng, 800, 9.0)
+    _check(shapes, o, d, rng=rng)
+    a = build(shapes, "grid")
+    a.nearest(o, d)
+    assert a.stats.rounds > 20
