@@ -66,7 +66,9 @@ def test_analytic_t_error_away_from_tangency(measured):
 
 
 def test_normal_angles(measured):
-    rows, _ = measured
+    rows, per = measured
+    mesh_angles = np.concatenate([a.angle[a.mesh & ~np.isnan(a.angle)] for _, a in per])
+    assert np.median(mesh_angles) <= 1e-5
     assert find(rows, "accuracy: mesh normals")["failures"] == 0
     assert find(rows, "accuracy: analytic normals")["failures"] == 0
 
