@@ -426,7 +426,13 @@ class Viewer:
         woken, self._woken = self._woken, False
         changed = self._apply_pending()
         done = self.renderer.done  # read before poll(): then poll() has every last rectangle
-        rects = self.renderer.poll()
+        try:
+            rects = self.renderer.poll()
+        except Exception as exc:  # a failed tile: say so, keep the window and what it shows
+            if not self.message_is_error:
+                self._say(f"rendering failed: {exc}", error=True)
+            rects, done = [], True
+            self._screenshot_wanted = False  # never save an unfinished image
         if rects:
             image = self.renderer.image
             if image.shape[:2] == (self.fb_size[1], self.fb_size[0]):

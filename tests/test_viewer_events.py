@@ -15,7 +15,7 @@ CHECKS = [
     "shift_left_drag_pans", "wheel_dollies", "keys_change_the_half_angle", "number_keys_set_the_mode",
     "f_fits_and_r_resets", "panel_captures_the_mouse", "double_click_sets_the_target",
     "resize_restarts_at_the_new_size", "dropping_files", "f12_saves_numbered_screenshots",
-    "escape_closes_cleanly",
+    "a_failed_render_is_shown_and_the_viewer_goes_on", "escape_closes_cleanly",
 ]
 
 

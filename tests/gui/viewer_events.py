@@ -16,6 +16,7 @@ import math
 import os
 import sys
 import threading
+import time
 import traceback
 
 import numpy as np
@@ -306,6 +307,31 @@ def main(workdir: str) -> int:
         assert v.message == f"saved {v.last_screenshot}"
         return names
 
+    def a_failed_render_is_shown_and_the_viewer_goes_on():
+        from raycaster import Scene
+        from raycaster.shapes import Sphere
+
+        class Boom(Sphere):
+            def intersect(self, o, d):
+                raise RuntimeError("boom in intersect")
+
+            def shifted(self, offset):
+                return Boom(self.center + offset, self.radius, self.material)
+
+        v._set_scene(Scene([Boom((0, 0, 0), 1.0)]), "boom.scn", None)
+        for _ in range(200):
+            frames(1)
+            if v.message_is_error:
+                break
+            time.sleep(0.01)
+        assert v.message_is_error and "boom in intersect" in v.message, v.message
+        frames()  # later frames go on without raising
+        drop(win, [scn])
+        frames()
+        finish()
+        assert v.scene_path == scn and not v.message_is_error, v.message
+        return v.message
+
     def escape_closes_cleanly():
         assert not glfw.window_should_close(win)
         press(glfw.KEY_ESCAPE)
@@ -318,7 +344,7 @@ def main(workdir: str) -> int:
                shift_left_drag_pans, wheel_dollies, keys_change_the_half_angle, number_keys_set_the_mode,
                f_fits_and_r_resets, panel_captures_the_mouse, double_click_sets_the_target,
                resize_restarts_at_the_new_size, dropping_files, f12_saves_numbered_screenshots,
-               escape_closes_cleanly]:
+               a_failed_render_is_shown_and_the_viewer_goes_on, escape_closes_cleanly]:
         check(fn.__name__, fn)
     return 0
 
