@@ -178,6 +178,14 @@ def _hit_box(lo, hi, o, d):
     return t, n
 
 
+def _rim(f: np.ndarray, t: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The rounding of a computed point f + t·d (8 ulps of |f| + |t·d|): cylinder and
+    cone rims are widened by it on both their faces, so that a ray entering through a
+    rim meets one of them instead of slipping in to the far wall."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        return 2.0 ** -49 * (np.abs(f).max(axis=1) + np.abs(t) * np.abs(d).max(axis=1))
+
+
 def _hit_cylinder(center, radius, height, o, d):
     f = o - center
     h2 = 0.5 * height
@@ -188,7 +196,7 @@ def _hit_cylinder(center, radius, height, o, d):
     t0, t1 = _ball_roots(f[:, [0, 2]], d[:, [0, 2]], radius)
     for ts in (t0, t1):
         y = f[:, 1] + ts * d[:, 1]
-        ts = np.where(np.abs(y) <= h2, ts, np.nan)
+        ts = np.where(np.abs(y) <= h2 + _rim(f, ts, d), ts, np.nan)
         p = f + np.nan_to_num(ts)[:, None] * d
         side_n = _unit(p * np.array([1.0, 0.0, 1.0]))
         t, nrm = _nearest(t, nrm, ts, side_n)
@@ -198,7 +206,7 @@ def _hit_cylinder(center, radius, height, o, d):
             tc = (y - f[:, 1]) / d[:, 1]
             x = f[:, 0] + tc * d[:, 0]
             z = f[:, 2] + tc * d[:, 2]
-            tc = np.where(x * x + z * z <= radius * radius, tc, np.nan)
+            tc = np.where(x * x + z * z <= (radius + _rim(f, tc, d)) ** 2, tc, np.nan)
             t, nrm = _nearest(t, nrm, tc, np.broadcast_to([0.0, ny, 0.0], d.shape))
     return t, nrm
 
@@ -218,7 +226,7 @@ def _hit_cone(center, radius, height, o, d):
     c = f[:, 0] ** 2 + f[:, 2] ** 2 - k2 * g * g
     for ts in _quadratic(a, b_half, c):
         Y = f[:, 1] + ts * d[:, 1]
-        ts = np.where((Y >= -top) & (Y <= top), ts, np.nan)
+        ts = np.where((Y >= -top - _rim(f, ts, d)) & (Y <= top), ts, np.nan)
         p = f + np.nan_to_num(ts, posinf=0.0, neginf=0.0)[:, None] * d
         grad = np.stack([p[:, 0], k2 * (top - p[:, 1]), p[:, 2]], axis=1)
         t, nrm = _nearest(t, nrm, ts, _unit(grad))
@@ -226,7 +234,7 @@ def _hit_cone(center, radius, height, o, d):
         tc = (-top - f[:, 1]) / d[:, 1]
         x = f[:, 0] + tc * d[:, 0]
         z = f[:, 2] + tc * d[:, 2]
-    tc = np.where(x * x + z * z <= radius * radius, tc, np.nan)
+    tc = np.where(x * x + z * z <= (radius + _rim(f, tc, d)) ** 2, tc, np.nan)
     t, nrm = _nearest(t, nrm, tc, np.broadcast_to([0.0, -1.0, 0.0], d.shape))
     return t, nrm
 

@@ -277,6 +277,14 @@ def _quadratic_roots(a, b, c, disc):
         return q / a, c / q
 
 
+def _rim_slack(fmax: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """How far a computed point f + t·d may lie from the true one: 4 ulps of
+    max|f| + |t|. The side and cap tests of a cylinder or cone both widen their rim
+    by it, so that a ray entering through the rim always meets one of them (without
+    it, rounding could reject both and the ray would hit the far wall instead)."""
+    return 2.0 ** -50 * (fmax + np.abs(t))
+
+
 def _finite_or_inf(t: np.ndarray, ok: np.ndarray) -> np.ndarray:
     """t where ok and t > 0 (NaN never passes), else inf."""
     return np.where(ok & (t > 0), t, INF)
@@ -380,14 +388,16 @@ class Cylinder(Shape):
         t0, t1 = _quadratic_roots(a, b, c, disc)
         side_ok = (disc >= 0) & (a > 0)
         best = np.full(np.broadcast_shapes(fx.shape, dx.shape), INF)
-        for t in (t0, t1):
-            ok = side_ok & (np.abs(fy + t * dy) <= h2)
-            best = np.minimum(best, _finite_or_inf(t, ok))
-        with np.errstate(divide="ignore", invalid="ignore"):
+        fmax = np.maximum(np.maximum(np.abs(fx), np.abs(fy)), np.abs(fz))
+        with np.errstate(invalid="ignore", over="ignore"):
+            for t in (t0, t1):
+                ok = side_ok & (np.abs(fy + t * dy) <= h2 + _rim_slack(fmax, t))
+                best = np.minimum(best, _finite_or_inf(t, ok))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for y in (-h2, h2):
                 t = (y - fy) / dy
                 x, z = fx + t * dx, fz + t * dz
-                best = np.minimum(best, _finite_or_inf(t, x * x + z * z <= r * r))
+                best = np.minimum(best, _finite_or_inf(t, x * x + z * z <= (r + _rim_slack(fmax, t)) ** 2))
         return best
 
     def normal(self, p):
@@ -445,13 +455,17 @@ class Cone(Shape):
         disc = k2 * (xy * xy + yz * yz) - zx * zx
         t0, t1 = _quadratic_roots(a, b, c, disc)
         best = np.full(np.broadcast_shapes(fx.shape, dx.shape), INF)
-        for t in (t0, t1):
-            y = fy + t * dy
-            best = np.minimum(best, _finite_or_inf(t, (disc >= 0) & (y <= 0) & (y >= -h)))
-        with np.errstate(divide="ignore", invalid="ignore"):
+        fmax = np.maximum(np.maximum(np.abs(fx), np.abs(fy)), np.abs(fz))
+        with np.errstate(invalid="ignore", over="ignore"):
+            for t in (t0, t1):
+                y = fy + t * dy
+                slack = _rim_slack(fmax, t)
+                best = np.minimum(best, _finite_or_inf(t, (disc >= 0) & (y <= 0) & (y >= -h - slack)))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t = (-h - fy) / dy
             x, z = fx + t * dx, fz + t * dz
-        best = np.minimum(best, _finite_or_inf(t, x * x + z * z <= self.radius ** 2))
+            rim = (self.radius + _rim_slack(fmax, t)) ** 2
+        best = np.minimum(best, _finite_or_inf(t, x * x + z * z <= rim))
         return best
 
     def normal(self, p):

@@ -275,7 +275,8 @@ def _silhouette(eye: np.ndarray, M: np.ndarray, n: int, rng) -> np.ndarray:
 def analytic_edge_rays(scenes, n: int) -> list[dict]:
     """Rays from each analytic primitive's camera aimed exactly at points of its
     edges and silhouette: disagreements with the reference must lie within
-    LATERAL_LIMIT float32 roundings of the edge; t is compared where both hit."""
+    LATERAL_LIMIT float32 roundings of the edge, and where both hit, t must agree (a
+    ray entering through a rim that slipped past it would hit the far wall)."""
     rng = np.random.default_rng(12)
     rays, diff, fails, worst = 0, 0, 0, 0.0
     worst_t = 0.0
@@ -304,7 +305,7 @@ def analytic_edge_rays(scenes, n: int) -> list[dict]:
     return [row(f"accuracy: rays at analytic edges and silhouettes, {diff} disagree: distance to an edge "
                 "(float32 roundings)", rays, fails, worst),
             row("accuracy: rays at analytic edges and silhouettes, max relative t difference where both hit "
-                "(entry or exit: report only)", rays, 0, worst_t)]
+                "(<= 1e-6)", rays, int(worst_t > 1e-6), worst_t)]
 
 
 def shadows(full: bool) -> list[dict]:

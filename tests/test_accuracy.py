@@ -47,6 +47,8 @@ def test_every_disagreement_is_within_a_float32_rounding_of_an_edge(measured):
     assert r["rays"] >= 10_000 and r["failures"] == 0
     r = find(rows, "accuracy: rays at analytic edges and silhouettes", "distance to an edge")
     assert r["rays"] >= 10_000 and r["failures"] == 0
+    r = find(rows, "accuracy: rays at analytic edges and silhouettes", "t difference")
+    assert r["failures"] == 0 and r["worst_error"] <= 1e-6
 
 
 def test_mesh_t_error(measured):

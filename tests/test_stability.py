@@ -45,6 +45,35 @@ def test_triangles_sharing_an_edge_have_no_crack():
     assert r["worst_error"] <= 1e-9      # random, some oblique, incidences
 
 
+@pytest.mark.parametrize("kind", ["cylinder", "cone"])
+def test_rays_entering_through_a_rim_meet_it(kind):
+    """Core fix: a ray entering a cylinder or cone exactly through a rim point used to
+    slip past both the cap and the side by rounding and hit the far wall. Rays from
+    random eyes through random rim points that enter the solid there must hit at
+    t = |rim point − eye|."""
+    rng = np.random.default_rng(21)
+    shape = S.Cylinder((0.2, -0.1, 0.3), 0.8, 1.5) if kind == "cylinder" else S.Cone((0.2, -0.1, 0.3), 0.8, 1.5)
+    n = 20_000
+    a = rng.uniform(0, 2 * math.pi, n)
+    y = np.where(rng.uniform(size=n) < 0.5, -0.75, 0.75) if kind == "cylinder" else np.full(n, -0.75)
+    rim = shape.center + np.c_[0.8 * np.cos(a), y, 0.8 * np.sin(a)]
+    eye = shape.center + 4.0 * st.unit_vectors(n, rng)
+    d = (rim - eye) / np.linalg.norm(rim - eye, axis=1, keepdims=True)
+
+    def inside(p):
+        q = p - shape.center
+        rho = np.hypot(q[:, 0], q[:, 2])
+        if kind == "cylinder":
+            return (rho < 0.8) & (np.abs(q[:, 1]) < 0.75)
+        return (q[:, 1] > -0.75) & (rho < 0.8 * (0.75 - q[:, 1]) / 1.5)
+
+    enters = inside(rim + 1e-6 * d) & ~inside(rim - 1e-6 * d)
+    assert enters.sum() > 1_500
+    t = shape.intersect(eye[enters], d[enters])
+    want = np.linalg.norm(rim - eye, axis=1)[enters]
+    np.testing.assert_allclose(t, want, rtol=1e-9)
+
+
 def test_winding_number_tells_inside_from_outside():
     v, f = st.icosphere(3)
     w = st.winding_number(v, f, np.array([[0.0, 0.0, 0.0], [0.5, 0.3, -0.2], [1.5, 0.0, 0.0], [0.0, 3.0, 0.0]]))
