@@ -22,10 +22,11 @@ import numpy as np
 from . import reference as ref
 from . import shapes as S
 from .camera import Camera
-from .meshes import Mesh
+from .accel import CHOICES
+from .meshes import Mesh, load_mesh_file
 from .render import render
-from .scene import Scene
-from .shading import SHAPE_OFFSET, shadow_offset
+from .scene import Hits, Light, Material, Scene
+from .shading import MESH_OFFSET, SHAPE_OFFSET, shadow_offset
 
 EPS64 = 2.0 ** -53
 #: a disagreeing ray must pass within this many float32 roundings of its
@@ -36,6 +37,7 @@ TEAPOT = os.path.join(os.path.dirname(os.path.dirname(HERE)), "shared", "scenes"
 
 
 def row(test: str, rays: int, failures: int, worst_error: float) -> dict:
+    """One line of the report."""
     return {"test": test, "rays": int(rays), "failures": int(failures), "worst_error": float(worst_error)}
 
 
@@ -80,8 +82,6 @@ def teapot() -> tuple[np.ndarray, np.ndarray] | None:
     """The COS 426 teapot (closed) from ../shared, or None where it is absent."""
     if not os.path.isfile(TEAPOT):
         return None
-    from .meshes import load_mesh_file
-
     v, f, _ = load_mesh_file(TEAPOT)
     return v, f
 
@@ -313,9 +313,6 @@ def shadows(full: bool) -> list[dict]:
     through every acceleration structure: each pixel lit or in shadow as the
     reference says (``reference.lit``), except within LATERAL_LIMIT float32 roundings
     of a shadow's edge or a terminator."""
-    from .accel import CHOICES
-    from .scene import Light, Material
-
     W, H = (128, 96) if full else (48, 36)
     towards_light = np.array([0.4, 1.0, 0.6]) / np.linalg.norm([0.4, 1.0, 0.6])
     prims = mixed_primitives()
@@ -775,9 +772,6 @@ def self_intersection(full: bool) -> list[dict]:
     offset by shading.phong's rule (along the geometric normal by
     max(k·(|p| + |o| + t), radius·2⁻⁴⁰), k = MESH_OFFSET or SHAPE_OFFSET): none may
     hit the surface it leaves (all three are convex: any hit is a self-hit)."""
-    from .scene import Hits
-    from .shading import MESH_OFFSET
-
     rng = np.random.default_rng(8)
     n = 200_000 if full else 10_000
     v, f = icosphere(3)
@@ -838,8 +832,6 @@ def self_intersection_inside(full: bool) -> list[dict]:
             d = unit_vectors(n, rng)
             hits = sc.intersect(eye, d)
             k = np.nonzero(hits.prim == 0)[0]
-            from .scene import Hits
-
             h = Hits(hits.t[k], hits.prim[k], hits.face[k], hits.u[k], hits.v[k])
             _, ng = sc.normals(eye, d[k], h, smooth=False)
             p = eye + h.t[:, None] * d[k]
