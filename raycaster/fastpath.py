@@ -204,10 +204,9 @@ _SRGB_GUESS = (np.searchsorted(SRGB_THRESHOLDS, np.arange(_BINS + 1) / _BINS, si
 @njit(nogil=True, cache=True)
 def srgb_u8(c, thresholds, guess):  # pragma: no cover - compiled
     """``to_u8(srgb_encode(clip(c, 0, 1)))`` of a float64 linear colour, by table."""
-    if not c > 0.0:  # NaN too: the formula gives 0 there (rint(NaN) casts to 0)
-        return np.uint8(0)
-    if c >= 1.0:
-        return np.uint8(255)
+    c = min(max(c, 0.0), 1.0)
+    if c != c:  # NaN: the formula gives 0 (rint(NaN) casts to 0); keeps the index in bounds
+        c = 0.0
     k = np.int64(guess[np.int64(c * 4096.0)])
     while c >= thresholds[k + 1]:
         k += 1
