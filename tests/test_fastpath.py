@@ -62,15 +62,16 @@ def test_samples_equal_general_path(mode, smooth):
     _same(a, _general(view).trace(x, y))
 
 
-@pytest.mark.parametrize("mode", MODES)
-def test_render_equals_general_path_far_from_origin(mode, monkeypatch):
+@pytest.mark.parametrize("mode, size", [(m, (83, 45)) for m in MODES] + [("shaded", (300, 130))])
+def test_render_equals_general_path_far_from_origin(mode, size, monkeypatch):
     import sys
 
+    W, H = size  # 300×130: three bands of rows (55, 55, 20), the last one short
     scene = _scene(far=1e4)
-    cam = scene.default_camera(83, 45).replace(towards=(-0.1, 0.1, -1.0))
-    fast = render(scene, cam, 83, 45, mode)
+    cam = scene.default_camera(W, H).replace(towards=(-0.1, 0.1, -1.0))
+    fast = render(scene, cam, W, H, mode)
     monkeypatch.setattr(sys.modules["raycaster.render"], "_fast_view", lambda view: None)
-    slow = render(scene, cam, 83, 45, mode)
+    slow = render(scene, cam, W, H, mode)
     for name in ("rgb", "t", "ids", "normals", "value"):
         x, y = getattr(fast, name), getattr(slow, name)
         assert (x is None and y is None) or np.array_equal(x, y), name
