@@ -33,7 +33,8 @@ EPS64 = 2.0 ** -53
 #: coordinates, U32·(|eye| + t), of an edge or silhouette (reference.lateral_distance)
 LATERAL_LIMIT = 1.0
 HERE = os.path.dirname(os.path.abspath(__file__))
-TEAPOT = os.path.join(os.path.dirname(os.path.dirname(HERE)), "shared", "scenes", "cos426", "teapot.off")
+COS426 = os.path.join(os.path.dirname(os.path.dirname(HERE)), "shared", "scenes", "cos426")
+TEAPOT = os.path.join(COS426, "teapot.off")
 
 
 def row(test: str, rays: int, failures: int, worst_error: float) -> dict:
@@ -343,6 +344,43 @@ def shadows(full: bool) -> list[dict]:
                         "distance to an edge (float32 roundings)", W * H,
                         int(np.count_nonzero(lat > LATERAL_LIMIT)), lat.max(initial=0.0)))
     return rows
+
+
+def cos426_accuracy(full: bool, folder: str = COS426) -> list[dict]:
+    """Every COS 426 example scene of ../shared with its own camera against the
+    reference (no rows where the folder is absent): id disagreements within
+    LATERAL_LIMIT float32 roundings of an edge, t on meshes within 1e-4 and on
+    analytic shapes (not near-tangent) within 1e-12."""
+    import glob
+
+    from .scenefile import load_scene
+
+    paths = sorted(glob.glob(os.path.join(folder, "*.scn")))
+    if not paths:
+        return []
+    W, H = (160, 120) if full else (48, 36)
+    rays = far = bad_mesh = bad_shape = 0
+    worst_lat = worst_mesh = worst_shape = 0.0
+    for path in paths:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sc = load_scene(path)
+        a = ref.compare(sc, sc.camera, W, H, render(sc, sc.camera, W, H, "normals"))
+        ok = ~np.isnan(a.rel_t)
+        m, s = a.rel_t[ok & a.mesh], a.rel_t[ok & ~a.mesh & ~a.tangent]
+        rays += a.rays
+        far += int(np.count_nonzero(a.lateral > LATERAL_LIMIT))
+        bad_mesh += int(np.count_nonzero(m > 1e-4))
+        bad_shape += int(np.count_nonzero(s > 1e-12))
+        worst_lat = max(worst_lat, a.lateral.max(initial=0.0))
+        worst_mesh = max(worst_mesh, m.max(initial=0.0))
+        worst_shape = max(worst_shape, s.max(initial=0.0))
+    n = len(paths)
+    return [row(f"COS 426 scenes ({n}): id disagreements, distance to an edge (float32 roundings)", rays, far,
+                worst_lat),
+            row(f"COS 426 scenes ({n}): mesh t, max relative error (<= 1e-4)", rays, bad_mesh, worst_mesh),
+            row(f"COS 426 scenes ({n}): analytic t, not near-tangent, max relative error (<= 1e-12)", rays,
+                bad_shape, worst_shape)]
 
 
 def edge_rays(scenes, n: int) -> list[dict]:
@@ -949,7 +987,7 @@ def degenerate(full: bool) -> list[dict]:
 
 
 # --------------------------------------------------------------------- report
-CHECKS = (accuracy, shadows, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection,
+CHECKS = (accuracy, cos426_accuracy, shadows, watertightness, shared_edges, invariance, far_spheres, grazing, self_intersection,
           self_intersection_inside, degenerate)
 
 

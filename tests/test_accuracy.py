@@ -125,3 +125,10 @@ def test_reference_shadows_are_the_closed_form():
     sure = np.abs(r - 1.0) > 1e-6
     assert on_plane.sum() > 300
     np.testing.assert_array_equal(lit[on_plane & sure], r[on_plane & sure] > 1.0)
+
+
+def test_cos426_scenes_agree_with_the_reference(cos426_dir):
+    rows = st.cos426_accuracy(False, cos426_dir)
+    assert len(rows) == 3
+    assert [r for r in rows if r["failures"]] == []
+    assert rows[0]["rays"] >= 15 * 48 * 36
