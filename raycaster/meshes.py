@@ -214,6 +214,32 @@ class Mesh:
         return f"Mesh({self.name!r}, {self.triangle_count} triangles, material={self.material})"
 
 
+def _overlaps_another(m: Mesh, meshes: list[Mesh]) -> bool:
+    """Whether the bounding box of m meets that of another of the meshes."""
+    lo, hi = m.bounds()
+    return any(o is not m and np.all(o.bounds()[0] <= hi) and np.all(lo <= o.bounds()[1]) for o in meshes)
+
+
+def _first_copies(corners: list, face_offset: np.ndarray, total: int) -> np.ndarray | None:
+    """(total,) for the faces of all meshes, the global index of the first face (in the
+    lowest mesh) with the same three float32 vertices in the same order, or None
+    where no two meshes share a face. ``corners`` holds each mesh's (F_k, 9) corner
+    coordinates, or None for a mesh whose box meets no other (it shares nothing)."""
+    kept = [k for k, c in enumerate(corners) if c is not None]
+    if len(kept) < 2:
+        return None
+    allc = np.ascontiguousarray(np.concatenate([corners[k] for k in kept]))
+    glob = np.concatenate([face_offset[k] + np.arange(len(corners[k])) for k in kept])
+    keys = allc.view(np.dtype((np.void, allc.dtype.itemsize * 9))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    alias_kept = glob[first[inverse.ravel()]]
+    if np.array_equal(alias_kept, glob):
+        return None
+    alias = np.arange(total)
+    alias[glob] = alias_kept
+    return alias
+
+
 class EmbreeMeshes:
     """All the meshes of a scene in one Embree scene (robust mode), built once.
 
@@ -226,11 +252,14 @@ class EmbreeMeshes:
 
         self.scene = rtcore_scene.EmbreeScene(robust=True)
         offsets = [0]
+        corners = []
         for m in meshes:
             v32 = np.ascontiguousarray(m.vertices, dtype=np.float32)
             TriangleMesh(self.scene, v32, np.ascontiguousarray(m.faces, dtype=np.int32))
             offsets.append(offsets[-1] + m.triangle_count)
+            corners.append(v32[m.faces].reshape(-1, 9) if _overlaps_another(m, meshes) else None)
         self.face_offset = np.asarray(offsets[:-1], dtype=np.int64)
+        self._first_copy = _first_copies(corners, self.face_offset, offsets[-1])
         self.corner_normals = np.concatenate([m.corner_normals for m in meshes])
         self.face_normals = np.concatenate([m.face_normals for m in meshes]).astype(np.float32)
         self._lock = threading.Lock()
@@ -253,7 +282,20 @@ class EmbreeMeshes:
             o32 = np.broadcast_to(o32.reshape(3), (n, 3))
         if tfar is None:
             tfar = np.full(n, 1e37, np.float32)
-        return self.scene.run(o32, d32, dists=tfar, output=1)
+        res = self.scene.run(o32, d32, dists=tfar, output=1)
+        if self._first_copy is not None:
+            # Embree returns any of several meshes hit at exactly the same t; where
+            # they share the triangle hit, the lowest mesh id wins (SCN-FORMAT.md).
+            hit = np.nonzero(res["primID"] >= 0)[0]
+            g = self.face_offset[res["geomID"][hit]] + res["primID"][hit]
+            first = self._first_copy[g]
+            moved = first != g
+            if moved.any():
+                rows, first = hit[moved], first[moved]
+                geom = np.searchsorted(self.face_offset, first, side="right") - 1
+                res["geomID"][rows] = geom
+                res["primID"][rows] = first - self.face_offset[geom]
+        return res
 
     def occluded(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray) -> np.ndarray:
         """True where something lies on the ray before ``tfar``."""

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as hs
 
 from raycaster import reference as ref
@@ -72,6 +72,20 @@ def test_rays_entering_through_a_rim_meet_it(kind):
     t = shape.intersect(eye[enters], d[enters])
     want = np.linalg.norm(rim - eye, axis=1)[enters]
     np.testing.assert_allclose(t, want, rtol=1e-9)
+
+
+def test_coincident_meshes_lower_id_wins():
+    """Core fix (found by the hypothesis test below): Embree returned any of several
+    meshes that share the triangle hit; SCN-FORMAT.md says the lower id wins. A mesh,
+    a far one, and two copies of parts of the first, behind a sphere on one side."""
+    v, f = st.icosphere(2)
+    sc = Scene([S.Sphere((-0.5, 0, 0.6), 0.3), Mesh(v, f, name="a"), Mesh(v + 5.0, f, name="far"),
+                Mesh(v, f[::2], name="half copy"), Mesh(v, f, name="copy")])
+    cam = Camera((0.2, 0.3, 3.0), (0, -0.1, -1), (0, 1, 0), 0.5)
+    res = render(sc, cam, 48, 36, "ids")
+    a = ref.compare(sc, cam, 48, 36, res)
+    assert set(np.unique(res.ids)) == {-1, 0, 1}
+    assert len(a.disagree) == 0
 
 
 def test_winding_number_tells_inside_from_outside():
@@ -249,10 +263,6 @@ def cameras(draw):
 @given(prims=hs.lists(primitives(), min_size=1, max_size=3), camera=cameras(),
        far=hs.sampled_from([0.0, 1e3, 3e5, 1e7]))
 def test_random_scenes_agree_with_the_reference(prims, camera, far):
-    # Meshes that coincide exactly are left out: Embree picks any of them at equal t
-    # (a known limitation, reported), where SCN-FORMAT.md wants the lower id.
-    meshes = [p.vertices.tobytes() for p in prims if isinstance(p, Mesh)]
-    assume(len(set(meshes)) == len(meshes))
     offset = far * np.array([1.0, -0.5, 0.25])
     sc = Scene([st._translated(p, offset) for p in prims])
     camera = camera.replace(eye=camera.eye * max(1.0, sc.radius) + sc.centre)
