@@ -18,6 +18,7 @@ import ctypes
 import math
 import os
 import sys
+import threading
 import time
 import warnings
 import numpy as np
@@ -177,6 +178,10 @@ class Viewer:
         self._cursor = self._to_framebuffer(*glfw.get_cursor_pos(self.window))
         self._pending_size: tuple[int, int] | None = None
         self._pending_drop: list[str] | None = None
+        self._loader: threading.Thread | None = None
+        self._loaded: tuple | None = None
+        self._load_generation = 0
+        self._dropped_extra = ""
         self._restart: dict[str, object] = {}
         self._settle = SETTLE_FRAMES
         self._woken = False
@@ -247,18 +252,52 @@ class Viewer:
         self._screenshot_wanted = True
         self._screenshot_time = time.time()
 
-    def open_file(self, path: str) -> bool:
-        """Open a mesh or .scn file; on failure keep the current scene and show the error."""
+    def open_file(self, path: str) -> None:
+        """Open a mesh or .scn file in the background: the current scene stays on screen
+        (and can be orbited) while it loads, and stays if the file fails to load."""
+        self._load_generation += 1
+        gen = self._load_generation
+        self._say(f"loading {path} ...")
+        t = threading.Thread(target=self._load, args=(gen, path), name="raycast-load", daemon=True)
+        self._loader = t
+        t.start()
+
+    @property
+    def loading(self) -> bool:
+        """True while a file opened with ``open_file`` is still being read."""
+        return self._loader is not None
+
+    def _load(self, gen: int, path: str) -> None:
+        """Loader thread: read the file and build what the first frame would otherwise
+        wait for (the Embree scene, the meshes' corner normals)."""
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 scene = load_scene(path)
-        except (ValueError, OSError) as exc:
-            self._say(f"not opened (the current scene stays): {exc}", error=True)
+                if scene.embree is not None:
+                    for m in scene.meshes:
+                        m.corner_normals  # noqa: B018  (computed and cached)
+            result = (gen, path, scene, [str(w.message) for w in caught] + list(scene.notices))
+        except (ValueError, OSError, MemoryError) as exc:
+            result = (gen, path, exc, [])
+        self._loaded = result
+        glfw.post_empty_event()  # wake the loop (thread-safe in GLFW)
+
+    def _apply_loaded(self) -> bool:
+        """Show a scene the loader thread has finished (only the newest one asked for)."""
+        result, self._loaded = self._loaded, None
+        if result is None:
             return False
-        self._set_scene(scene, path, None)
-        notes = [str(w.message) for w in caught] + list(scene.notices)
-        self._say(f"opened {path}" + "".join(f"\nnote: {n}" for n in notes))
+        gen, path, scene, notes = result
+        if gen != self._load_generation:
+            return False
+        self._loader = None
+        if isinstance(scene, Exception):
+            self._say(f"not opened (the current scene stays): {scene}", error=True)
+        else:
+            self._set_scene(scene, path, None)
+            self._say(f"opened {path}" + "".join(f"\nnote: {n}" for n in notes) + self._dropped_extra)
+        self._dropped_extra = ""
         return True
 
     def _say(self, text: str, error: bool = False) -> None:
@@ -402,8 +441,9 @@ class Viewer:
         changed = bool(self._pending_drop or self._pending_size or self._restart)
         if self._pending_drop:
             paths, self._pending_drop = self._pending_drop, None
-            if self.open_file(paths[0]) and len(paths) > 1:
-                self._say(self.message + f"\n({len(paths) - 1} more dropped files ignored)")
+            self._dropped_extra = f"\n({len(paths) - 1} more dropped files ignored)" if len(paths) > 1 else ""
+            self.open_file(paths[0])
+        changed |= self._apply_loaded()
         if self._pending_size is not None:
             size, self._pending_size = self._pending_size, None
             if size != self.fb_size:
@@ -442,7 +482,7 @@ class Viewer:
             changed = True
         if changed or rects or woken or self._settle > 0:
             self._draw()
-        return not done or bool(rects) or self._screenshot_wanted
+        return not done or bool(rects) or self._screenshot_wanted or self.loading
 
     def _draw(self) -> None:
         imgui.backends.opengl3_new_frame()
@@ -530,6 +570,8 @@ class Viewer:
         self._closed = True
         if self.renderer is not None:
             self.renderer.close()
+        if self._loader is not None:
+            self._loader.join(timeout=30)  # a load in progress: let it end (no stray thread)
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()

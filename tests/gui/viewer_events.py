@@ -275,13 +275,35 @@ def main(workdir: str) -> int:
         glfw.poll_events()
         finish()
 
+    def loaded():
+        """Frames until the file being opened in the background is shown."""
+        for _ in range(3000):
+            frames(1)
+            if not v.loading:
+                return
+            time.sleep(0.01)
+        raise AssertionError("the dropped file did not load")
+
     def dropping_files():
         scene0 = v.scene
         drop(win, [os.path.join(workdir, "missing.obj")])
         frames()
+        loaded()
         assert v.scene is scene0 and v.message_is_error and "missing.obj" in v.message, v.message
+        import trimesh
+
+        big = os.path.join(workdir, "big.ply")
+        trimesh.creation.icosphere(subdivisions=6).export(big)  # 82k triangles: a visible load
+        drop(win, [big, scn])
+        frames(1)
+        # while it loads the current scene stays on screen and the panel says so
+        assert v.loading and v.scene is scene0 and "loading" in v.message, v.message
+        loaded()
+        assert v.scene_path == big and v.scene.triangle_count == 81920 and not v.message_is_error
+        assert "1 more dropped files ignored" in v.message, v.message
         drop(win, [other])
         frames()
+        loaded()
         assert v.scene is not scene0 and v.scene_path == other and not v.message_is_error
         close(v.scene.centre, [3, 0, 0])
         finish()
@@ -328,6 +350,7 @@ def main(workdir: str) -> int:
         frames()  # later frames go on without raising
         drop(win, [scn])
         frames()
+        loaded()
         finish()
         assert v.scene_path == scn and not v.message_is_error, v.message
         return v.message
