@@ -275,6 +275,7 @@ class Viewer:
                 warnings.simplefilter("always")
                 scene = load_scene(path)
                 if scene.embree is not None:
+                    scene.embree.commit()
                     for m in scene.meshes:
                         m.corner_normals  # noqa: B018  (computed and cached)
             result = (gen, path, scene, [str(w.message) for w in caught] + list(scene.notices))

@@ -433,7 +433,7 @@ def section_analytic(cfg: Config, ctx: dict) -> list[Table]:
         for label, v, f, vn in levels:
             ms_scene = Scene([Mesh(v, f, vn, name=label)], [], [headlight()], None, (0, 0, 0), (0.3, 0.3, 0.3))
             t0 = time.perf_counter()
-            ms_scene.embree._commit()
+            ms_scene.embree.commit()
             build = (time.perf_counter() - t0) * 1e3
             got = render(ms_scene, cam, W, H)
             ms = median_time(lambda: render(ms_scene, cam, W, H), cfg.repeats) * 1e3
@@ -524,7 +524,7 @@ def section_aa(cfg: Config, ctx: dict) -> list[Table]:
 def _peer_rows(cfg: Config, scene: Scene, cam: Camera, W: int, H: int):
     """The contenders of section 4: name -> (callable, rays it traces, note)."""
     emb = scene.embree
-    emb._commit()
+    emb.commit()
     eye32, chunks = tile_rays(cam, scene.centre, W, H)
     one = ThreadPoolExecutor(1)
     two = ThreadPoolExecutor(2)
@@ -723,7 +723,7 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
             t0 = time.perf_counter()
             scene.meshes[0].corner_normals  # angle-weighted vertex normals, per face corner
             t1 = time.perf_counter()
-            scene.embree._commit()
+            scene.embree.commit()
             t2 = time.perf_counter()
             ms = median_time(lambda: render(scene, cam, W, H), cfg.repeats) * 1e3
         mt.add(scene.triangle_count, (t1 - t0) * 1e3, (t2 - t1) * 1e3, ms, W * H / ms / 1e3, mem.peak_mb)

@@ -265,9 +265,9 @@ class EmbreeMeshes:
         self._lock = threading.Lock()
         self._committed = False
 
-    def _commit(self) -> None:
-        # The BVH is built on the first run(); do it once, under a lock, so two
-        # threads never race to build it.
+    def commit(self) -> None:
+        """Build the BVH now (Embree builds it on the first run()): once, under a lock,
+        so two threads never race to build it. Idempotent."""
         if not self._committed:
             with self._lock:
                 if not self._committed:
@@ -276,7 +276,7 @@ class EmbreeMeshes:
 
     def intersect(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray | None = None) -> dict:
         """Nearest hit: dict with tfar, primID, geomID, u, v (Embree's outputs)."""
-        self._commit()
+        self.commit()
         n = len(d32)
         if o32.ndim == 1 or o32.shape[0] == 1:
             o32 = np.broadcast_to(o32.reshape(3), (n, 3))
@@ -299,7 +299,7 @@ class EmbreeMeshes:
 
     def occluded(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray) -> np.ndarray:
         """True where something lies on the ray before ``tfar``."""
-        self._commit()
+        self.commit()
         n = len(d32)
         if n == 0:
             return np.zeros(0, bool)
