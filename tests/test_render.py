@@ -200,7 +200,8 @@ def test_equal_t_lower_id_wins_and_nearest_hit_over_meshes_and_shapes():
     scene = Scene([Sphere((0, 0, 0), 1.0), Mesh(front.vertices, front.faces)])
     res = render(scene, CAM, W, H, "ids")
     tb = box_t(CAM.eye, d, np.array([-0.25, -0.25, 1.95]), np.array([0.25, 0.25, 2.05]))
-    inner = np.isfinite(tb) & (np.abs(res.t - tb) < 1e-5)
+    with np.errstate(invalid="ignore"):  # inf − inf where both miss
+        inner = np.isfinite(tb) & (np.abs(res.t - tb) < 1e-5)
     assert inner.sum() > 10 and np.all(res.ids[inner] == 1)
 
 
