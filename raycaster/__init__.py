@@ -8,8 +8,8 @@ from .scenefile import SceneError, load_scene
 from .shading import MODES
 
 __all__ = [
-    "Camera", "Hits", "Light", "Material", "Mesh", "MeshError", "MODES", "RenderResult", "Scene",
-    "SceneError", "View", "load_scene", "render",
+    "Camera", "Hits", "Light", "Material", "Mesh", "MeshError", "MODES", "ProgressiveRenderer",
+    "RenderResult", "Scene", "SceneError", "View", "load_scene", "render",
 ]
 
 __version__ = "0.1.0"

@@ -291,7 +291,6 @@ class Accel:
         ob = np.broadcast_to(o, d.shape) if not per_ray else o
         osub = ob[rows]
         dsub = d[rows]
-        m = len(rows)
         onorm = np.max(np.abs(osub), axis=1)
         if anyhit is None:
             limit = best_t[rows].copy()
@@ -1130,7 +1129,6 @@ class Grid(Accel):
         return _GridWalk(self, o, d, limit)
 
     def describe(self) -> str:
-        cells = int(self.res.prod()) if len(self.items) else 0
         filled = int(np.count_nonzero(np.diff(self.leaf_start))) if len(self.items) else 0
         return (f"{super().describe()}; {'×'.join(str(int(r)) for r in self.res) if len(self.items) else '0'} "
                 f"cells ({filled} filled), {len(self.leaf_items)} references")

@@ -89,8 +89,6 @@ def add_camera_options(p: argparse.ArgumentParser) -> None:
 def camera_from_args(scene, args, width: int, height: int):
     """``Scene.camera`` (or the default camera for a bare mesh) with each given option
     replacing only its own field; nothing is refit."""
-    from .camera import Camera
-
     cam = scene.camera_or_default(width, height)
     changes = {}
     for name in ("eye", "towards", "up"):

@@ -8,27 +8,11 @@ import pytest
 import trimesh
 
 from raycaster import Camera, Mesh, Scene, render
-from raycaster.scenefile import SceneError, load_scene
+from raycaster.scenefile import load_scene
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Polygon, Sphere, Transformed, Triangle
+from geometry import ray_grid, unit
 
 RNG_SEED = 426
-
-
-def unit(v):
-    v = np.asarray(v, dtype=np.float64)
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
-def ray_grid(cam: Camera, W: int, H: int):
-    """Unit directions (H, W, 3) from the SCN-FORMAT.md formula, written out here."""
-    r = unit(np.cross(cam.towards, cam.up))
-    u = np.cross(r, cam.towards)
-    tx = math.tan(cam.half_angle)
-    ty = tx * H / W
-    i = np.arange(W)[None, :, None]
-    j = np.arange(H)[:, None, None]
-    D = cam.towards + (2 * (i + 0.5) / W - 1) * tx * r + (1 - 2 * (j + 0.5) / H) * ty * u
-    return unit(D)
 
 
 def random_rays(n, centre, spread, seed=RNG_SEED):

@@ -9,32 +9,7 @@ import trimesh
 from raycaster import Camera, Light, Material, Mesh, Scene, render
 from raycaster.scene import headlight
 from raycaster.shapes import Plane, Sphere, Triangle
-
-
-def ray_grid(cam: Camera, W: int, H: int):
-    """Unit directions (H, W, 3) from the SCN-FORMAT.md formula, written out here."""
-    t = cam.towards
-    r = np.cross(t, cam.up)
-    r = r / np.linalg.norm(r)
-    u = np.cross(r, t)
-    tx = math.tan(cam.half_angle)
-    ty = tx * H / W
-    i = np.arange(W)[None, :, None]
-    j = np.arange(H)[:, None, None]
-    D = t + (2 * (i + 0.5) / W - 1) * tx * r + (1 - 2 * (j + 0.5) / H) * ty * u
-    return D / np.linalg.norm(D, axis=2, keepdims=True)
-
-
-def sphere_t(eye, d, c, r):
-    """Nearest positive root of |eye + t d − c| = r (textbook, fine near the sphere)."""
-    f = eye - c
-    b = (d * f).sum(-1)
-    disc = b * b - ((f * f).sum(-1) - r * r)
-    with np.errstate(invalid="ignore"):
-        s = np.sqrt(disc)
-    t0, t1 = -b - s, -b + s
-    t = np.where(t0 > 0, t0, np.where(t1 > 0, t1, np.inf))
-    return np.where(disc >= 0, t, np.inf)
+from geometry import ray_grid, sphere_t
 
 
 CAM = Camera((0.3, 0.2, 6.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0), 0.45)
