@@ -123,5 +123,6 @@ def test_pixel_centres_match_camera_directions():
     tx, ty = cam.tan_half_angles(64, 48)
     fastpath._directions(x, y, 64.0, 48.0, tx, ty, np.stack([cam.right, cam.up, cam.towards]),
                          fastpath.column_table(64, tx), out, out32)
-    want = cam.directions(64, 48, x, y)
+    with np.errstate(over="ignore"):  # the 1e300 position overflows a² in both
+        want = cam.directions(64, 48, x, y)
     assert np.array_equal(out, want) and np.array_equal(out32, want.astype(np.float32))
