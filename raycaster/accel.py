@@ -47,9 +47,11 @@ from .shapes import Shape
 #: the structures, in the order the CLI and the panel list them
 KINDS = ("none", "bvh", "grid", "octree", "bsp")
 CHOICES = ("auto",) + KINDS
-#: ``auto`` tests every shape below this many bounded shapes (a structure only adds
-#: bookkeeping there: see ``raycast bench``)
-AUTO_MIN_SHAPES = 16
+#: ``auto`` tests every shape below this many bounded shapes, where a structure only adds
+#: bookkeeping. Measured with shadows from two lights at 320×240 (best of 3, one run):
+#: k spheres + a plane, none/bvh seconds: 2: 0.060/0.069, 4: 0.066/0.073, 8: 0.087/0.069,
+#: 16: 0.155/0.070; the 12-shape showcase at 640×480: 0.81/0.47.
+AUTO_MIN_SHAPES = 6
 #: ``auto``'s structure above it (the fastest on the bench's scenes)
 AUTO_KIND = "bvh"
 #: from this many bounded shapes on, primary rays go through the structure too; below,

@@ -272,6 +272,8 @@ def test_choices_and_errors():
     assert accel.CHOICES == ("auto", "none", "bvh", "grid", "octree", "bsp")
     assert accel.resolve_kind("auto", 3) == "none"
     assert accel.resolve_kind("auto", 5000) == accel.AUTO_KIND
+    # the measured crossover: 6 bounded shapes and more go through the BVH
+    assert accel.resolve_kind("auto", 5) == "none" and accel.resolve_kind("auto", 6) == "bvh"
     with pytest.raises(ValueError, match="kdtree"):
         build([Sphere((0, 0, 0), 1)], "kdtree")
     with pytest.raises(ValueError, match="ids"):
