@@ -807,62 +807,64 @@ def _bsp_build(lo, hi, max_leaf, trav_cost, max_depth, bins):
 
 
 # ====================================================================== trees
-class _TreeWalk:
-    """Ordered stack traversal of a tree of boxes, per ray: children are pushed far
-    first, so the nearest is visited next; the stacks persist between rounds."""
+class _StackWalk:
+    """Per-ray stacks of a tree walk that persist between rounds, seeded with the root
+    for every ray whose interval meets the root's box before ``limit``. ``slots`` names
+    the per-entry float arrays of the stack (entry t; for the kd-tree, t0 and t1)."""
 
-    def __init__(self, tree: "_BoxTree", o, d, limit):
+    slots: tuple[str, ...] = ()
+
+    def __init__(self, tree, o, d, limit, depth: int):
         n = len(d)
         self.tree = tree
         self.o = np.ascontiguousarray(o)
         self.inv = _inverse(d)
-        depth = tree.stack_depth
         self.snode = np.empty((n, depth), dtype=np.int64)
-        self.st = np.empty((n, depth))
         self.sp = np.zeros(n, dtype=np.int64)
         tn, tf = _slab(tree.node_lo[0], tree.node_hi[0], self.o, self.inv)
         ok = (tn <= tf) & (tn <= limit)
         self.snode[ok, 0] = 0
-        self.st[ok, 0] = tn[ok]
+        for name, first in zip(self.slots, (tn, tf)):
+            a = np.empty((n, depth))
+            a[ok, 0] = first[ok]
+            setattr(self, name, a)
         self.sp[ok] = 1
         self.done = ~ok
+
+    def _out(self, active, quota):
+        return (np.empty(len(active) * quota, dtype=np.int64), np.empty(len(active) * quota, dtype=np.int64))
+
+
+class _TreeWalk(_StackWalk):
+    """Ordered stack traversal of a tree of boxes, per ray: children are pushed far
+    first, so the nearest is visited next."""
+
+    slots = ("st",)
+
+    def __init__(self, tree: "_BoxTree", o, d, limit):
+        super().__init__(tree, o, d, limit, tree.stack_depth)
 
     def advance(self, active, limit, quota):
         """(rays, leaves, nodes visited) of one round (see ``_tree_advance``)."""
         t = self.tree
-        out_r = np.empty(len(active) * quota, dtype=np.int64)
-        out_l = np.empty(len(active) * quota, dtype=np.int64)
+        out_r, out_l = self._out(active, quota)
         k, visits = _tree_advance(t.node_lo, t.node_hi, t.children, t.node_leaf, t.leaf_start, self.o, self.inv,
                                   limit, self.snode, self.st, self.sp, self.done, active, quota, t.MAX_PAIRS,
                                   out_r, out_l)
         return out_r[:k], out_l[:k], visits
 
 
-class _KdWalk:
+class _KdWalk(_StackWalk):
     """The kd-tree walk, per ray (see ``_kd_advance``); stacks of (node, t0, t1)."""
 
+    slots = ("st0", "st1")
+
     def __init__(self, tree: "BSP", o, d, limit):
-        n = len(d)
-        self.tree = tree
-        self.o = np.ascontiguousarray(o)
-        self.inv = _inverse(d)
-        depth = tree.depth + 2
-        self.snode = np.empty((n, depth), dtype=np.int64)
-        self.st0 = np.empty((n, depth))
-        self.st1 = np.empty((n, depth))
-        self.sp = np.zeros(n, dtype=np.int64)
-        tn, tf = _slab(tree.node_lo[0], tree.node_hi[0], self.o, self.inv)
-        ok = (tn <= tf) & (tn <= limit)
-        self.snode[ok, 0] = 0
-        self.st0[ok, 0] = tn[ok]
-        self.st1[ok, 0] = tf[ok]
-        self.sp[ok] = 1
-        self.done = ~ok
+        super().__init__(tree, o, d, limit, tree.depth + 2)
 
     def advance(self, active, limit, quota):
         t = self.tree
-        out_r = np.empty(len(active) * quota, dtype=np.int64)
-        out_l = np.empty(len(active) * quota, dtype=np.int64)
+        out_r, out_l = self._out(active, quota)
         k, visits = _kd_advance(t.split_axis, t.split_pos, t.children, t.node_leaf, t.leaf_start, self.o,
                                 self.inv, limit, self.snode, self.st0, self.st1, self.sp, self.done, active,
                                 quota, t.MAX_PAIRS, out_r, out_l)
