@@ -273,6 +273,24 @@ def _silhouette(eye: np.ndarray, M: np.ndarray, n: int, rng) -> np.ndarray:
     return q @ A.T + b
 
 
+
+def _aim(sc, eye, target):
+    """Rays from ``eye`` at ``target`` points (centred coordinates) through the fast path
+    and the reference: (fast hits, reference trace, rays that disagree, of those the
+    ones farther than LATERAL_LIMIT from an edge, the largest such distance)."""
+    d = target - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    fast = sc.intersect(eye, d)
+    want = ref.trace(sc, eye, d)
+    bad = np.nonzero(fast.prim.astype(np.int64) != want.ids)[0]
+    if not len(bad):
+        return fast, want, 0, 0, 0.0
+    tt = np.fmin(fast.t[bad], want.t[bad])
+    lat = ref.lateral_distance(sc, eye, d[bad], fast.prim[bad].astype(np.int64),
+                               ref.U32 * (np.linalg.norm(eye) + tt))
+    return fast, want, len(bad), int(np.count_nonzero(lat > LATERAL_LIMIT)), float(lat.max())
+
+
 def analytic_edge_rays(scenes, n: int) -> list[dict]:
     """Rays from each analytic primitive's camera aimed exactly at points of its
     edges and silhouette: disagreements with the reference must lie within
@@ -288,21 +306,13 @@ def analytic_edge_rays(scenes, n: int) -> list[dict]:
         target = _boundary_points(sc.shapes[0], eye, n, rng)
         if target is None:
             continue
-        d = target - eye
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        fast = sc.intersect(eye, d)
-        want = ref.trace(sc, eye, d)
-        bad = np.nonzero(fast.prim.astype(np.int64) != want.ids)[0]
-        if len(bad):
-            tt = np.fmin(fast.t[bad], want.t[bad])
-            lat = ref.lateral_distance(sc, eye, d[bad], fast.prim[bad].astype(np.int64),
-                                       ref.U32 * (np.linalg.norm(eye) + tt))
-            fails += int(np.count_nonzero(lat > LATERAL_LIMIT))
-            worst = max(worst, float(lat.max()))
+        fast, want, nbad, nfail, lat_max = _aim(sc, eye, target)
+        fails += nfail
+        worst = max(worst, lat_max)
         both = (fast.prim >= 0) & (want.ids >= 0)
         worst_t = max(worst_t, float((np.abs(fast.t[both] - want.t[both]) / want.t[both]).max(initial=0.0)))
         rays += n
-        diff += len(bad)
+        diff += nbad
     return [row(f"accuracy: rays at analytic edges and silhouettes, {diff} disagree: distance to an edge "
                 "(float32 roundings)", rays, fails, worst),
             row("accuracy: rays at analytic edges and silhouettes, max relative t difference where both hit "
@@ -400,19 +410,11 @@ def edge_rays(scenes, n: int) -> list[dict]:
         b = m.vertices[face[np.arange(n), (k + 1) % 3]]
         target = a + rng.uniform(0, 1, (n, 1)) * (b - a)
         eye = cam.eye - sc.centre
-        d = target - eye
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        fast = sc.intersect(eye, d)
-        want = ref.trace(sc, eye, d)
-        bad = np.nonzero(fast.prim.astype(np.int64) != want.ids)[0]
-        if len(bad):
-            tt = np.fmin(fast.t[bad], want.t[bad])
-            lat = ref.lateral_distance(sc, eye, d[bad], fast.prim[bad].astype(np.int64),
-                                       ref.U32 * (np.linalg.norm(eye) + tt))
-            fails += int(np.count_nonzero(lat > LATERAL_LIMIT))
-            worst = max(worst, float(lat.max()))
+        _, _, nbad, nfail, lat_max = _aim(sc, eye, target)
+        fails += nfail
+        worst = max(worst, lat_max)
         rays += n
-        diff += len(bad)
+        diff += nbad
     return [row(f"accuracy: rays aimed at mesh edges, {diff} disagree: distance to an edge (float32 roundings)",
                 rays, fails, worst)]
 
