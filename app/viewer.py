@@ -269,7 +269,7 @@ class Viewer:
 
     def _load(self, gen: int, path: str) -> None:
         """Loader thread: read the file and build what the first frame would otherwise
-        wait for (the Embree scene, the meshes' corner normals)."""
+        wait for (the Embree scene, the meshes' corner normals, the shapes' structure)."""
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
@@ -278,6 +278,7 @@ class Viewer:
                     scene.embree.commit()
                     for m in scene.meshes:
                         m.corner_normals  # noqa: B018  (computed and cached)
+                scene.accelerator(str(self.options.get("accel", "auto")))  # shadow rays' structure
             result = (gen, path, scene, [str(w.message) for w in caught] + list(scene.notices))
         except (ValueError, OSError, MemoryError) as exc:
             result = (gen, path, exc, [])
