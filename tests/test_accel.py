@@ -57,6 +57,15 @@ def _rays(rng, n, spread, origin_spread=None):
     return o, d
 
 
+def _check_nearest(shapes, o, d):
+    """Every structure gives the brute-force nearest hits (ids = shape indices)."""
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    for kind in STRUCTURES:
+        t, k = build(shapes, kind).nearest(o, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape index")
+        np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
+
+
 def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
     """Every structure gives the brute-force nearest hits and any-hit flags."""
     ids = np.arange(len(shapes)) if ids is None else np.asarray(ids)
@@ -237,12 +246,7 @@ def test_empty_and_unbounded_only():
     for kind in STRUCTURES:
         t, k = build([], kind).nearest(o, d)
         assert np.all(np.isinf(t)) and np.all(k == -1)
-    shapes = [Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))]
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(2), o, d)
-    for kind in STRUCTURES:
-        t, k = build(shapes, kind).nearest(o, d)
-        np.testing.assert_array_equal(t, ref_t)
-        np.testing.assert_array_equal(k, ref_k)
+    _check_nearest([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d)
 
 
 def test_one_origin_for_all_rays():
@@ -250,11 +254,7 @@ def test_one_origin_for_all_rays():
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(200)]
     eye = np.array([0.0, 0.0, 12.0])
     _, d = _rays(rng, 3000, 1.0)
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(200), eye, d)
-    for kind in STRUCTURES:
-        t, k = build(shapes, kind).nearest(eye, d)
-        np.testing.assert_array_equal(t, ref_t)
-        np.testing.assert_array_equal(k, ref_k)
+    _check_nearest(shapes, eye, d)
 
 
 def test_structures_prune():

@@ -235,24 +235,22 @@ def main(workdir: str) -> int:
         frames()
         assert v.camera != cam0, "the wheel outside the panel dollies"
 
+    def double_click(x, y):
+        cursor(win, x, y)
+        frames()
+        for _ in range(2):
+            button(win, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)
+            button(win, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)
+        frames()
+
     def double_click_sets_the_target():
         press(glfw.KEY_R)
         finish()
-        cursor(win, W / 2, H / 2)
-        frames()
-        for _ in range(2):
-            button(win, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)
-            button(win, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)
-        frames()
+        double_click(W / 2, H / 2)
         # The ray through the image centre hits the unit sphere at (0, 0, 1).
         close(v.target, [0, 0, 1], 1e-6)
         # On the background the target stays.
-        cursor(win, 10, H - 10)
-        frames()
-        for _ in range(2):
-            button(win, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)
-            button(win, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)
-        frames()
+        double_click(10, H - 10)
         close(v.target, [0, 0, 1], 1e-6)
         assert "no surface" in v.message, v.message
 
