@@ -87,7 +87,6 @@ class View:
         self.accel = check_accel(accel)
         self._has_structure = resolve_accel(self.accel, scene.bounded_shape_count) != "none"
         self._primary_accel = self._has_structure and scene.bounded_shape_count >= PRIMARY_MIN_SHAPES
-        self._shading_scene = _WithAccel(scene, self.accel)
         self.eye = camera.eye - scene.centre  # float64, centred
         self.rects = self._shape_rects()
         self.lights = self._resolve_lights()
@@ -223,8 +222,8 @@ class View:
                     val[rows] = 0.5 * (ns + 1.0)
                 else:
                     p = o + hits.t[rows, None] * d[rows]
-                    val[rows] = phong(self._shading_scene, self.lights, o, d, hits, rows, p, ns, ng,
-                                      self.shadows)
+                    val[rows] = phong(scene, self.lights, o, d, hits, rows, p, ns, ng, self.shadows,
+                                      self.accel)
             if mode == "shaded":
                 rgb = to_u8(srgb_encode(np.clip(val, 0.0, 1.0)))
             else:
@@ -244,21 +243,6 @@ def _fast_view(view: View):
     from . import fastpath
 
     return fastpath.FastView(view) if fastpath.applies(view) else None
-
-
-class _WithAccel:
-    """The scene as shading sees it: its shadow rays (``occluded``) go through the
-    view's acceleration structure; every other attribute is the scene's own."""
-
-    def __init__(self, scene: Scene, accel: str):
-        self._scene = scene
-        self._accel = accel
-
-    def __getattr__(self, name):
-        return getattr(self._scene, name)
-
-    def occluded(self, o, d, tmax, from_prim):
-        return self._scene.occluded(o, d, tmax, from_prim, accel=self._accel)
 
 
 def _subset(h, rows):

@@ -64,13 +64,14 @@ def shadow_offset(o, p, t, precision_scale) -> np.ndarray:
     return precision_scale * (po + oo + t)
 
 
-def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool) -> np.ndarray:
+def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str = "auto") -> np.ndarray:
     """COS 426 Phong colour (len(rows), 3) float64 at the hit rows.
 
     ``lights`` are resolved lights in centred coordinates: tuples (kind, colour,
     position or None, unit direction of travel or None, attenuation, cos cutoff,
     dropoff, casts shadows). ``n`` is the viewer-facing shading normal, ``ng`` the
-    geometric normal, ``p`` the hit points, all for ``rows``.
+    geometric normal, ``p`` the hit points, all for ``rows``. Shadow rays go through the
+    acceleration structure ``accel`` (raycaster.accel.CHOICES).
     """
     prim = hits.prim[rows]
     mat = scene.prim_material[prim]
@@ -126,7 +127,7 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool) -> np.ndarra
             # light behind the outward normal) its far wall may hide the light: there
             # the ray must test its own shape too (a planar one it never meets).
             own = np.where(side > 0, prim[idx], -1)
-            blocked = scene.occluded(so, np.ascontiguousarray(Li), tmax, own)
+            blocked = scene.occluded(so, np.ascontiguousarray(Li), tmax, own, accel=accel)
             idx = idx[~blocked]
             if len(idx) == 0:
                 continue

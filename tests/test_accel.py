@@ -462,3 +462,21 @@ def test_small_round_budget_changes_nothing(monkeypatch):
     a = build(shapes, "grid")
     a.nearest(o, d)
     assert a.stats.rounds > 20
+
+
+def test_shadow_rays_go_through_the_chosen_structure(monkeypatch):
+    rng = np.random.default_rng(21)
+    shapes = [Sphere(rng.uniform(-3, 3, 3), 0.3) for _ in range(40)] + [Plane((0, -4, 0), (0, 1, 0))]
+    scene = Scene(shapes, lights=[Light("directional", (1, 1, 1), direction=(-1, -2, -1))])
+    asked = []
+    real = scene.occluded
+
+    def spy(o, d, tmax, from_prim, accel="auto"):
+        asked.append(accel)
+        return real(o, d, tmax, from_prim, accel=accel)
+
+    monkeypatch.setattr(scene, "occluded", spy)
+    for kind in STRUCTURES:
+        asked.clear()
+        render(scene, scene.default_camera(48, 36), 48, 36, "shaded", accel=kind)
+        assert asked and set(asked) == {kind}, (kind, set(asked))
