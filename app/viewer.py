@@ -32,6 +32,7 @@ import glfw  # noqa: E402  (after imgui_bundle on purpose)
 import moderngl  # noqa: E402
 
 from raycaster import cli as core_cli
+from raycaster import images
 from raycaster.camera import Camera
 from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
@@ -115,7 +116,7 @@ def save_new_png(rgb: np.ndarray, folder: str, text: dict[str, str], when: float
         path = screenshot_name(folder, when)
         try:
             with open(path, "xb") as f:
-                core_cli.save_image(rgb, f, text)
+                images.save_png(rgb, f, text)
             return path
         except FileExistsError:
             continue
@@ -525,10 +526,10 @@ class Viewer:
     def _save_screenshot(self) -> None:
         self._screenshot_wanted = False
         rgb = np.array(self.renderer.image, copy=True)
-        text = core_cli.camera_text(self.rendered_camera, self.scene_path, str(self.rendered_options["mode"]))
+        text = images.camera_text(self.rendered_camera, self.scene_path, str(self.rendered_options["mode"]))
         try:
             if self.screenshot_path is not None:
-                core_cli.save_image(rgb, self.screenshot_path, text)  # named explicitly: replaced
+                images.save_png(rgb, self.screenshot_path, text)  # named explicitly: replaced
                 path = self.screenshot_path
             else:
                 path = save_new_png(rgb, self.screenshot_dir, text, self._screenshot_time)

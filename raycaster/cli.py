@@ -151,18 +151,8 @@ def load(path: str | None):
     return scene
 
 
-def save_image(rgb: np.ndarray, path: str, text: dict[str, str] | None = None) -> None:
-    from PIL import Image, PngImagePlugin
-
-    info = None
-    if text:
-        info = PngImagePlugin.PngInfo()
-        for k, v in text.items():
-            info.add_text(k, v)
-    Image.fromarray(np.ascontiguousarray(rgb), "RGB").save(path, format="PNG", pnginfo=info)
-
-
 def cmd_render(args) -> int:
+    from .images import camera_text, save_png
     from .render import render
 
     out = args.output
@@ -180,21 +170,10 @@ def cmd_render(args) -> int:
         if ext == ".npy":
             np.save(out, res.array())
         else:
-            save_image(res.rgb, out, camera_text(cam, args.input or default_scene_path(), args.mode))
+            save_png(res.rgb, out, camera_text(cam, args.input or default_scene_path(), args.mode))
     except OSError as exc:
         raise CliError(f"{out}: cannot write: {exc.strerror or exc}") from None
     return 0
-
-
-def camera_text(cam, scene_path: str, mode: str) -> dict[str, str]:
-    """PNG text chunks that record how an image was made."""
-    e, t, u = cam.eye, cam.towards, cam.up
-    f = lambda v: ",".join(repr(float(x)) for x in v)  # noqa: E731
-    return {
-        "raycast:camera": f"{f(e)};{f(t)};{f(u)};{float(cam.half_angle)!r}",
-        "raycast:scene": os.path.abspath(scene_path),
-        "raycast:mode": mode,
-    }
 
 
 def cmd_info(args) -> int:
