@@ -18,18 +18,17 @@ import ctypes
 import math
 import os
 import sys
-import threading
 import time
-import warnings
-import numpy as np
 
 # imgui_bundle first: the libglfw loaded first is the one the process keeps, and only
-# imgui-bundle's GLFW 3.5.1 runs on the null platform with EGL (notes/gui-testing.md).
+# imgui-bundle's GLFW 3.5.1 runs on the null platform with EGL.
 import imgui_bundle  # noqa: F401  (import order)
-from imgui_bundle import imgui
 
-import glfw  # noqa: E402  (after imgui_bundle on purpose)
-import moderngl  # noqa: E402
+# isort: split
+import glfw
+import moderngl
+import numpy as np
+from imgui_bundle import imgui
 
 from raycaster import cli as core_cli
 from raycaster import images
@@ -37,11 +36,12 @@ from raycaster.camera import Camera
 from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
 from raycaster.scene import Scene
-from raycaster.scenefile import load_scene
 from raycaster.shading import MODES
 
 from . import orbit, panel
 from .display import Display
+from .loader import SceneLoader
+from .screenshots import save_new_png
 
 DEFAULT_SIZE = (1024, 720)
 DOUBLE_CLICK_S = 0.35
@@ -95,31 +95,6 @@ def _glfw_error() -> str:
     if not code:
         return ""
     return text.decode(errors="replace") if isinstance(text, bytes) else str(text)
-
-
-def screenshot_name(folder: str, when: float | None = None) -> str:
-    """``folder/raycast-YYYYMMDD-HHMMSS.png`` (local time) — the first name of
-    ``…-HHMMSS.png``, ``…-HHMMSS-2.png``, ``…-3.png`` … that does not exist yet."""
-    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
-    base = os.path.join(folder, f"raycast-{stamp}")
-    path, n = base + ".png", 1
-    while os.path.exists(path):
-        n += 1
-        path = f"{base}-{n}.png"
-    return path
-
-
-def save_new_png(rgb: np.ndarray, folder: str, text: dict[str, str], when: float | None = None) -> str:
-    """Save ``rgb`` under a fresh ``screenshot_name``; never replaces a file (the file is
-    created exclusively, so a name taken meanwhile moves on to the next counter)."""
-    while True:
-        path = screenshot_name(folder, when)
-        try:
-            with open(path, "xb") as f:
-                images.save_png(rgb, f, text)
-            return path
-        except FileExistsError:
-            continue
 
 
 class Viewer:
@@ -179,9 +154,7 @@ class Viewer:
         self._cursor = self._to_framebuffer(*glfw.get_cursor_pos(self.window))
         self._pending_size: tuple[int, int] | None = None
         self._pending_drop: list[str] | None = None
-        self._loader: threading.Thread | None = None
-        self._loaded: tuple | None = None
-        self._load_generation = 0
+        self._loader = SceneLoader(wake=glfw.post_empty_event)  # thread-safe in GLFW
         self._dropped_extra = ""
         self._restart: dict[str, object] = {}
         self._settle = SETTLE_FRAMES
@@ -256,50 +229,25 @@ class Viewer:
     def open_file(self, path: str) -> None:
         """Open a mesh or .scn file in the background: the current scene stays on screen
         (and can be orbited) while it loads, and stays if the file fails to load."""
-        self._load_generation += 1
-        gen = self._load_generation
         self._say(f"loading {path} ...")
-        t = threading.Thread(target=self._load, args=(gen, path), name="raycast-load", daemon=True)
-        self._loader = t
-        t.start()
+        self._loader.request(path, str(self.options.get("accel", "auto")))
 
     @property
     def loading(self) -> bool:
         """True while a file opened with ``open_file`` is still being read."""
-        return self._loader is not None
-
-    def _load(self, gen: int, path: str) -> None:
-        """Loader thread: read the file and build what the first frame would otherwise
-        wait for (the Embree scene, the meshes' corner normals, the shapes' structure)."""
-        try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                scene = load_scene(path)
-                if scene.embree is not None:
-                    scene.embree.commit()
-                    for m in scene.meshes:
-                        m.corner_normals  # noqa: B018  (computed and cached)
-                scene.accelerator(str(self.options.get("accel", "auto")))  # shadow rays' structure
-            result = (gen, path, scene, [str(w.message) for w in caught] + list(scene.notices))
-        except (ValueError, OSError, MemoryError) as exc:
-            result = (gen, path, exc, [])
-        self._loaded = result
-        glfw.post_empty_event()  # wake the loop (thread-safe in GLFW)
+        return self._loader.busy
 
     def _apply_loaded(self) -> bool:
-        """Show a scene the loader thread has finished (only the newest one asked for)."""
-        result, self._loaded = self._loaded, None
+        """Show a scene the loader has finished (only the newest one asked for)."""
+        result = self._loader.take()
         if result is None:
             return False
-        gen, path, scene, notes = result
-        if gen != self._load_generation:
-            return False
-        self._loader = None
-        if isinstance(scene, Exception):
-            self._say(f"not opened (the current scene stays): {scene}", error=True)
+        if result.error is not None:
+            self._say(f"not opened (the current scene stays): {result.error}", error=True)
         else:
-            self._set_scene(scene, path, None)
-            self._say(f"opened {path}" + "".join(f"\nnote: {n}" for n in notes) + self._dropped_extra)
+            self._set_scene(result.scene, result.path, None)
+            self._say(f"opened {result.path}" + "".join(f"\nnote: {n}" for n in result.notes)
+                      + self._dropped_extra)
         self._dropped_extra = ""
         return True
 
@@ -573,8 +521,7 @@ class Viewer:
         self._closed = True
         if self.renderer is not None:
             self.renderer.close()
-        if self._loader is not None:
-            self._loader.join(timeout=30)  # a load in progress: let it end (no stray thread)
+        self._loader.close(timeout=30)  # a load in progress: let it end (no stray thread)
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()

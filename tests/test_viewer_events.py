@@ -61,22 +61,3 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
                           env=_no_display_env(), cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and ".png" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
-
-def test_screenshot_names_count_up_and_never_replace(tmp_path):
-    import time
-
-    import numpy as np
-    from PIL import Image
-
-    from app.viewer import save_new_png, screenshot_name
-
-    when = 1_700_000_000.0
-    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
-    rgb = np.zeros((2, 3, 3), np.uint8)
-    paths = [save_new_png(rgb + k, str(tmp_path), {"raycast:mode": "flat"}, when) for k in range(3)]
-    assert [os.path.basename(p) for p in paths] == [
-        f"raycast-{stamp}.png", f"raycast-{stamp}-2.png", f"raycast-{stamp}-3.png"]
-    for k, p in enumerate(paths):  # each file kept its own image
-        im = Image.open(p)
-        assert np.asarray(im)[0, 0, 0] == k and im.text["raycast:mode"] == "flat"
-    assert screenshot_name(str(tmp_path), when).endswith(f"raycast-{stamp}-4.png")

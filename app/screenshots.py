@@ -1,0 +1,48 @@
+"""Screenshot files for the viewer: ``raycast-YYYYMMDD-HHMMSS.png`` in a chosen folder,
+with a counter suffix (``-2``, ``-3`` …) when a name is taken.
+
+A screenshot never replaces a file: the file is created exclusively, so a name that
+another process (or a second F12 in the same second) takes between the check and the
+write moves on to the next counter. The image and its camera text chunks are written by
+the core (``raycaster.images``), the same way ``raycast render`` writes them.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from raycaster import images
+
+
+def screenshot_name(folder: str, when: float | None = None) -> str:
+    """``folder/raycast-YYYYMMDD-HHMMSS.png`` (``when`` in seconds since the epoch, shown
+    in local time; None: now) — the first of ``…-HHMMSS.png``, ``…-HHMMSS-2.png``,
+    ``…-3.png`` … that does not exist yet."""
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(when))
+    base = os.path.join(folder, f"raycast-{stamp}")
+    path, n = base + ".png", 1
+    while os.path.exists(path):
+        n += 1
+        path = f"{base}-{n}.png"
+    return path
+
+
+def save_new_png(rgb: np.ndarray, folder: str, text: dict[str, str], when: float | None = None) -> str:
+    """Save the (H, W, 3) uint8 image ``rgb`` with PNG text chunks ``text`` under a fresh
+    ``screenshot_name``; returns the path. Never replaces a file, and leaves none behind
+    when writing fails (the error is raised)."""
+    while True:
+        path = screenshot_name(folder, when)
+        try:
+            f = open(path, "xb")
+        except FileExistsError:
+            continue
+        try:
+            with f:
+                images.save_png(rgb, f, text)
+        except BaseException:
+            os.remove(path)  # ours, created above: no half-written screenshot is left behind
+            raise
+        return path

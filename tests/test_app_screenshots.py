@@ -1,0 +1,64 @@
+"""app.screenshots: the viewer's screenshot names and files (no GL needed)."""
+import os
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from app import screenshots
+from app.screenshots import save_new_png, screenshot_name
+
+WHEN = 1_700_000_000.0
+STAMP = time.strftime("%Y%m%d-%H%M%S", time.localtime(WHEN))
+
+
+def test_names_count_up_and_files_are_never_replaced(tmp_path):
+    rgb = np.zeros((2, 3, 3), np.uint8)
+    paths = [save_new_png(rgb + k, str(tmp_path), {"raycast:mode": "flat"}, WHEN) for k in range(3)]
+    assert [os.path.basename(p) for p in paths] == [
+        f"raycast-{STAMP}.png", f"raycast-{STAMP}-2.png", f"raycast-{STAMP}-3.png"]
+    for k, p in enumerate(paths):  # each file kept its own image and text
+        im = Image.open(p)
+        assert np.asarray(im)[0, 0, 0] == k and im.text["raycast:mode"] == "flat"
+    assert screenshot_name(str(tmp_path), WHEN) == str(tmp_path / f"raycast-{STAMP}-4.png")
+
+
+def test_an_existing_file_of_any_kind_is_left_alone(tmp_path):
+    taken = tmp_path / f"raycast-{STAMP}.png"
+    taken.write_bytes(b"not mine")
+    path = save_new_png(np.zeros((1, 1, 3), np.uint8), str(tmp_path), {}, WHEN)
+    assert os.path.basename(path) == f"raycast-{STAMP}-2.png"
+    assert taken.read_bytes() == b"not mine"
+
+
+def test_a_name_taken_between_the_check_and_the_write_moves_on(tmp_path, monkeypatch):
+    # Another process creates the file after screenshot_name looked: exclusive creation
+    # notices, and the next counter is used instead of replacing that file.
+    real = screenshots.screenshot_name
+    raced = []
+
+    def racing_name(folder, when=None):
+        path = real(folder, when)
+        if not raced:
+            raced.append(path)
+            with open(path, "wb") as f:
+                f.write(b"theirs")
+        return path
+
+    monkeypatch.setattr(screenshots, "screenshot_name", racing_name)
+    path = save_new_png(np.zeros((1, 1, 3), np.uint8), str(tmp_path), {}, WHEN)
+    assert os.path.basename(path) == f"raycast-{STAMP}-2.png"
+    assert open(raced[0], "rb").read() == b"theirs"
+
+
+def test_a_failed_write_leaves_no_file(tmp_path):
+    bad = np.zeros((2, 2), np.uint8)  # not (H, W, 3): the PNG writer refuses it
+    with pytest.raises((ValueError, TypeError)):
+        save_new_png(bad, str(tmp_path), {}, WHEN)
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_missing_folder_is_an_os_error(tmp_path):
+    with pytest.raises(OSError):
+        save_new_png(np.zeros((1, 1, 3), np.uint8), str(tmp_path / "nope"), {}, WHEN)
