@@ -8,7 +8,7 @@ bit for bit: no scaling, no interpolation, no stretched pixels.
 """
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import moderngl
 import numpy as np
