@@ -1,6 +1,6 @@
-"""``python -m app [INPUT] [options]``: the viewer, as ``raycast view``."""
+"""``python -m app ...``: the same as the ``raycast`` script."""
 import sys
 
-from .viewer import main
+from .cli import main
 
 sys.exit(main())

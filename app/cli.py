@@ -1,20 +1,111 @@
-"""The ``raycast`` console script: ``view`` is handled here (it needs the GL stack);
-``raycast`` with no arguments opens the viewer on the default scene too; every other
-subcommand goes to ``raycaster.cli``, which never imports a window."""
+"""The ``raycast`` console script.
+
+``raycast [view] [FILE] [options]`` opens the viewer (on the showcase scene without a
+FILE); ``raycast render | info | bench ...`` go to the headless ``raycaster.cli``, which
+never imports a window. Options may come before or after FILE or the command.
+
+Which of the two is meant is decided here, by ``route``, from the words alone and before
+anything is imported that could open a window: the first word that is not an option or
+an option's value is the command or the file. A word that is neither is a one-line
+error, exit status 2.
+"""
 from __future__ import annotations
 
+import argparse
+import os
 import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from raycaster.cli import CliError
+
+VIEW = "view"
+
+
+@dataclass(frozen=True)
+class Route:
+    """Where a command line goes: ``to`` is ``"viewer"``, ``"core"`` (``raycaster.cli``)
+    or ``"help"``; ``argv`` is what that one is given."""
+
+    to: str
+    argv: list[str]
+
+
+def _value_options(parser: argparse.ArgumentParser) -> dict[str, bool]:
+    """Each option string of ``parser`` -> whether it takes a value."""
+    return {s: a.nargs != 0 for a in parser._actions for s in a.option_strings}
+
+
+def _takes_value(token: str, options: dict[str, bool]) -> bool | None:
+    """Whether option ``token`` takes the next word as its value (argparse's unique
+    prefixes of long options included); None for an option the viewer does not know."""
+    if "=" in token and token.startswith("--"):
+        return False  # --opt=value: the value is in this word
+    if token in options:
+        return options[token]
+    names = [o for o in options if o.startswith(token)] if token.startswith("--") else []
+    return options[names[0]] if len(names) == 1 else None
+
+
+def route(argv: list[str], commands: list[str] | None = None,
+          is_file: Callable[[str], bool] = os.path.isfile) -> Route:
+    """Decide where ``raycast ARGV`` goes, without side effects.
+
+    ``commands`` are the headless commands (default: those of ``raycaster.cli``); a
+    command or ``view`` found after some options is moved to the front for the core's
+    parser, or dropped for the viewer's. An option the viewer does not know, before any
+    file or command, leaves the words to the viewer's parser, which names it. Raises
+    CliError when the first word is neither a command nor an existing file.
+    """
+    from .options import build_parser, core_commands
+
+    argv = list(argv)
+    commands = list(core_commands()) if commands is None else list(commands)
+    options = _value_options(build_parser())
+    i, only_files = 0, False
+    while i < len(argv):
+        word = argv[i]
+        if word == "--" and not only_files:
+            only_files = True
+        elif word.startswith("-") and len(word) > 1 and not only_files:
+            if word in ("-h", "--help"):
+                return Route("help", [])
+            takes = _takes_value(word, options)
+            if takes is None:
+                return Route("viewer", argv)
+            i += int(takes)
+        else:
+            rest = argv[:i] + argv[i + 1:]
+            if not only_files and word in commands:
+                return Route("core", [word, *rest])
+            if not only_files and word == VIEW:
+                return Route("viewer", rest)
+            if is_file(word):
+                return Route("viewer", argv)
+            raise CliError(f"{word!r} is neither a command ({', '.join([*commands, VIEW])}) nor a file")
+        i += 1
+    return Route("viewer", argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] == "view":
-        from .viewer import main as view_main
+    try:
+        where = route(argv)
+    except CliError as exc:
+        print(f"raycast: error: {exc}", file=sys.stderr)
+        return 2
+    if where.to == "help":
+        from .options import build_parser
 
-        return view_main(argv[1:])
-    from raycaster.cli import main as core_main
+        build_parser().print_help()
+        return 0
+    if where.to == "core":
+        from raycaster.cli import main as core_main
 
-    return core_main(argv)
+        return core_main(where.argv)
+    from .viewer import main as view_main
+
+    return view_main(where.argv)
 
 
 if __name__ == "__main__":

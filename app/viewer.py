@@ -1,4 +1,4 @@
-"""``raycast view``: the desktop viewer loop.
+"""``raycast [view] [FILE]``: the desktop viewer loop.
 
 events (GLFW callbacks) -> camera (app.orbit) -> ``ProgressiveRenderer.restart`` ->
 dirty rectangles -> texture (app.display) -> frame with the panel (app.panel) on top.
@@ -13,7 +13,6 @@ Python four times a second only so that Ctrl-C in the terminal works.
 """
 from __future__ import annotations
 
-import argparse
 import ctypes
 import math
 import os
@@ -41,9 +40,9 @@ from raycaster.shading import MODES
 from . import orbit, panel
 from .display import Display
 from .loader import SceneLoader
+from .options import DEFAULT_SIZE, build_parser
 from .screenshots import save_new_png
 
-DEFAULT_SIZE = (1024, 720)
 DOUBLE_CLICK_S = 0.35
 DOUBLE_CLICK_PX = 4.0
 #: frames drawn after an event before blocking again (imgui's hover and capture flags lag one frame)
@@ -484,7 +483,7 @@ class Viewer:
         except OSError as exc:
             self._say(f"screenshot not saved: {exc}", error=True)
             if self.screenshot_path is not None:
-                print(f"raycast view: error: {self.screenshot_path}: cannot write: {exc.strerror or exc}",
+                print(f"raycast: error: {self.screenshot_path}: cannot write: {exc.strerror or exc}",
                       file=sys.stderr)
                 self.exit_code = 2
                 glfw.set_window_should_close(self.window, True)
@@ -509,7 +508,7 @@ class Viewer:
                 while not (self._woken or glfw.window_should_close(self.window)):
                     glfw.wait_events_timeout(IDLE_WAKE_S)
         if self.screenshot_path is not None and self.last_screenshot is None and self.exit_code == 0:
-            print(f"raycast view: the window was closed before {self.screenshot_path} was saved",
+            print(f"raycast: the window was closed before {self.screenshot_path} was saved",
                   file=sys.stderr)
             self.exit_code = 1
         return self.exit_code
@@ -545,25 +544,6 @@ def render_stats(renderer: ProgressiveRenderer) -> panel.RenderStats:
 
 
 # ---------------------------------------------------------------------- command line
-def build_parser() -> argparse.ArgumentParser:
-    p = core_cli._Parser(prog="raycast view", description="Open the progressive ray-casting viewer.")
-    p.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
-    p.add_argument("--width", type=core_cli.positive_int, default=DEFAULT_SIZE[0],
-                   help=f"window width in screen coordinates (default {DEFAULT_SIZE[0]})")
-    p.add_argument("--height", type=core_cli.positive_int, default=DEFAULT_SIZE[1],
-                   help=f"window height in screen coordinates (default {DEFAULT_SIZE[1]})")
-    p.add_argument("--mode", choices=MODES, default="shaded")
-    core_cli.add_camera_options(p)
-    p.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
-    p.add_argument("--no-shadows", action="store_true", help="no shadow rays")
-    p.add_argument("--aa", action="store_true", help="anti-aliasing passes after the exact image")
-    p.add_argument("--screenshot", metavar="PATH.png",
-                   help="save the finished image to PATH (replacing it) and exit")
-    p.add_argument("--screenshot-dir", metavar="DIR", default=".",
-                   help="folder for F12 screenshots (default: the current folder)")
-    return p
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(core_cli._join_vector_options(argv))
@@ -588,8 +568,8 @@ def main(argv: list[str] | None = None) -> int:
         viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
                         screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot)
     except NoWindow as exc:
-        print(f"raycast view: {exc}; without a screen use `raycast render` or run under Xvfb "
-              f"(xvfb-run raycast view)", file=sys.stderr)
+        print(f"raycast: {exc}; without a screen use `raycast render` or run under Xvfb "
+              f"(xvfb-run raycast FILE)", file=sys.stderr)
         return 2
     try:
         return viewer.run()

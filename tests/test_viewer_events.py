@@ -37,11 +37,15 @@ def _no_display_env():
     return env
 
 
+SHOWCASE = os.path.join(ROOT, "assets", "showcase.scn")
+
+
 @pytest.mark.parametrize("argv", [["-m", "app"], ["-c", "import sys; from app.cli import main; sys.exit(main([]))"],
-                                  ["-c", "import sys; from app.cli import main; sys.exit(main(['view']))"]])
+                                  ["-c", "import sys; from app.cli import main; sys.exit(main(['view']))"],
+                                  ["-m", "app", "--width", "300", SHOWCASE, "--mode", "depth"]])
 def test_no_display_is_one_line_and_exit_2(argv):
-    # python -m app, raycast with no arguments and raycast view all reach the window
-    # and say in one line why it cannot open.
+    # python -m app, raycast with no arguments, raycast view and raycast FILE [options]
+    # all reach the window and say in one line why it cannot open.
     proc = subprocess.run([sys.executable, *argv], env=_no_display_env(), cwd=ROOT, capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2, proc.stderr
@@ -53,7 +57,8 @@ def test_no_display_is_one_line_and_exit_2(argv):
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path):
     missing = tmp_path / "nope.scn"
-    proc = subprocess.run([sys.executable, "-m", "app", str(missing)], env=_no_display_env(), cwd=ROOT,
+    # raycast view FILE hands any FILE to the viewer, which says why it cannot be read
+    proc = subprocess.run([sys.executable, "-m", "app", "view", str(missing)], env=_no_display_env(), cwd=ROOT,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [f"raycast: error: {missing}: no such file"]
