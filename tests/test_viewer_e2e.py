@@ -68,8 +68,9 @@ def parse_camera(text: str):
 
 
 def test_screenshot_option_saves_the_finished_image_and_exits(display, tmp_path):
-    import raycaster
     from PIL import Image
+
+    import raycaster
 
     out = tmp_path / "shot.png"
     out.write_bytes(b"an older file that the named path replaces")

@@ -1,2 +1,2 @@
 """Helpers for the GUI tests: each GL scenario runs in its own interpreter (GL contexts
-and libglfw platforms do not mix within one process, notes/gui-testing.md)."""
+and libglfw platforms do not mix within one process)."""

@@ -34,9 +34,12 @@ OTHER_SCN = SPHERE_SCN.replace("sphere 0  0 0 0  1", "sphere 0  3 0 0  2")
 
 def main(workdir: str) -> int:
     import imgui_bundle  # noqa: F401  (before glfw: its GLFW 3.5.1 runs the null platform)
+
+    # isort: split
     import glfw
 
-    from app import orbit, viewer as viewer_mod
+    from app import orbit
+    from app import viewer as viewer_mod
     from raycaster import load_scene
 
     scn = os.path.join(workdir, "sphere.scn")
