@@ -1,9 +1,9 @@
 """The seed lecture's camera: an eye, a towards direction, an up direction and the
 horizontal frustum half-angle, and the rays through any set of pixels.
 
-Conventions (../shared/SCN-FORMAT.md): ``right = normalize(towards × up)``,
-``up = right × towards``; pixel (i, j) is column i from the left and row j from the
-top of a W×H image, and its ray passes through the pixel centre::
+Conventions (the scene format's, docs/scene-format.md): ``right = normalize(towards ×
+up)``, ``up = right × towards``; pixel (i, j) is column i from the left and row j from
+the top of a W×H image, and its ray passes through the pixel centre::
 
     D = towards + (2(i + 0.5)/W − 1)·tanΘ·right + (1 − 2(j + 0.5)/H)·tanΘy·up
     tan Θy = tan Θ · H / W
@@ -16,15 +16,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-def _vec3(value, name: str) -> np.ndarray:
+def vec3(value, name: str) -> np.ndarray:
+    """``value`` as a (3,) float64 vector of finite numbers, or a ValueError that names
+    it (``name``, e.g. "camera eye" or "box corner") and shows the value given.
+
+    The one check of a 3-vector at the boundary: the camera, the shapes and the
+    command line's ``--eye``/``--towards``/``--up`` all use it."""
     try:
         v = np.asarray(value, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"camera {name} must be three numbers, got {value!r}") from exc
-    if v.shape != (3,):
-        raise ValueError(f"camera {name} must be three numbers, got {value!r}")
-    if not np.all(np.isfinite(v)):
-        raise ValueError(f"camera {name} must be finite, got {tuple(v)}")
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be three numbers, all finite; got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        shown = "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
+        raise ValueError(f"{name} must be three numbers, all finite; got {shown}")
     return v
 
 
@@ -47,9 +51,9 @@ class Camera:
     right: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        eye = _vec3(self.eye, "eye")
-        towards = _vec3(self.towards, "towards")
-        up = _vec3(self.up, "up")
+        eye = vec3(self.eye, "camera eye")
+        towards = vec3(self.towards, "camera towards")
+        up = vec3(self.up, "camera up")
         try:
             half = float(self.half_angle)
         except (TypeError, ValueError) as exc:

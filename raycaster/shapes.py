@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .camera import vec3
+
 INF = np.inf
 
 
@@ -290,14 +292,6 @@ def _finite_or_inf(t: np.ndarray, ok: np.ndarray) -> np.ndarray:
     return np.where(ok & (t > 0), t, INF)
 
 
-def _vec(value, name: str, kind: str) -> np.ndarray:
-    """``value`` as a (3,) float64 vector, or a ValueError naming the shape's parameter."""
-    v = np.asarray(value, dtype=np.float64).reshape(-1)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{kind} needs {name} as three finite numbers, got {_fmt(v)}")
-    return v
-
-
 def _positive(value, name: str, kind: str) -> float:
     """``value`` as a positive finite float, or a ValueError naming the shape's parameter."""
     v = float(value)
@@ -317,8 +311,8 @@ class Box(Shape):
 
     def __init__(self, lo, hi, material: int = -1):
         super().__init__(material)
-        a = _vec(lo, "a corner", "box")
-        b = _vec(hi, "a corner", "box")
+        a = vec3(lo, "box corner")
+        b = vec3(hi, "box corner")
         self.lo = np.minimum(a, b)
         self.hi = np.maximum(a, b)
         if np.any(self.hi <= self.lo):
@@ -371,7 +365,7 @@ class Cylinder(Shape):
 
     def __init__(self, center, radius: float, height: float, material: int = -1):
         super().__init__(material)
-        self.center = _vec(center, "a centre", "cylinder")
+        self.center = vec3(center, "cylinder centre")
         self.radius = _positive(radius, "radius", "cylinder")
         self.height = _positive(height, "height", "cylinder")
 
@@ -434,7 +428,7 @@ class Cone(Shape):
 
     def __init__(self, center, radius: float, height: float, material: int = -1):
         super().__init__(material)
-        self.center = _vec(center, "a centre", "cone")
+        self.center = vec3(center, "cone centre")
         self.radius = _positive(radius, "radius", "cone")
         self.height = _positive(height, "height", "cone")
         self.apex = self.center + np.array([0.0, 0.5 * self.height, 0.0])
@@ -500,8 +494,8 @@ class Ellipsoid(Shape):
 
     def __init__(self, center, radii, material: int = -1):
         super().__init__(material)
-        self.center = _vec(center, "a centre", "ellipsoid")
-        self.radii = _vec(radii, "radii", "ellipsoid")
+        self.center = vec3(center, "ellipsoid centre")
+        self.radii = vec3(radii, "ellipsoid radii")
         if np.any(self.radii <= 0):
             raise ValueError(f"ellipsoid needs positive radii, got {_fmt(self.radii)}")
 
