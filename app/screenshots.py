@@ -1,7 +1,8 @@
-"""Screenshot files for the viewer: ``raycast-YYYYMMDD-HHMMSS.png`` in a chosen folder,
-with a counter suffix (``-2``, ``-3`` …) when a name is taken.
+"""Screenshot files for the viewer: F12 saves ``raycast-YYYYMMDD-HHMMSS.png`` in a chosen
+folder, with a counter suffix (``-2``, ``-3`` …) when a name is taken; ``--screenshot
+PATH`` saves to PATH, replacing it (the user named it).
 
-A screenshot never replaces a file: the file is created exclusively, so a name that
+An F12 screenshot never replaces a file: the file is created exclusively, so a name that
 another process (or a second F12 in the same second) takes between the check and the
 write moves on to the next counter. The image and its camera text chunks are written by
 the core (``raycaster.images``), the same way ``raycast render`` writes them.
@@ -46,3 +47,13 @@ def save_new_png(rgb: np.ndarray, folder: str, text: dict[str, str], when: float
             os.remove(path)  # ours, created above: no half-written screenshot is left behind
             raise
         return path
+
+
+def save_screenshot(rgb: np.ndarray, text: dict[str, str], *, named: str | None = None,
+                    folder: str = ".", when: float | None = None) -> str:
+    """Save a screenshot and return its path: to ``named`` (replaced if it exists), or
+    else under a fresh ``screenshot_name`` in ``folder`` (see ``save_new_png``)."""
+    if named is not None:
+        images.save_png(rgb, named, text)
+        return named
+    return save_new_png(rgb, folder, text, when)

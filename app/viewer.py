@@ -41,7 +41,7 @@ from . import orbit, panel
 from .display import Display
 from .loader import SceneLoader
 from .options import DEFAULT_SIZE, build_parser
-from .screenshots import save_new_png
+from .screenshots import save_screenshot
 
 DOUBLE_CLICK_S = 0.35
 DOUBLE_CLICK_PX = 4.0
@@ -475,11 +475,8 @@ class Viewer:
         rgb = np.array(self.renderer.image, copy=True)
         text = images.camera_text(self.rendered_camera, self.scene_path, str(self.rendered_options["mode"]))
         try:
-            if self.screenshot_path is not None:
-                images.save_png(rgb, self.screenshot_path, text)  # named explicitly: replaced
-                path = self.screenshot_path
-            else:
-                path = save_new_png(rgb, self.screenshot_dir, text, self._screenshot_time)
+            path = save_screenshot(rgb, text, named=self.screenshot_path, folder=self.screenshot_dir,
+                                   when=self._screenshot_time)
         except OSError as exc:
             self._say(f"screenshot not saved: {exc}", error=True)
             if self.screenshot_path is not None:

@@ -7,7 +7,7 @@ import pytest
 from PIL import Image
 
 from app import screenshots
-from app.screenshots import save_new_png, screenshot_name
+from app.screenshots import save_new_png, save_screenshot, screenshot_name
 
 WHEN = 1_700_000_000.0
 STAMP = time.strftime("%Y%m%d-%H%M%S", time.localtime(WHEN))
@@ -62,3 +62,17 @@ def test_a_failed_write_leaves_no_file(tmp_path):
 def test_a_missing_folder_is_an_os_error(tmp_path):
     with pytest.raises(OSError):
         save_new_png(np.zeros((1, 1, 3), np.uint8), str(tmp_path / "nope"), {}, WHEN)
+
+
+def test_a_named_screenshot_replaces_its_file_and_f12_never_does(tmp_path):
+    named = tmp_path / "shot.png"
+    named.write_bytes(b"older")
+    rgb = np.full((2, 2, 3), 7, np.uint8)
+    text = {"raycast:mode": "depth"}
+    assert save_screenshot(rgb, text, named=str(named), folder=str(tmp_path), when=WHEN) == str(named)
+    im = Image.open(named)
+    assert np.asarray(im)[0, 0, 0] == 7 and im.text["raycast:mode"] == "depth"
+    first = save_screenshot(rgb, text, folder=str(tmp_path), when=WHEN)
+    second = save_screenshot(rgb, text, folder=str(tmp_path), when=WHEN)
+    assert os.path.basename(first) == f"raycast-{STAMP}.png"
+    assert os.path.basename(second) == f"raycast-{STAMP}-2.png"
