@@ -1,113 +1,54 @@
-"""``raycast render | info | bench`` (also ``python -m raycaster``). Headless: no GL here."""
+"""``raycast render | info | bench`` (also ``python -m raycaster``). Headless: no GL here.
+
+The benchmark (``raycaster.tools.bench``) is measurement tooling, not part of the core:
+its options are declared here so that ``--help`` shows them, and it is imported only
+when ``raycast bench`` runs.
+"""
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
-import warnings
-
-import numpy as np
 
 from .accel import CHOICES as ACCEL_CHOICES
+from .shading import MODES
+from .userio import (
+    CliError,
+    Parser,
+    add_camera_options,
+    camera_from_args,
+    default_scene_path,
+    finite_float,
+    join_vector_options,
+    load,
+    parse_vector,
+    positive_int,
+)
 
-ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
-DEFAULT_SCENE = os.path.join(ASSETS, "showcase.scn")
+# The viewer (app/viewer.py) still takes these from here; their home is raycaster.userio.
+_Parser = Parser
+_join_vector_options = join_vector_options
 
-VECTOR_OPTIONS = ("--eye", "--towards", "--up")
-
-
-class CliError(Exception):
-    """A user error: printed as one line, exit status 2."""
-
-
-def default_scene_path() -> str:
-    return DEFAULT_SCENE
-
-
-def _join_vector_options(argv: list[str]) -> list[str]:
-    """Let ``--eye -2,0,5`` work like ``--eye=-2,0,5`` (argparse would take the value
-    for an option because it starts with '-')."""
-    out = []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        if a in VECTOR_OPTIONS and i + 1 < len(argv):
-            out.append(f"{a}={argv[i + 1]}")
-            i += 2
-        else:
-            out.append(a)
-            i += 1
-    return out
+__all__ = [
+    "CliError", "_Parser", "_join_vector_options", "add_camera_options", "build_parser", "camera_from_args",
+    "default_scene_path", "finite_float", "load", "main", "parse_vector", "positive_int",
+]
 
 
-def parse_vector(text: str, name: str) -> np.ndarray:
-    parts = text.split(",")
-    try:
-        v = np.array([float(p) for p in parts])
-    except ValueError:
-        raise CliError(f"{name} must be three numbers X,Y,Z, got {text!r}") from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise CliError(f"{name} must be three finite numbers X,Y,Z, got {text!r}")
-    return v
-
-
-def positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
-    return v
-
-
-def finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return v
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def add_camera_options(p: argparse.ArgumentParser) -> None:
-    """The camera and shading options shared by ``render`` and the viewer."""
-    p.add_argument("--half-angle", type=finite_float, metavar="DEGREES",
-                   help="horizontal frustum half-angle in degrees (replaces the scene camera's)")
-    p.add_argument("--eye", metavar="X,Y,Z", help="eye point (replaces the camera's)")
-    p.add_argument("--towards", metavar="X,Y,Z", help="towards direction (replaces the camera's)")
-    p.add_argument("--up", metavar="X,Y,Z", help="up direction (replaces the camera's)")
-
-
-def camera_from_args(scene, args, width: int, height: int):
-    """``Scene.camera`` (or the default camera for a bare mesh) with each given option
-    replacing only its own field; nothing is refit."""
-    cam = scene.camera_or_default(width, height)
-    changes = {}
-    for name in ("eye", "towards", "up"):
-        text = getattr(args, name, None)
-        if text is not None:
-            changes[name] = parse_vector(text, "--" + name)
-    if getattr(args, "half_angle", None) is not None:
-        changes["half_angle"] = math.radians(args.half_angle)
-    try:
-        return cam.replace(**changes) if changes else cam
-    except ValueError as exc:
-        raise CliError(str(exc)) from None
+def add_bench_parser(sub) -> None:
+    """``raycast bench``'s options (the suite itself is ``raycaster.tools.bench``)."""
+    p = sub.add_parser("bench", help="run time against error, and peers on the same rays")
+    p.add_argument("--quick", action="store_true", help="CI-sized run (small meshes and images)")
+    p.add_argument("--out", metavar="DIR", help="also write each table as CSV and the curves as PNG plots here")
+    p.add_argument("--stability", action="store_true", help="also run the accuracy and numerical stress table")
+    p.add_argument("--cos426", metavar="DIR",
+                   help="with --stability: a folder of the COS 426 example scenes (.scn, and teapot.off) to "
+                        "check against the reference tracer (default: those rows are skipped)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .shading import MODES
-
-    parser = _Parser(prog="raycast", description="Ray-cast 3D scenes (.scn) and meshes.")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    parser = Parser(prog="raycast", description="Ray-cast 3D scenes (.scn) and meshes.")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser)
 
     r = sub.add_parser("render", help="render a scene or mesh to a PNG or .npy file")
     r.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
@@ -125,34 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="print what a scene or mesh holds")
     i.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
 
-    try:
-        from . import bench
-    except ImportError:
-        bench = None
-    if bench is not None and hasattr(bench, "add_parser"):
-        bench.add_parser(sub)
+    add_bench_parser(sub)
     return parser
 
 
-def load(path: str | None):
-    from .scenefile import load_scene
-
-    path = path or default_scene_path()
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            scene = load_scene(path)
-    except (ValueError, OSError) as exc:
-        raise CliError(str(exc)) from None
-    for w in caught:
-        print(f"raycast: warning: {w.message}", file=sys.stderr)
-    for n in scene.notices:
-        print(f"raycast: notice: {n}", file=sys.stderr)
-    return scene
-
-
 def cmd_render(args) -> int:
-    from .images import camera_text, save_png
+    from .images import camera_text, save_npy, save_png
     from .render import render
 
     out = args.output
@@ -168,7 +87,7 @@ def cmd_render(args) -> int:
                  smooth=not args.flat_normals, accel=args.accel)
     try:
         if ext == ".npy":
-            np.save(out, res.array())
+            save_npy(res.array(), out)
         else:
             save_png(res.rgb, out, camera_text(cam, args.input or default_scene_path(), args.mode))
     except OSError as exc:
@@ -182,26 +101,26 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .tools import bench  # measurement tooling: loaded for this command only
+
+    return bench.run(quick=args.quick, out=args.out, stability=args.stability, cos426=args.cos426)
+
+
+COMMANDS = {"render": cmd_render, "info": cmd_info, "bench": cmd_bench}
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    args = parser.parse_args(_join_vector_options(argv))
+    args = parser.parse_args(join_vector_options(argv))
     if args.command is None:
         parser.print_help()
         return 2
     try:
-        if args.command == "render":
-            return cmd_render(args)
-        if args.command == "info":
-            return cmd_info(args)
-        if args.command == "bench":
-            from . import bench
-
-            return bench.run(args)
+        return COMMANDS[args.command](args)
     except CliError as exc:
         print(f"raycast: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-    parser.print_help()
-    return 2

@@ -6,6 +6,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SHARED_SCENES = os.path.join(os.path.dirname(ROOT), "shared", "scenes", "cos426")
 ASSETS = os.path.join(ROOT, "assets")
+#: the COS 426 example scenes' folder for the checks that take one, where it is present
+COS426 = SHARED_SCENES if os.path.isdir(SHARED_SCENES) else None
 
 try:
     from hypothesis import settings

@@ -1,18 +1,20 @@
-"""Accuracy of the fast path against the independent reference (raycaster.reference)
+"""Accuracy of the fast path against the independent reference (raycaster.tools.reference)
 on meshes of 1k–10k triangles, every analytic primitive and mixed scenes, at the
-CI counts of ``raycaster.stability.accuracy`` (the full counts run in
+CI counts of ``raycaster.tools.stability.accuracy`` (the full counts run in
 ``raycast bench --stability``)."""
 import numpy as np
 import pytest
 
-from raycaster import reference as ref
-from raycaster import stability as st
+from conftest import COS426
+
 from raycaster.render import render
+from raycaster.tools import reference as ref
+from raycaster.tools import stability as st
 
 
 @pytest.fixture(scope="module")
 def measured():
-    rows, per = st.accuracy(full=False)
+    rows, per = st.accuracy(False, COS426)
     return rows, per
 
 

@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from raycaster import bench
 from raycaster.cli import main
+from raycaster.tools import bench
 
 
 def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
@@ -75,7 +75,7 @@ def test_image_error():
     img = ref.copy()
     img[0, 0] = (3, 0, 0)
     img[1, 1] = (0, 4, 0)
-    rmse, wrong = bench._image_error(img, ref)
+    rmse, wrong = bench.image_error(img, ref)
     assert rmse == pytest.approx(np.sqrt((9 + 16) / 12))
     assert wrong == 0.5
 
@@ -84,18 +84,18 @@ def test_unshared_tessellation_keeps_cap_normals():
     # a square cap (facing +y) and a side face: caps keep the face normal, sides the given one
     v = np.array([[0, 1, 0], [1, 1, 0], [1, 1, 1], [0, 0, 0], [1, 0, 0], [1, 1, 0.0]])
     f = np.array([[0, 2, 1], [3, 4, 5]])
-    vv, ff, nn = bench._unshared(v, f, lambda p: np.broadcast_to([0.0, 0.0, -1.0], p.shape), caps=True)
+    vv, ff, nn = bench.unshared(v, f, lambda p: np.broadcast_to([0.0, 0.0, -1.0], p.shape), caps=True)
     assert vv.shape == (6, 3) and np.array_equal(ff, [[0, 1, 2], [3, 4, 5]])
     assert np.allclose(nn[:3], [0, 1, 0]) and np.allclose(nn[3:], [0, 0, -1])
 
 
 def test_rows_in_child_reports_missing_and_failing_calls():
     # a round trip through the child process and JSON
-    lines = bench.rows_in_child("bench", "machine_lines()")
+    lines = bench.rows_in_child("raycaster.tools.bench", "machine_lines()")
     assert lines[-1] == bench.machine_lines()[-1]  # the library versions
     with pytest.raises(bench.Skipped, match="no_such_module"):
-        bench.rows_in_child("no_such_module", "f()")
+        bench.rows_in_child("raycaster.no_such_module", "f()")
     with pytest.raises(bench.Skipped, match="has no no_such_function"):
-        bench.rows_in_child("bench", "no_such_function()")
+        bench.rows_in_child("raycaster.tools.bench", "no_such_function()")
     with pytest.raises(RuntimeError, match="KeyError"):
-        bench.rows_in_child("bench", "ratio({}, 'a', 'b')")
+        bench.rows_in_child("raycaster.tools.bench", "ratio({}, 'a', 'b')")

@@ -8,11 +8,11 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from raycaster import reference as ref
 from raycaster import shapes as S
 from raycaster.camera import Camera
 from raycaster.meshes import Mesh
 from raycaster.scene import Scene
+from raycaster.tools import reference as ref
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -23,7 +23,7 @@ def rays_towards(o, targets):
 
 
 def test_shares_no_code_with_the_fast_path():
-    tree = ast.parse(open(os.path.join(HERE, "..", "raycaster", "reference.py")).read())
+    tree = ast.parse(open(os.path.join(HERE, "..", "raycaster", "tools", "reference.py")).read())
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):

@@ -1,4 +1,4 @@
-"""The numerical stress suite at CI counts (``raycaster.stability``; the full counts
+"""The numerical stress suite at CI counts (``raycaster.tools.stability``; the full counts
 run in ``raycast bench --stability``), the clear errors for what cannot be rendered,
 and hypothesis properties over random cameras and primitives checked against the
 reference tracer and closed forms."""
@@ -10,13 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
-from raycaster import reference as ref
+from conftest import COS426
+
 from raycaster import shapes as S
-from raycaster import stability as st
 from raycaster.camera import Camera
 from raycaster.meshes import Mesh, MeshError
 from raycaster.render import render
 from raycaster.scene import Scene
+from raycaster.tools import reference as ref
+from raycaster.tools import stability as st
 
 
 def failing(rows):
@@ -24,7 +26,7 @@ def failing(rows):
 
 
 def test_watertight_random_rays_never_miss():
-    rows = st.watertightness(False)
+    rows = st.watertightness(False, COS426)
     random_rows = [r for r in rows if "random rays" in r["test"]]
     assert len(random_rows) >= 6 and sum(r["rays"] for r in random_rows) >= 150_000
     assert failing(random_rows) == []
@@ -109,7 +111,7 @@ def test_far_and_tangent_spheres_against_exact_discriminants():
 
 def test_exact_sphere_discriminant_by_hand():
     # o = 0, d = +x, sphere at (10, 1 − 2⁻³⁰, 0) radius 1: margin r² − dist² = 2·2⁻³⁰ − 2⁻⁶⁰
-    margin, t = st._exact_sphere(np.zeros(3), np.array([1.0, 0, 0]), np.array([10.0, 1 - 2.0 ** -30, 0]), 1.0)
+    margin, t = st.exact_sphere(np.zeros(3), np.array([1.0, 0, 0]), np.array([10.0, 1 - 2.0 ** -30, 0]), 1.0)
     assert margin == 2 * 2.0 ** -30 - 2.0 ** -60
     assert t == pytest.approx(10.0 - math.sqrt(float(margin)), rel=1e-15)
 
@@ -122,7 +124,7 @@ def test_speckle_finder():
     ids = np.zeros((5, 5), int)
     ids[2, 2] = 3
     ids[0, 0] = 4       # on the border: not judged
-    assert np.argwhere(st._speckles(ids)).tolist() == [[2, 2]]
+    assert np.argwhere(st.speckles(ids)).tolist() == [[2, 2]]
 
 
 def test_no_self_intersection_of_shadow_rays():
@@ -166,7 +168,7 @@ def test_nan_and_inf_image_positions_miss_in_every_mode():
     from raycaster.render import View
 
     sc = Scene(st.mixed_primitives())
-    cam = st._orbit_camera(sc, 0.8, 0.5, 1.6)
+    cam = st.orbit_camera(sc, 0.8, 0.5, 1.6)
     x = np.array([np.nan, np.inf, -np.inf, 10.0, 24.0])
     y = np.array([5.0, 5.0, np.nan, np.inf, 18.0])
     for mode in ("shaded", "flat", "normals", "depth", "ids"):
@@ -264,7 +266,7 @@ def cameras(draw):
        far=hs.sampled_from([0.0, 1e3, 3e5, 1e7]))
 def test_random_scenes_agree_with_the_reference(prims, camera, far):
     offset = far * np.array([1.0, -0.5, 0.25])
-    sc = Scene([st._translated(p, offset) for p in prims])
+    sc = Scene([st.translated(p, offset) for p in prims])
     camera = camera.replace(eye=camera.eye * max(1.0, sc.radius) + sc.centre)
     W, H = 16, 12
     fast = render(sc, camera, W, H, "normals")

@@ -4,7 +4,7 @@ It shares no ray or intersection code with the fast path (``camera.directions``,
 the shapes' ``intersect``/``normal``, ``Scene.intersect``, Embree): it reads only the
 primitives' parameters and the mesh arrays, and
 
-* makes its own primary rays from the SCN-FORMAT.md formula, normalising D directly;
+* makes its own primary rays from the scene format's formula, normalising D directly;
 * finds the nearest hit by brute force over every primitive: every mesh triangle
   with the watertight ray/triangle test of Woop, Benthin and Wald (JCGT 2013) in
   float64, and every analytic shape from its parameters;
@@ -38,7 +38,7 @@ _PAIR_BLOCK = 1 << 19     # (ray, triangle) pairs evaluated at once
 
 # ----------------------------------------------------------------------------- rays
 def camera_basis(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(towards, right, up) of SCN-FORMAT.md: right = normalize(towards × up),
+    """(towards, right, up) of the scene format: right = normalize(towards × up),
     up = right × towards, from the camera's towards and up vectors."""
     towards = np.asarray(camera.towards, dtype=np.float64)
     towards = towards / np.linalg.norm(towards)
@@ -433,7 +433,7 @@ def watertight(tri: np.ndarray, o: np.ndarray, d: np.ndarray):
 
 def vertex_normals(mesh) -> np.ndarray:
     """(V, 3) unit vertex normals of a mesh (``.vertices``, ``.faces``,
-    ``.file_normals``): the file's where it has them, else (SCN-FORMAT.md) the
+    ``.file_normals``): the file's where it has them, else (the scene format's rule) the
     angle-weighted sum of the adjacent faces' unit normals, the corner angle taken
     as atan2(|a × b|, a·b)."""
     if getattr(mesh, "file_normals", None) is not None:
@@ -518,7 +518,7 @@ class ReferenceImage:
 
 
 def render(scene, camera, width: int, height: int, smooth: bool = True) -> ReferenceImage:
-    """Reference t, ids and normals of a W×H image (SCN-FORMAT.md conventions)."""
+    """Reference t, ids and normals of a W×H image (the scene format's conventions)."""
     o, d = camera_rays(camera, width, height, *pixel_positions(width, height), scene.centre)
     h = trace(scene, o, d, smooth)
     n = h.shading.copy()

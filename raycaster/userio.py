@@ -1,0 +1,153 @@
+"""What the command line and the viewer share: the user's errors, the project's own
+assets, the camera options and loading a scene with its warnings printed.
+
+A :class:`CliError` is a mistake of the user's (a missing file, a bad option value):
+both front ends print it as one line and exit with status 2, never a traceback.
+
+The assets (the showcase scene, the torus knot) live in the repository's top-level
+``assets/`` folder and are installed as the package data ``raycaster/assets/``; they
+are read through :mod:`importlib.resources`, so an installed ``raycast`` finds its
+default scene from any folder. Headless: nothing here knows that a window exists.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import warnings
+from importlib import resources
+
+from .camera import vec3
+
+DEFAULT_SCENE = "showcase.scn"
+VECTOR_OPTIONS = ("--eye", "--towards", "--up")
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+# ----------------------------------------------------------------------- assets
+def _assets_folder() -> str:
+    """The installed package data ``raycaster/assets``, or in a source checkout (an
+    editable install) the top-level ``assets/`` beside the package."""
+    installed = resources.files("raycaster") / "assets"
+    if installed.is_dir():
+        return str(installed)
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
+
+
+def asset_path(name: str) -> str:
+    """The path of one of the project's own assets (e.g. ``"torusknot.ply"``); a
+    CliError when there is no such asset."""
+    path = os.path.join(_assets_folder(), name)
+    if not os.path.isfile(path):
+        raise CliError(f"{name}: no such asset (looked in {os.path.dirname(path)})")
+    return path
+
+
+def default_scene_path() -> str:
+    """The showcase scene: what ``raycast`` opens and renders without an input."""
+    return asset_path(DEFAULT_SCENE)
+
+
+# ---------------------------------------------------------------- option values
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line, exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def join_vector_options(argv: list[str]) -> list[str]:
+    """Let ``--eye -2,0,5`` work like ``--eye=-2,0,5`` (argparse would take the value
+    for an option because it starts with '-')."""
+    out = []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in VECTOR_OPTIONS and i + 1 < len(argv):
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(a)
+            i += 1
+    return out
+
+
+def parse_vector(text: str, name: str):
+    """``"X,Y,Z"`` as a (3,) float64 vector; a CliError naming the option otherwise."""
+    try:
+        return vec3([float(p) for p in text.split(",")], name)
+    except ValueError:
+        raise CliError(f"{name} must be three finite numbers X,Y,Z, got {text!r}") from None
+
+
+def positive_int(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+# ----------------------------------------------------------------------- camera
+def add_camera_options(p: argparse.ArgumentParser) -> None:
+    """The camera options shared by ``raycast render`` and the viewer."""
+    p.add_argument("--half-angle", type=finite_float, metavar="DEGREES",
+                   help="horizontal frustum half-angle in degrees (replaces the scene camera's)")
+    p.add_argument("--eye", metavar="X,Y,Z", help="eye point (replaces the camera's)")
+    p.add_argument("--towards", metavar="X,Y,Z", help="towards direction (replaces the camera's)")
+    p.add_argument("--up", metavar="X,Y,Z", help="up direction (replaces the camera's)")
+
+
+def camera_from_args(scene, args, width: int, height: int):
+    """``Scene.camera`` (or the default camera for a bare mesh) with each given option
+    replacing only its own field; nothing is refit. ``--half-angle`` is in degrees."""
+    cam = scene.camera_or_default(width, height)
+    changes = {}
+    for name in ("eye", "towards", "up"):
+        text = getattr(args, name, None)
+        if text is not None:
+            changes[name] = parse_vector(text, "--" + name)
+    if getattr(args, "half_angle", None) is not None:
+        changes["half_angle"] = math.radians(args.half_angle)
+    try:
+        return cam.replace(**changes) if changes else cam
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+# ------------------------------------------------------------------------ scene
+def load(path: str | None):
+    """The scene or mesh at ``path`` (default: the showcase), its warnings and notices
+    printed to stderr one a line; a CliError when it cannot be read."""
+    from .scenefile import load_scene
+
+    path = path or default_scene_path()
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            scene = load_scene(path)
+    except (ValueError, OSError) as exc:
+        raise CliError(str(exc)) from None
+    for w in caught:
+        print(f"raycast: warning: {w.message}", file=sys.stderr)
+    for n in scene.notices:
+        print(f"raycast: notice: {n}", file=sys.stderr)
+    return scene
