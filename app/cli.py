@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from raycaster.cli import CliError
+from raycaster.userio import CliError
 
 VIEW = "view"
 

@@ -36,6 +36,7 @@ from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
 from raycaster.scene import Scene
 from raycaster.shading import MODES
+from raycaster.userio import CliError, default_scene_path
 
 from . import orbit, panel
 from .display import Display
@@ -547,16 +548,16 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.screenshot is not None:
             if not args.screenshot.lower().endswith(".png"):
-                raise core_cli.CliError(f"{args.screenshot}: --screenshot must name a .png file")
+                raise CliError(f"{args.screenshot}: --screenshot must name a .png file")
             folder = os.path.dirname(os.path.abspath(args.screenshot))
             if not os.path.isdir(folder):
-                raise core_cli.CliError(f"{args.screenshot}: folder {folder} does not exist")
+                raise CliError(f"{args.screenshot}: folder {folder} does not exist")
         if not os.path.isdir(args.screenshot_dir):
-            raise core_cli.CliError(f"--screenshot-dir {args.screenshot_dir}: no such folder")
-        path = args.input or core_cli.default_scene_path()
+            raise CliError(f"--screenshot-dir {args.screenshot_dir}: no such folder")
+        path = args.input or default_scene_path()
         scene = core_cli.load(path)
         camera = core_cli.camera_from_args(scene, args, args.width, args.height)
-    except core_cli.CliError as exc:
+    except CliError as exc:
         print(f"raycast: error: {exc}", file=sys.stderr)
         return 2
     options = {"mode": args.mode, "shadows": not args.no_shadows, "smooth": not args.flat_normals,

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from app.cli import Route, route
-from raycaster.cli import CliError
+from raycaster.userio import CliError
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RAYCAST = os.path.join(os.path.dirname(sys.executable), "raycast")
