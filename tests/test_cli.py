@@ -1,3 +1,4 @@
+import ast
 import math
 import os
 import subprocess
@@ -124,16 +125,40 @@ def test_default_scene_renders_without_input(tmp_path):
     assert Image.open(out).size == (32, 24)
 
 
+GUI_MODULES = ("app", "moderngl", "glfw", "imgui_bundle")
+
+
+def modules_loaded_by(code: str) -> set[str]:
+    """Run ``code`` in a fresh Python; the names in its sys.modules at the end."""
+    probe = "\nimport sys\nprint(repr(sorted(sys.modules)))\n"
+    r = subprocess.run([sys.executable, "-c", code + probe], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return set(ast.literal_eval(r.stdout.strip().splitlines()[-1]))
+
+
 def test_raycast_script_hands_render_to_the_core(scn, tmp_path):
-    from app.cli import main as app_main
-
+    """``raycast render`` through the console script renders without loading the
+    viewer or the GL stack."""
     out = tmp_path / "s.png"
-    assert app_main(["render", scn, "-o", str(out), "--width", "8", "--height", "8"]) == 0
-    assert os.path.getsize(out) > 0
-    assert "app" not in {m.split(".")[0] for m in sys.modules if m.startswith("raycaster")}
+    code = ("from app.cli import main\n"
+            f"assert main(['render', {scn!r}, '-o', {str(out)!r}, '--width', '8', '--height', '8']) == 0\n")
+    loaded = modules_loaded_by(code)
+    assert Image.open(out).size == (8, 8)
+    assert "app.cli" in loaded and "app.viewer" not in loaded
+    assert not {m.split(".")[0] for m in loaded} & {"moderngl", "glfw", "imgui_bundle"}
 
 
-def test_core_never_imports_the_gl_stack():
-    code = "import raycaster, raycaster.cli, sys; print(any(m.split('.')[0] in ('moderngl','glfw','imgui_bundle','app') for m in sys.modules))"
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert r.stdout.strip() == "False"
+@pytest.mark.parametrize("extra", ["", "import glfw\n"], ids=["core", "a GL import added"])
+def test_core_never_imports_the_gl_stack(extra, tmp_path):
+    """A fresh process imports the core, renders, and runs ``raycast render`` through
+    raycaster.cli: no module of the viewer (``app``) or the GL stack may be loaded. The
+    second case adds such an import on purpose: the same check must see it."""
+    out = tmp_path / "x.png"
+    code = ("import raycaster, raycaster.cli\n"
+            f"{extra}"
+            "scene = raycaster.load_scene(raycaster.cli.default_scene_path())\n"
+            "raycaster.render(scene, scene.camera_or_default(16, 12), 16, 12)\n"
+            f"assert raycaster.cli.main(['render', '-o', {str(out)!r}, '--width', '16', '--height', '12']) == 0\n")
+    loaded = {m.split(".")[0] for m in modules_loaded_by(code)} & set(GUI_MODULES)
+    assert Image.open(out).size == (16, 12)
+    assert loaded == ({"glfw"} if extra else set()), loaded

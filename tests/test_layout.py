@@ -1,0 +1,120 @@
+"""The package's arrows: no import cycle inside ``raycaster``, and the measurement
+tooling never loaded by ``import raycaster`` (the core never loading the viewer or GL
+is checked in test_cli.py)."""
+import ast
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PACKAGE = os.path.join(os.path.dirname(HERE), "raycaster")
+
+#: Cycles known to be there and being removed elsewhere (the fused mesh path is being
+#: rewritten as compiled kernels): each an unordered pair of modules. Nothing else may
+#: form a cycle.
+KNOWN_CYCLES = {frozenset({"raycaster.render", "raycaster.fastpath"})}
+
+def modules(root: str = PACKAGE) -> dict[str, str]:
+    """Dotted module name -> file, for every .py file under the package."""
+    out = {}
+    base = os.path.dirname(root)
+    for folder, dirs, files in os.walk(root):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        for f in files:
+            if f.endswith(".py"):
+                path = os.path.join(folder, f)
+                parts = os.path.relpath(path, base)[:-3].split(os.sep)
+                if parts[-1] == "__init__":
+                    parts = parts[:-1]
+                out[".".join(parts)] = path
+    return out
+
+
+def import_graph(mods: dict[str, str]) -> dict[str, set[str]]:
+    """module -> the package's modules it imports, at module level or inside a
+    function (``import a.b``, ``from a import b``, ``from .b import c``, ``from . import b``).
+    ``from p import name`` is an edge to ``p.name`` where that is a module, else to ``p``."""
+    graph = {m: set() for m in mods}
+    for mod, path in mods.items():
+        package = mod if path.endswith("__init__.py") else mod.rpartition(".")[0]
+        for node in ast.walk(ast.parse(open(path).read(), path)):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")
+                    base = base[:len(base) - node.level + 1]
+                    where = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    where = node.module
+                targets = [f"{where}.{a.name}" if f"{where}.{a.name}" in mods else where for a in node.names]
+            else:
+                continue
+            graph[mod].update(t for t in targets if t in mods and t != mod)
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_graph_sees_function_level_and_relative_imports(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("from .a import f\n")
+    (pkg / "a.py").write_text("def f():\n    from .sub import b\n")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "sub" / "b.py").write_text("from .. import a\nimport pkg.sub\n")
+    graph = import_graph(modules(str(pkg)))
+    assert graph == {"pkg": {"pkg.a"}, "pkg.a": {"pkg.sub.b"}, "pkg.sub": set(), "pkg.sub.b": {"pkg.a", "pkg.sub"}}
+    assert cycles(graph) == [["pkg.a", "pkg.sub.b"]]
+
+
+def test_no_import_cycle_inside_the_package():
+    graph = import_graph(modules())
+    assert "raycaster.cli" in graph and "raycaster.tools.bench" in graph["raycaster.cli"]
+    for a, b in KNOWN_CYCLES:
+        if b not in graph.get(a, ()) or a not in graph.get(b, ()):
+            continue
+        graph[a].discard(b)  # the known pair: one direction left out, so only it is excused
+    assert cycles(graph) == []
+
+
+def run_python(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+
+
+def test_import_raycaster_does_not_load_the_tools():
+    code = ("import sys, raycaster, raycaster.cli\n"
+            "raycaster.cli.build_parser()\n"
+            "print(sorted(m for m in sys.modules if m == 'raycaster.tools' or m.startswith('raycaster.tools.')))\n")
+    r = run_python(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
