@@ -31,7 +31,7 @@ def machine_lines() -> list[str]:
     except AttributeError:
         usable = os.cpu_count()
     load = " ".join(f"{x:.2f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "n/a"
-    libs = ["numpy", "scipy", "trimesh", "embreex", "numba", "llvmlite", "matplotlib", "open3d-cpu", "open3d",
+    libs = ["numpy", "trimesh", "embreex", "numba", "llvmlite", "matplotlib", "open3d-cpu", "open3d",
             "mitsuba"]
     vers = ", ".join(f"{d} {_version(d)}" for d in libs)
     return [
