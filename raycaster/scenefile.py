@@ -1,4 +1,4 @@
-"""Reading `.scn` scene files (../shared/SCN-FORMAT.md) and mesh files into a Scene.
+"""Reading `.scn` scene files (the format of docs/scene-format.md) and mesh files into a Scene.
 
 The reader tokenises the whole file (commands and numbers may span lines, ``#``
 comments out the rest of a line), builds every primitive in world coordinates and
@@ -345,7 +345,7 @@ class _Builder:
 
 
 def read_scn(path: str) -> Scene:
-    """Read a `.scn` file into a Scene (SCN-FORMAT.md)."""
+    """Read a `.scn` file into a Scene (docs/scene-format.md)."""
     b = _Builder(path)
     _Reader(b, path).run()
     scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,

@@ -4,7 +4,6 @@ CI counts of ``raycaster.tools.stability.accuracy`` (the full counts run in
 ``raycast bench --stability``)."""
 import numpy as np
 import pytest
-
 from conftest import COS426
 
 from raycaster.render import render

@@ -1,7 +1,6 @@
 """`raycast bench`: the quick run's sections, files and same-ray checks, and the
 helpers it measures with (against answers computed here)."""
 import csv
-import os
 
 import numpy as np
 import pytest

@@ -1,6 +1,5 @@
 import ast
 import math
-import os
 import subprocess
 import sys
 

@@ -7,10 +7,9 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import COS426
 from hypothesis import given, settings
 from hypothesis import strategies as hs
-
-from conftest import COS426
 
 from raycaster import shapes as S
 from raycaster.camera import Camera

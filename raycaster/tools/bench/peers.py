@@ -7,7 +7,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from raycaster.camera import Camera
-from raycaster.render import render
+from raycaster.render import View, render
 from raycaster.scene import Scene
 
 from ..table import Table
@@ -16,16 +16,30 @@ from .scenes import mesh_camera, progressive_module, tile_rays
 from .timing import ratio, rounds
 
 
+def raw_embreex(scene: Scene):
+    """embreex's own scene (robust mode, its BVH built) of the scene's meshes, in the
+    scene's centred float32 coordinates: the baseline the core is measured against,
+    made here so that it is embreex as a user calls it, whatever the core does."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    emb = rtcore_scene.EmbreeScene(robust=True)
+    for m in scene.meshes:
+        TriangleMesh(emb, np.ascontiguousarray(m.vertices, dtype=np.float32),
+                     np.ascontiguousarray(m.faces, dtype=np.int32))
+    emb.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))  # builds the BVH
+    return emb
+
+
 def _peer_rows(cfg: Config, scene: Scene, cam: Camera, W: int, H: int):
     """The contenders of section 4: name -> (callable, rays it traces, note)."""
-    emb = scene.embree
-    emb.commit()
+    emb = raw_embreex(scene)
     eye32, chunks = tile_rays(cam, scene.centre, W, H)
     one = ThreadPoolExecutor(1)
     two = ThreadPoolExecutor(2)
 
     def raw(d):
-        return emb.scene.run(np.broadcast_to(eye32, d.shape), d, output=1)
+        return emb.run(np.broadcast_to(eye32, d.shape), d, output=1)
 
     cont = {
         "raw embreex, 1 thread": lambda: list(one.map(raw, chunks)),
@@ -106,8 +120,10 @@ def stage_table(cfg: Config, scene: Scene, cam: Camera, W: int, H: int) -> Table
     """Where the time of the finished shaded image goes: each stage of the fused mesh
     pipeline (raycaster.fastpath) over the whole frame on one thread, in the bands
     that render() hands its threads; medians of ``cfg.repeats`` frames."""
-    from raycaster import fastpath  # the fused mesh path's own stages and bands
-    from raycaster.render import View
+    try:
+        from raycaster import fastpath  # the fused mesh path's own stages and bands
+    except ImportError as exc:
+        raise Skipped(f"no fused mesh path to time by stage ({exc})") from None
 
     fast = View(scene, cam, W, H)._fast
     if fast is None:
