@@ -160,7 +160,7 @@ class Mesh:
 
     bounded = True
 
-    def shifted(self, offset) -> "Mesh":
+    def shifted(self, offset) -> Mesh:
         m = Mesh.__new__(Mesh)
         m.__dict__.update(self.__dict__)
         m.vertices = self.vertices + np.asarray(offset, dtype=np.float64)
@@ -168,7 +168,7 @@ class Mesh:
         m._hi = self._hi + offset
         return m
 
-    def transformed(self, matrix: np.ndarray) -> "Mesh":
+    def transformed(self, matrix: np.ndarray) -> Mesh:
         """The mesh under a 4×4 affine transform (normals by the inverse transpose)."""
         M = np.asarray(matrix, dtype=np.float64)
         v = self.vertices @ M[:3, :3].T + M[:3, 3]
@@ -243,52 +243,59 @@ def _first_copies(corners: list, face_offset: np.ndarray, total: int) -> np.ndar
 class EmbreeMeshes:
     """All the meshes of a scene in one Embree scene (robust mode), built once.
 
-    Vertices must already be in the scene's centred coordinates.
+    Vertices must already be in the scene's centred coordinates. ``handle`` is the
+    Embree scene the kernels trace; ``face_offset[g]`` the global index of mesh g's
+    first face; ``first_copy`` (or None) maps each global face to its first copy in the
+    lowest mesh that has the same triangle; ``corner_normals`` (F, 9) and
+    ``face_normals`` (F, 3) float32 are indexed by global face.
     """
 
     def __init__(self, meshes: list[Mesh]):
-        from embreex import rtcore_scene
-        from embreex.mesh_construction import TriangleMesh
+        from . import embree
 
-        self.scene = rtcore_scene.EmbreeScene(robust=True)
+        self.scene = embree.Scene()
         offsets = [0]
         corners = []
         for m in meshes:
             v32 = np.ascontiguousarray(m.vertices, dtype=np.float32)
-            TriangleMesh(self.scene, v32, np.ascontiguousarray(m.faces, dtype=np.int32))
+            self.scene.add_triangles(v32, m.faces)
             offsets.append(offsets[-1] + m.triangle_count)
             corners.append(v32[m.faces].reshape(-1, 9) if _overlaps_another(m, meshes) else None)
         self.face_offset = np.asarray(offsets[:-1], dtype=np.int64)
-        self._first_copy = _first_copies(corners, self.face_offset, offsets[-1])
+        self.first_copy = _first_copies(corners, self.face_offset, offsets[-1])
         self.corner_normals = np.concatenate([m.corner_normals for m in meshes])
         self.face_normals = np.concatenate([m.face_normals for m in meshes]).astype(np.float32)
         self._lock = threading.Lock()
         self._committed = False
 
+    @property
+    def handle(self) -> int:
+        """The Embree scene's address (committed first)."""
+        self.commit()
+        return self.scene.handle
+
     def commit(self) -> None:
-        """Build the BVH now (Embree builds it on the first run()): once, under a lock,
-        so two threads never race to build it. Idempotent."""
+        """Build the BVH now: once, under a lock, so two threads never race to build
+        it. Idempotent."""
         if not self._committed:
             with self._lock:
                 if not self._committed:
-                    self.scene.run(np.zeros((2, 3), np.float32), np.ones((2, 3), np.float32))
+                    self.scene.commit()
                     self._committed = True
 
     def intersect(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray | None = None) -> dict:
-        """Nearest hit: dict with tfar, primID, geomID, u, v (Embree's outputs)."""
+        """Nearest hit: dict with tfar, primID, geomID, u, v (Embree's outputs; primID and
+        geomID −1 at a miss), in packets of 16 as the mesh kernels trace primary rays."""
+        from .kernels import rays
+
         self.commit()
-        n = len(d32)
-        if o32.ndim == 1 or o32.shape[0] == 1:
-            o32 = np.broadcast_to(o32.reshape(3), (n, 3))
-        if tfar is None:
-            tfar = np.full(n, 1e37, np.float32)
-        res = self.scene.run(o32, d32, dists=tfar, output=1)
-        if self._first_copy is not None:
+        res = rays.intersect(self.scene, o32, d32, np.float32(1e37) if tfar is None else tfar)
+        if self.first_copy is not None:
             # Embree returns any of several meshes hit at exactly the same t; where
-            # they share the triangle hit, the lowest mesh id wins (SCN-FORMAT.md).
+            # they share the triangle hit, the lowest mesh id wins (the scene format).
             hit = np.nonzero(res["primID"] >= 0)[0]
             g = self.face_offset[res["geomID"][hit]] + res["primID"][hit]
-            first = self._first_copy[g]
+            first = self.first_copy[g]
             moved = first != g
             if moved.any():
                 rows, first = hit[moved], first[moved]
@@ -299,12 +306,7 @@ class EmbreeMeshes:
 
     def occluded(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray) -> np.ndarray:
         """True where something lies on the ray before ``tfar``."""
+        from .kernels import rays
+
         self.commit()
-        n = len(d32)
-        if n == 0:
-            return np.zeros(0, bool)
-        if o32.ndim == 1 or o32.shape[0] == 1:
-            o32 = np.broadcast_to(o32.reshape(3), (n, 3))
-        ids = self.scene.run(o32, d32, dists=np.ascontiguousarray(tfar, np.float32),
-                             query="OCCLUDED")
-        return ids >= 0
+        return rays.occluded(self.scene, o32, d32, tfar)

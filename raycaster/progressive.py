@@ -21,7 +21,7 @@ threads (one per core) and writes every finished task into one numpy framebuffer
   does not touch (with a two-pixel margin) is filled with the miss values without a
   ray. An unbounded shape (a plane) makes every tile non-empty.
 * **Order and size of work.** Each pass cuts the image into tiles of 4,096 to
-  6,144 rays (notes/performance.md: smaller tasks do not scale on two threads; larger
+  6,144 rays (measured: smaller tasks do not scale on two threads; larger
   ones make a restart wait longer for the work in flight), handed out nearest the
   image centre first. Passes follow one another: a pass
   starts when the last task of the previous one is written.
@@ -368,7 +368,7 @@ class ProgressiveRenderer:
             for th in self._threads:
                 th.join()
 
-    def __enter__(self) -> "ProgressiveRenderer":
+    def __enter__(self) -> ProgressiveRenderer:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -426,7 +426,7 @@ class ProgressiveRenderer:
         todo = g.empty & ~buf.miss if buf.miss_rgb == tuple(miss) else g.empty
         for ty in np.flatnonzero(todo.any(axis=1)):
             runs = np.diff(np.r_[0, todo[ty].astype(np.int8), 0])
-            for a, b in zip(np.flatnonzero(runs == 1), np.flatnonzero(runs == -1)):
+            for a, b in zip(np.flatnonzero(runs == 1), np.flatnonzero(runs == -1), strict=True):
                 rows = slice(ty * TILE, min((ty + 1) * TILE, H))
                 cols = slice(a * TILE, min(b * TILE, W))
                 g.rgb[rows, cols] = miss
@@ -620,7 +620,8 @@ class ProgressiveRenderer:
         ry0 = np.minimum.reduceat(iy, starts)
         rx1 = np.maximum.reduceat(ix, starts)
         ry1 = np.maximum.reduceat(iy, starts)
-        rects = [(int(a), int(b), int(c - a + 1), int(d - b + 1)) for a, b, c, d in zip(rx0, ry0, rx1, ry1)]
+        rects = [(int(a), int(b), int(c - a + 1), int(d - b + 1))
+                 for a, b, c, d in zip(rx0, ry0, rx1, ry1, strict=True)]
         with self._lock:
             if not self._current(g):
                 return False

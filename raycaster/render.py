@@ -6,6 +6,11 @@ the options but not on the pixels (the eye in centred coordinates, each shape's
 screen-space rectangle, the lights resolved for this camera); ``View.trace`` does one
 batch of samples. The progressive renderer uses the same ``View.trace``, so its
 finished image is the one-shot image bit for bit.
+
+A scene of meshes only is traced by one compiled kernel per tile
+(``raycaster.kernels.mesh``: rays, Embree in packets, surface, every mode and light,
+shadow rays); a scene with analytic shapes by the numpy path below, whose meshes go
+through Embree in the same packets.
 """
 from __future__ import annotations
 
@@ -16,12 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
-from .scene import Scene
-from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
 from .accel import PRIMARY_MIN_SHAPES, SPARSE_PIXELS
 from .accel import check_kind as check_accel
 from .accel import resolve_kind as resolve_accel
+from .camera import Camera
+from .samples import Samples
+from .scene import Scene
+from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
 from .shapes import dot
 
 #: tiles of the one-shot render: >= 64×64 so that two threads scale (performance notes)
@@ -40,19 +46,6 @@ def pool() -> ThreadPoolExecutor:
     if _POOL is None:
         _POOL = ThreadPoolExecutor(max_workers=worker_count(), thread_name_prefix="raycast")
     return _POOL
-
-
-@dataclass
-class Samples:
-    """The traced values of N samples: t, ids, normals (viewer-facing, float32, 0 at a
-    miss), ``value`` the mode's float colour before clamping (float32; None in depth and
-    ids modes) and ``rgb`` uint8 (None in depth mode: it needs the whole image)."""
-
-    t: np.ndarray
-    ids: np.ndarray
-    normals: np.ndarray
-    value: np.ndarray | None
-    rgb: np.ndarray | None
 
 
 class View:
@@ -91,7 +84,7 @@ class View:
         self.rects = self._shape_rects()
         self.lights = self._resolve_lights()
         self.background_rgb = to_u8(srgb_encode(scene.background) if mode == "shaded" else scene.background)
-        self._fast = _fast_view(self)
+        self._fast = _mesh_view(self)
 
     # ------------------------------------------------------------- set-up
     def _shape_rects(self) -> np.ndarray:
@@ -138,13 +131,13 @@ class View:
     def _resolve_lights(self):
         out = []
         centre = self.scene.centre
-        for l in self.scene.lights:
-            ldir = self.camera.towards if l.follows_camera else l.direction
-            pos = None if l.position is None else l.position - centre
-            kind = "point" if l.kind == "area" else l.kind
-            cos_cut = math.cos(min(l.cutoff, math.pi)) if kind == "spot" else -1.0
-            out.append((kind, l.color, pos, ldir, l.attenuation, cos_cut, l.dropoff,
-                        l.casts_shadows and not l.follows_camera))
+        for light in self.scene.lights:
+            ldir = self.camera.towards if light.follows_camera else light.direction
+            pos = None if light.position is None else light.position - centre
+            kind = "point" if light.kind == "area" else light.kind
+            cos_cut = math.cos(min(light.cutoff, math.pi)) if kind == "spot" else -1.0
+            out.append((kind, light.color, pos, ldir, light.attenuation, cos_cut, light.dropoff,
+                        light.casts_shadows and not light.follows_camera))
         return out
 
     # ------------------------------------------------------------- tracing
@@ -236,13 +229,14 @@ class View:
         return np.zeros(3, np.uint8) if self.mode == "depth" else self.background_rgb
 
 
-def _fast_view(view: View):
-    """The fused kernels of raycaster.fastpath for a scene of meshes only, else None."""
+def _mesh_view(view: View):
+    """The compiled tile kernel's view (raycaster.kernels.mesh) for a scene of meshes
+    only, else None (the numpy path)."""
     if view.scene.shapes or not view.scene.meshes:
         return None
-    from . import fastpath
+    from .kernels.mesh import MeshView
 
-    return fastpath.FastView(view) if fastpath.applies(view) else None
+    return MeshView(view)
 
 
 def _subset(h, rows):
@@ -268,7 +262,7 @@ class RenderResult:
     value: np.ndarray | None = None
 
     def array(self) -> np.ndarray:
-        """The mode's ``.npy`` array (SCN-FORMAT.md, display modes)."""
+        """The mode's ``.npy`` array (the scene format, display modes)."""
         if self.mode == "depth":
             return self.t
         if self.mode == "ids":
@@ -293,7 +287,7 @@ def depth_range(t: np.ndarray) -> tuple[float, float]:
 
 def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
            shadows: bool = True, smooth: bool = True, accel: str = "auto") -> RenderResult:
-    """Ray-cast a whole image (SCN-FORMAT.md conventions), tiles on a thread pool.
+    """Ray-cast a whole image (the scene format's conventions), tiles on a thread pool.
     ``accel`` picks the structure for shadow rays (raycaster.accel.CHOICES)."""
     view = View(scene, camera, width, height, mode, shadows=shadows, smooth=smooth, accel=accel)
     W, H = view.width, view.height
@@ -318,7 +312,7 @@ def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "s
             value[y0:y0 + h, x0:x0 + w] = s.value.reshape(h, w, 3)
 
     work = tiles(W, H)
-    if view._fast is not None:  # meshes only: bands of rows written in place
+    if view._fast is not None:  # meshes only: the kernel writes the framebuffers in place
         view._fast.render_into(pool(), t, ids, normals, value, None if mode == "depth" else rgb)
     elif len(work) == 1:
         run(work[0])

@@ -1,7 +1,7 @@
 """Scene: primitives (analytic shapes and meshes), materials, lights, background; the
 nearest hit over all of them and the any-hit test for shadow rays.
 
-Primitives keep their ids in file order (SCN-FORMAT.md, Ids). Internally every
+Primitives keep their ids in file order (the scene format, Ids). Internally every
 primitive is stored in the scene's centred coordinates (world minus ``centre``,
 computed in float64): rays are made relative to the same centre.
 """
@@ -208,7 +208,7 @@ class Scene:
     # ---------------------------------------------------------------- queries
     @property
     def has_headlight(self) -> bool:
-        return any(l.follows_camera for l in self.lights)
+        return any(light.follows_camera for light in self.lights)
 
     @property
     def embree(self) -> EmbreeMeshes | None:
@@ -382,7 +382,7 @@ class Scene:
             ends = np.append(starts[1:], len(order))
             # shape index from primitive id
             kidx = np.searchsorted(self.shape_ids, uniq)
-            for k, a, b in zip(kidx, starts, ends):
+            for k, a, b in zip(kidx, starts, ends, strict=True):
                 rows = sorted_rows[a:b]
                 oo = o[rows] if o.ndim == 2 else o
                 p = oo + hits.t[rows, None] * d[rows]

@@ -1,4 +1,4 @@
-"""GetColor: the display modes and the COS 426 Phong illumination (SCN-FORMAT.md).
+"""GetColor: the display modes and the COS 426 Phong illumination (the scene format).
 
 All colour maths is float64 on the hit pixels only; 8-bit values are
 ``rint(255·clamp(c, 0, 1))`` (round half to even).
@@ -71,8 +71,11 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str =
     position or None, unit direction of travel or None, attenuation, cos cutoff,
     dropoff, casts shadows). ``n`` is the viewer-facing shading normal, ``ng`` the
     geometric normal, ``p`` the hit points, all for ``rows``. Shadow rays go through the
-    acceleration structure ``accel`` (raycaster.accel.CHOICES).
+    acceleration structure ``accel`` (raycaster.accel.CHOICES). Powers go through
+    ``kernels.maths.power`` (the C library's ``pow``), as the compiled kernels take them.
     """
+    from .kernels.maths import power
+
     prim = hits.prim[rows]
     mat = scene.prim_material[prim]
     dd = d[rows]
@@ -106,7 +109,7 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str =
             if kind == "spot":
                 cosa = -dot(L, ldir)
                 inside = cosa >= cos_cut
-                spot = np.where(inside, np.power(np.clip(cosa, 0.0, 1.0), dropoff), 0.0)
+                spot = np.where(inside, power(np.clip(cosa, 0.0, 1.0), dropoff), 0.0)
                 scale = scale * spot
         nl = dot(n, L)
         active = nl > 0
@@ -139,7 +142,7 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str =
                 nls = nl[sp]
                 R = 2.0 * nls[:, None] * n[sp] - L[sp]
                 vr = np.maximum(dot(view[sp], R), 0.0)
-                spec = ks[sp] * np.power(vr, shiny[sp])[:, None]
+                spec = ks[sp] * power(vr, shiny[sp])[:, None]
                 contrib[np.searchsorted(idx, sp)] += spec
         w = lcol if scale is None else lcol * scale[idx, None]
         color[idx] += w * contrib

@@ -1,4 +1,4 @@
-"""Illumination against the SCN-FORMAT.md Phong formula evaluated here, each kind of
+"""Illumination against the scene format's Phong formula evaluated here, each kind of
 light, shadows of known occluders, no shadow acne far from the origin, and the
 switches that turn shadows off."""
 import math
@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 import trimesh
+from geometry import ray_grid, sphere_t, unit
 
 from raycaster import Camera, Light, Material, Mesh, Scene, render
 from raycaster.cli import main as cli_main
 from raycaster.scene import Scene as SceneClass
 from raycaster.shapes import Box, Plane, Sphere
-from geometry import ray_grid, sphere_t, unit
 
 W, H = 64, 48
 
@@ -23,17 +23,17 @@ def plane_t(o, d, p0, n):
 
 
 def phong(mat: Material, ambient, p, N, V, lights):
-    """SCN-FORMAT.md: I = e + ka·ambient + Σ I_L (kd (N·L) + ks max(V·R, 0)^n) over N·L > 0.
+    """The scene format: I = e + ka·ambient + Σ I_L (kd (N·L) + ks max(V·R, 0)^n) over N·L > 0.
 
     ``lights`` are (I_L (..., 3) per point, L (..., 3) unit towards the light)."""
-    I = mat.e + mat.ka * ambient + np.zeros(p.shape)
+    intensity = mat.e + mat.ka * ambient + np.zeros(p.shape)
     for IL, L in lights:
         nl = (N * L).sum(-1)
         R = 2 * nl[..., None] * N - L
         vr = np.maximum((V * R).sum(-1), 0.0)
         term = mat.kd * nl[..., None] + mat.ks * (vr ** mat.n)[..., None]
-        I += np.where((nl > 0)[..., None], IL * term, 0.0)
-    return I
+        intensity += np.where((nl > 0)[..., None], IL * term, 0.0)
+    return intensity
 
 
 def point_light(colour, pos, atten, p):
@@ -311,8 +311,8 @@ def test_shadows_do_not_leak_far_from_the_origin(far):
         g = res.ids == 0
         for dark in (under_ball, under_cube):
             assert (g & dark).sum() > 5
-            np.testing.assert_allclose(res.value[g & dark], np.broadcast_to(MAT.ka * AMB + MAT.e, ((g & dark).sum(), 3)),
-                                       rtol=1e-6)
+            base = np.broadcast_to(MAT.ka * AMB + MAT.e, ((g & dark).sum(), 3))
+            np.testing.assert_allclose(res.value[g & dark], base, rtol=1e-6)
         assert np.all(res.value[g & clear][:, 0] > (MAT.ka * AMB + MAT.e)[0] + 0.3)
 
 

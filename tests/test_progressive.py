@@ -9,15 +9,14 @@ import time
 
 import numpy as np
 import pytest
+from conftest import ASSETS
 
 import raycaster
-from raycaster import Camera, Material, Mesh, ProgressiveRenderer, Scene, render
+from raycaster import Camera, Light, Material, Mesh, ProgressiveRenderer, Scene, render
 from raycaster.progressive import MARGIN, TILE
 from raycaster.render import View, worker_count
 from raycaster.shading import srgb_encode, to_u8
 from raycaster.shapes import Plane, Sphere
-
-from conftest import ASSETS
 
 SHOWCASE = os.path.join(ASSETS, "showcase.scn")
 
@@ -38,7 +37,7 @@ def showcase():
 
 @pytest.fixture(scope="module")
 def knot():
-    """A bare mesh (headlight): View.trace takes the fused mesh path here."""
+    """A bare mesh (headlight): View.trace takes the compiled mesh kernel here."""
     return raycaster.load_scene(os.path.join(ASSETS, "torusknot.ply"))
 
 
@@ -104,6 +103,37 @@ def test_finished_image_is_the_one_shot_render(showcase, island, knot, mode, siz
                     pr.restart(camera=c)
                 assert pr.wait(60)
                 assert_same(pr, refs[k])
+
+
+SHADOWING = {
+    "point": Light("point", (0.9, 0.8, 0.7), position=(0.8, 2.5, 1.5), attenuation=(1.0, 0.1, 0.02)),
+    "spot": Light("spot", (1.0, 1.0, 0.9), position=(-0.5, 3.0, 1.0), direction=(0.2, -1.0, -0.3),
+                  cutoff=0.6, dropoff=4.0),
+    "area": Light("area", (0.8, 0.8, 0.8), position=(1.5, 2.0, -1.0), direction=(-1, -1, 0.5), radius=0.4),
+}
+
+
+@pytest.mark.parametrize("light", sorted(SHADOWING))
+def test_finished_image_with_shadow_casting_lights_is_the_one_shot_render(knot, light):
+    """Meshes only, lit by a light that casts shadow rays: the progressive passes and
+    render() trace the same kernel (shadow packets included) to the same pixels."""
+    ground = Mesh([[-4, -1.2, -4], [4, -1.2, -4], [4, -1.2, 4], [-4, -1.2, 4]], [[0, 2, 1], [0, 3, 2]], material=0)
+    m = knot.meshes[0]
+    shape = Mesh(m.vertices / np.abs(m.vertices).max(), m.faces, material=1)
+    mats = [Material(kd=(0.7, 0.7, 0.6), ks=(0, 0, 0)), Material(kd=(0.2, 0.4, 0.8), ks=(0.6, 0.6, 0.6), n=25)]
+    scene = Scene([ground, shape], mats, [SHADOWING[light]], None, (0.05, 0.05, 0.1), (0.1, 0.1, 0.1))
+    cam = Camera((0.5, 2.0, 4.0), (-0.1, -0.45, -1.0), (0, 1, 0), 0.55)
+    W, H = 130, 67
+    ref = render(scene, cam, W, H)
+    free = render(scene, cam, W, H, shadows=False)
+    floor = ref.ids == 0
+    assert np.any(np.any(ref.rgb[floor] != free.rgb[floor], axis=-1))  # a shadow on the ground
+    with ProgressiveRenderer(scene, cam, W, H) as pr:
+        assert pr.wait(60)
+        assert_same(pr, ref)
+        pr.restart(camera=cam.replace(half_angle=0.4), shadows=False)
+        assert pr.wait(60)
+        assert_same(pr, render(scene, cam.replace(half_angle=0.4), W, H, shadows=False))
 
 
 def test_restart_changes_size_mode_and_options(showcase):
@@ -224,13 +254,13 @@ def test_empty_tiles_cast_no_ray(island, monkeypatch):
              if tx * TILE <= x1 and (tx + 1) * TILE >= x0 and ty * TILE <= y1 and (ty + 1) * TILE >= y0}
     all_tiles = math.ceil(H / TILE) * math.ceil(W / TILE)
     assert 0 < len(tiles) <= all_tiles // 2  # the test means something
-    touched = set(zip((x // TILE).astype(int).tolist(), (y // TILE).astype(int).tolist()))
+    touched = set(zip((x // TILE).astype(int).tolist(), (y // TILE).astype(int).tolist(), strict=True))
     assert touched == tiles
     expected = sum(min(TILE, W - tx * TILE) * min(TILE, H - ty * TILE) for tx, ty in tiles)
     assert len(x) == expected
     # and every hit pixel lies in a traced tile
     hy, hx = np.nonzero(ref.ids >= 0)
-    assert set(zip((hx // TILE).tolist(), (hy // TILE).tolist())) <= touched
+    assert set(zip((hx // TILE).tolist(), (hy // TILE).tolist(), strict=True)) <= touched
 
 
 def test_restarts_that_move_the_empty_tiles_stay_exact(island):

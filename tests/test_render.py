@@ -1,16 +1,15 @@
 """The core: nearest hits, display modes and their pixel values, checked against
-answers computed independently in the tests (closed forms, the SCN-FORMAT.md formulas)."""
+answers computed independently in the tests (closed forms, the scene format's formulas)."""
 import math
 
 import numpy as np
 import pytest
 import trimesh
+from geometry import ray_grid, sphere_t
 
 from raycaster import Camera, Light, Material, Mesh, Scene, render
 from raycaster.scene import headlight
 from raycaster.shapes import Plane, Sphere, Triangle
-from geometry import ray_grid, sphere_t
-
 
 CAM = Camera((0.3, 0.2, 6.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0), 0.45)
 W, H = 96, 72
@@ -239,11 +238,11 @@ def test_shaded_mesh_with_headlight_matches_the_phong_formula():
     nl = (N * L).sum(-1)
     R = 2 * nl[..., None] * N - L
     vr = np.maximum((-d * R).sum(-1), 0)
-    I = 0.2 * 0.3 + np.where(nl > 0, 0.5 * nl + 0.5 * vr ** 10, 0.0)
-    expect = np.rint(255 * srgb(I))
+    intensity = 0.2 * 0.3 + np.where(nl > 0, 0.5 * nl + 0.5 * vr ** 10, 0.0)
+    expect = np.rint(255 * srgb(intensity))
     diff = np.abs(res.rgb[..., 0].astype(int) - expect)
     assert diff[hit].max() <= 1  # N is float32 in the result
-    np.testing.assert_allclose(res.value[hit][:, 0], I[hit], atol=1e-5)
+    np.testing.assert_allclose(res.value[hit][:, 0], intensity[hit], atol=1e-5)
     assert np.all(res.rgb[~hit] == 0)
 
 
@@ -268,9 +267,9 @@ def test_shaded_point_light_and_shadow_of_a_known_occluder():
     assert np.all(sh.value[shadowed] == 0)
     # unshadowed plane pixels: I = kd·(N·L), N = +y
     free = plane & ~shadowed & (np.abs(ts - dist) > 1e-3)
-    I = Ld[..., 1]
-    np.testing.assert_allclose(sh.value[free][:, 0], I[free], atol=1e-6)
-    np.testing.assert_allclose(lit.value[plane][:, 0], I[plane], atol=1e-6)
+    intensity = Ld[..., 1]
+    np.testing.assert_allclose(sh.value[free][:, 0], intensity[free], atol=1e-6)
+    np.testing.assert_allclose(lit.value[plane][:, 0], intensity[plane], atol=1e-6)
 
 
 @pytest.mark.parametrize("mode", ["shaded", "flat", "normals", "depth", "ids"])

@@ -1,0 +1,460 @@
+"""One kernel call per tile for a scene of meshes only: ray generation, the nearest hit
+through Embree in packets of 16 (``rtcIntersect16``), the hit surface, every display
+mode, and in shaded mode the scene format's Phong over every kind of light with shadow
+rays in packets of 16 (``rtcOccluded16``), the clamp, sRGB and 8 bits. The GIL is
+released for the whole call; Python only allocates the framebuffers and hands out
+tiles.
+
+Every operation is the numpy path's (``View.trace`` with ``Scene.intersect``,
+``Scene.normals`` and ``shading.phong``), in its order and precision, so the samples are
+that path's bit for bit (tests/test_kernels.py): rays as ``Camera.directions`` makes
+them, relative to the scene centre, float32 to Embree; t the float64 of Embree's
+float32 distance; the shading normal interpolated in float32 and normalised in
+float64, turned to face the viewer; shadow rays from the hit point offset along the
+geometric normal by ``MESH_OFFSET`` times the magnitudes involved; powers by the C
+library's ``pow`` (``colour.power``, which the numpy path uses too).
+
+Where meshes share a triangle (the same float32 vertices), the face hit is replaced by
+its first copy, so the lowest mesh id wins as the scene format says for equal t (the
+``first_copy`` table of ``EmbreeMeshes``).
+
+Every primary ray goes through the same query width, 16: ``render`` hands the kernel
+rectangles, which it traces in 4×4-pixel packets; ``View.trace`` (the progressive
+passes, anti-aliasing samples, picks) gives image positions, traced 16 consecutive
+samples to a packet. Embree's answer for a ray does not depend on the other rays of
+its packet (tests/test_embree.py), so both give the same pixels.
+
+Compiled lazily, in variants by what a view needs: a mode without lighting passes no
+lights, and a view whose lights cast no shadow ray passes no occluded function, so
+numba drops that code (a headlight scene never compiles the shadow rays).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import embree as E
+from ..samples import Samples
+from ..shading import MESH_OFFSET, srgb_encode, to_u8
+from . import colour
+from .camera import EYE, TX, camera_constants, column_coordinate, column_table, direction, row_coordinate
+from .jit import jit
+from .rays import WIDTH, aligned_words, set_ray
+
+MODE_CODES = {"shaded": 0, "flat": 1, "normals": 2, "ids": 3, "depth": 4}
+LIGHT_CODES = {"directional": 0, "point": 1, "spot": 2}  # an area light is a point light
+
+#: the far bound of a primary ray: nextafter(3e38) in float32, as ``Scene.intersect``
+#: gives Embree where no analytic shape was hit
+TFAR = np.nextafter(np.float32(3.0e38), np.float32(np.inf))
+#: the far bound of a shadow ray, as ``Scene.occluded`` clamps it (float32 3e38 in float64)
+SHADOW_TFAR_MAX = float(np.float32(3.0e38))
+#: pixels per side of a packet of primary rays in a rectangle
+BLOCK = 4
+_INVALID = E.INVALID_GEOMETRY_ID
+_PW = WIDTH
+
+
+# ------------------------------------------------------------------ the kernel
+@jit
+def _workspace():  # pragma: no cover - compiled
+    """The buffers one kernel call reuses for every packet."""
+    ray = aligned_words(21 * _PW)                 # RTCRayHit16
+    valid = aligned_words(_PW).view(np.int32)
+    shadow = aligned_words(12 * _PW)              # RTCRay16
+    svalid = aligned_words(_PW).view(np.int32)
+    lanes = np.empty((_ROWS, _PW))                # per-lane float64 values (the rows below)
+    mats = np.empty(_PW, np.int64)
+    hit = np.zeros(_PW, np.bool_)                 # shaded mode: the lane hit a mesh
+    live = np.zeros(_PW, np.bool_)                # this light reaches the lane
+    return ray, valid, shadow, svalid, lanes, mats, hit, live
+
+
+# rows of ``lanes``: direction, shading normal, geometric normal, hit point, colour,
+# shadow-ray offset, and for the light at hand L, N·L and its scale
+_D, _N, _G, _P, _C, _OFF, _L, _NL, _SC = 0, 3, 6, 9, 12, 15, 16, 19, 20
+_ROWS = 21
+
+
+@jit
+def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - compiled
+    """(global face, geometry) of a hit: its first copy where meshes share the triangle."""
+    f = face_offset[geom] + prim
+    if first_copy.shape[0]:
+        first = first_copy[f]
+        if first != f:
+            f = first
+            geom = np.searchsorted(face_offset, f, side="right") - 1
+    return f, geom
+
+
+@jit
+def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - compiled
+    """Scene.normals at lane k: the corner normals interpolated in float32, normalised
+    in float64 (the face normal where that is 0), then turned to face the viewer
+    (N·V <= 0, V the ray); the geometric normal as it is."""
+    one = np.float32(1.0)
+    ln = s0 = s1 = s2 = 0.0
+    if smooth:
+        w = one - bu - bv
+        s0 = np.float64(corner[f, 0] * w + corner[f, 3] * bu + corner[f, 6] * bv)
+        s1 = np.float64(corner[f, 1] * w + corner[f, 4] * bu + corner[f, 7] * bv)
+        s2 = np.float64(corner[f, 2] * w + corner[f, 5] * bu + corner[f, 8] * bv)
+        ln = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    g0 = np.float64(face[f, 0])
+    g1 = np.float64(face[f, 1])
+    g2 = np.float64(face[f, 2])
+    if ln > 0:
+        n0 = s0 / ln
+        n1 = s1 / ln
+        n2 = s2 / ln
+    else:
+        n0, n1, n2 = g0, g1, g2
+    if n0 * lanes[_D, k] + n1 * lanes[_D + 1, k] + n2 * lanes[_D + 2, k] > 0:
+        n0 = n0 * -1.0
+        n1 = n1 * -1.0
+        n2 = n2 * -1.0
+    lanes[_N, k] = n0
+    lanes[_N + 1, k] = n1
+    lanes[_N + 2, k] = n2
+    lanes[_G, k] = g0
+    lanes[_G + 1, k] = g1
+    lanes[_G + 2, k] = g2
+
+
+@jit
+def _light_lanes(j, lights, ws, occl):  # pragma: no cover - compiled
+    """Light j at every live lane: L, N·L and the scale in ``lanes``; ``live`` stays set
+    where it contributes (shading.phong: N·L > 0, and for a point or spot light a
+    positive scale and distance); where it casts shadows (and ``occl`` is not None),
+    its shadow rays filled in the shadow packet. Returns the number of shadow rays."""
+    kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
+    ray, valid, shadow, svalid, lanes, mats, hit, live = ws
+    su = shadow
+    sf = shadow.view(np.float32)
+    count = 0
+    lk = kind[j]
+    for k in range(_PW):
+        svalid[k] = 0
+        if not live[k]:
+            continue
+        if lk == 0:
+            L0 = -ldir[j, 0]
+            L1 = -ldir[j, 1]
+            L2 = -ldir[j, 2]
+            dist = np.inf
+            scale = 1.0
+        else:
+            v0 = pos[j, 0] - lanes[_P, k]
+            v1 = pos[j, 1] - lanes[_P + 1, k]
+            v2 = pos[j, 2] - lanes[_P + 2, k]
+            dist = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            L0 = v0 / dist
+            L1 = v1 / dist
+            L2 = v2 / dist
+            att = atten[j, 0] + atten[j, 1] * dist + atten[j, 2] * dist * dist
+            scale = 1.0 / att if att != 0 else 1.0
+            if lk == 2:
+                cosa = -(L0 * ldir[j, 0] + L1 * ldir[j, 1] + L2 * ldir[j, 2])
+                spot = 0.0
+                if cosa >= cos_cut[j]:
+                    spot = math.pow(min(max(cosa, 0.0), 1.0), dropoff[j])
+                scale = scale * spot
+        nl = lanes[_N, k] * L0 + lanes[_N + 1, k] * L1 + lanes[_N + 2, k] * L2
+        if not nl > 0:
+            live[k] = False
+            continue
+        if lk != 0 and not (scale > 0 and dist > 0):
+            live[k] = False
+            continue
+        lanes[_L, k] = L0
+        lanes[_L + 1, k] = L1
+        lanes[_L + 2, k] = L2
+        lanes[_NL, k] = nl
+        lanes[_SC, k] = scale
+        if occl is not None:
+            if casts[j]:
+                g0 = lanes[_G, k]
+                g1 = lanes[_G + 1, k]
+                g2 = lanes[_G + 2, k]
+                s = g0 * L0 + g1 * L1 + g2 * L2
+                side = -1.0 if s < 0 else (1.0 if s >= 0 else np.nan)  # np.sign, with 0 -> 1
+                so = lanes[_OFF, k] * side
+                set_ray(su, sf, _PW, k,
+                        np.float32(lanes[_P, k] + so * g0), np.float32(lanes[_P + 1, k] + so * g1),
+                        np.float32(lanes[_P + 2, k] + so * g2),
+                        np.float32(L0), np.float32(L1), np.float32(L2),
+                        np.float32(min(dist, SHADOW_TFAR_MAX)))
+                svalid[k] = -1
+                count += 1
+    return count
+
+
+@jit
+def _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+    # pragma: no cover - compiled
+    """Trace and colour the n (<= 16) samples at image positions px, py; write them at
+    rows dst of the outputs."""
+    mesh_ids, face_offset, first_copy, corner, face, prim_material = mesh
+    mode, smooth, off_min, eye_max, bg, miss_rgb, thresholds, guess = opts
+    t_out, ids_out, n_out, value_out, rgb_out = out
+    ray, valid, shadow, svalid, lanes, mats, hit, live = ws
+    ru = ray
+    rf = ray.view(np.float32)
+    for k in range(_PW):
+        hit[k] = False
+        if k < n:
+            d0, d1, d2 = direction(column_coordinate(px[k], cam, a_tab), row_coordinate(py[k], cam), cam)
+            lanes[_D, k] = d0
+            lanes[_D + 1, k] = d1
+            lanes[_D + 2, k] = d2
+            set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2],
+                    np.float32(d0), np.float32(d1), np.float32(d2), TFAR)
+            ru[E.HIT_GEOM_ID * _PW + k] = _INVALID
+            valid[k] = -1
+        else:
+            valid[k] = 0
+    isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
+
+    for k in range(n):
+        i = dst[k]
+        g = ru[E.HIT_GEOM_ID * _PW + k]
+        if g == _INVALID:
+            t_out[i] = np.inf
+            ids_out[i] = -1
+            for c in range(3):
+                n_out[i, c] = 0.0
+                if mode <= 2:
+                    value_out[i, c] = bg[c]
+                if mode <= 3:
+                    rgb_out[i, c] = miss_rgb[c]
+            continue
+        f, geom = _face_of_hit(np.int64(g), np.int64(ru[E.HIT_PRIM_ID * _PW + k]), face_offset, first_copy)
+        pid = mesh_ids[geom]
+        t = np.float64(rf[E.RAY_TFAR * _PW + k])
+        t_out[i] = t
+        ids_out[i] = pid
+        _surface(k, f, rf[E.HIT_U * _PW + k], rf[E.HIT_V * _PW + k], smooth, corner, face, lanes)
+        n0 = lanes[_N, k]
+        n1 = lanes[_N + 1, k]
+        n2 = lanes[_N + 2, k]
+        n_out[i, 0] = np.float32(n0)
+        n_out[i, 1] = np.float32(n1)
+        n_out[i, 2] = np.float32(n2)
+        if mode == 3:
+            h = ((np.int64(pid) + 1) * 0x9E3779B1) & 0xFFFFFF
+            rgb_out[i, 0] = np.uint8((h >> 16) & 0xFF)
+            rgb_out[i, 1] = np.uint8((h >> 8) & 0xFF)
+            rgb_out[i, 2] = np.uint8(h & 0xFF)
+        elif mode == 2:
+            for c in range(3):
+                v = 0.5 * (lanes[_N + c, k] + 1.0)
+                value_out[i, c] = np.float32(v)
+                rgb_out[i, c] = colour.u8(v)
+        elif mode == 1:
+            m = prim_material[pid]
+            for c in range(3):
+                value_out[i, c] = np.float32(mat[1][m, c])
+                rgb_out[i, c] = colour.u8(mat[1][m, c])
+        elif mode == 0:
+            m = prim_material[pid]
+            mats[k] = m
+            hit[k] = True
+            po = 0.0
+            for c in range(3):
+                p = cam[EYE + c] + t * lanes[_D + c, k]
+                lanes[_P + c, k] = p
+                po = max(po, abs(p))
+                lanes[_C + c, k] = mat[0][m, c]
+            off = MESH_OFFSET * (po + eye_max + t)
+            lanes[_OFF, k] = max(off, off_min)
+    if mode == 0:
+        if lights is not None:
+            _shade(occl, scene, mat, lights, ws)
+        for k in range(n):
+            if hit[k]:
+                i = dst[k]
+                for c in range(3):
+                    v = lanes[_C + c, k]
+                    value_out[i, c] = np.float32(v)
+                    rgb_out[i, c] = colour.srgb_u8(v, thresholds, guess)
+
+
+@jit
+def _shade(occl, scene, mat, lights, ws):  # pragma: no cover - compiled
+    """shading.phong at the lanes that hit, light by light in its order, into the
+    colour rows of ``lanes`` (which start at e + ka·ambient)."""
+    base, kd, ks, shiny, spec = mat
+    kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
+    ray, valid, shadow, svalid, lanes, mats, hit, live = ws
+    sf = shadow.view(np.float32)
+    for j in range(kind.shape[0]):
+        for k in range(_PW):
+            live[k] = hit[k]
+        count = _light_lanes(j, lights, ws, occl)
+        if occl is not None:
+            if count:
+                occl(svalid.ctypes.data, scene, shadow.ctypes.data, 0)
+                for k in range(_PW):
+                    if svalid[k] and not sf[E.RAY_TFAR * _PW + k] >= 0.0:  # −inf: occluded
+                        live[k] = False
+        for k in range(_PW):
+            if not live[k]:
+                continue
+            m = mats[k]
+            nl = lanes[_NL, k]
+            e0 = kd[m, 0] * nl
+            e1 = kd[m, 1] * nl
+            e2 = kd[m, 2] * nl
+            if spec[m]:
+                # R = 2(N·L)N − L, V = −d
+                q0 = 2.0 * nl * lanes[_N, k] - lanes[_L, k]
+                q1 = 2.0 * nl * lanes[_N + 1, k] - lanes[_L + 1, k]
+                q2 = 2.0 * nl * lanes[_N + 2, k] - lanes[_L + 2, k]
+                vr = max(-lanes[_D, k] * q0 + -lanes[_D + 1, k] * q1 + -lanes[_D + 2, k] * q2, 0.0)
+                pw = math.pow(vr, shiny[m])
+                e0 = e0 + ks[m, 0] * pw
+                e1 = e1 + ks[m, 1] * pw
+                e2 = e2 + ks[m, 2] * pw
+            if kind[j] == 0:
+                lanes[_C, k] = lanes[_C, k] + col[j, 0] * e0
+                lanes[_C + 1, k] = lanes[_C + 1, k] + col[j, 1] * e1
+                lanes[_C + 2, k] = lanes[_C + 2, k] + col[j, 2] * e2
+            else:
+                sc = lanes[_SC, k]
+                lanes[_C, k] = lanes[_C, k] + (col[j, 0] * sc) * e0
+                lanes[_C + 1, k] = lanes[_C + 1, k] + (col[j, 1] * sc) * e1
+                lanes[_C + 2, k] = lanes[_C + 2, k] + (col[j, 2] * sc) * e2
+
+
+@jit
+def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out):
+    # pragma: no cover - compiled
+    """Samples at image positions x[i], y[i] into row i of the outputs, 16 consecutive
+    samples to a packet."""
+    ws = _workspace()
+    px = np.empty(_PW)
+    py = np.empty(_PW)
+    dst = np.empty(_PW, np.int64)
+    count = x.shape[0]
+    for start in range(0, count, _PW):
+        n = min(_PW, count - start)
+        for k in range(n):
+            px[k] = x[start + k]
+            py[k] = y[start + k]
+            dst[k] = start + k
+        _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+
+
+@jit
+def trace_rect(isect, occl, scene, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights, opts, out):
+    # pragma: no cover - compiled
+    """The pixels of the rectangle [x0, x0 + w) × [y0, y0 + h) of an image ``width``
+    pixels wide into row-major framebuffers (flat: pixel (i, j) is row j·width + i), in
+    packets of 4×4 pixels."""
+    ws = _workspace()
+    px = np.empty(_PW)
+    py = np.empty(_PW)
+    dst = np.empty(_PW, np.int64)
+    for by in range(y0, y0 + h, BLOCK):
+        for bx in range(x0, x0 + w, BLOCK):
+            n = 0
+            for j in range(by, min(by + BLOCK, y0 + h)):
+                for i in range(bx, min(bx + BLOCK, x0 + w)):
+                    px[n] = i + 0.5
+                    py[n] = j + 0.5
+                    dst[n] = j * width + i
+                    n += 1
+            _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+
+
+# ------------------------------------------------------------------- the view
+_EMPTY_F32 = np.empty((0, 3), np.float32)
+_EMPTY_U8 = np.empty((0, 3), np.uint8)
+#: rectangles of the one-shot render: >= 4,096 rays each for two threads to scale
+RECT = 128
+
+
+class MeshView:
+    """What the kernel needs of a ``View`` of a scene of meshes only: the camera
+    constants, the mesh, material and light tables, and the Embree functions."""
+
+    def __init__(self, view):
+        scene = view.scene
+        self.view = view
+        self.emb = emb = scene.embree
+        W, H = view.width, view.height
+        self.cam = camera_constants(view.camera, W, H, view.eye)
+        self.a_tab = column_table(W, self.cam[TX])
+        self.eye32 = np.asarray(view.eye, dtype=np.float32)
+        mode = MODE_CODES[view.mode]
+        self.mode = mode
+        self.mesh = (np.ascontiguousarray(scene.mesh_ids, dtype=np.int32),
+                     np.ascontiguousarray(emb.face_offset, dtype=np.int64),
+                     np.empty(0, np.int64) if emb.first_copy is None else emb.first_copy,
+                     emb.corner_normals, emb.face_normals,
+                     np.ascontiguousarray(scene.prim_material, dtype=np.int64))
+        mat = np.arange(len(scene.materials))
+        self.mat = (scene.mat_e[mat] + scene.mat_ka[mat] * scene.ambient,
+                    np.ascontiguousarray(scene.mat_kd, dtype=np.float64),
+                    np.ascontiguousarray(scene.mat_ks, dtype=np.float64),
+                    np.ascontiguousarray(scene.mat_n, dtype=np.float64),
+                    np.any(scene.mat_ks > 0, axis=1))
+        lights = [lt for lt in view.lights if np.any(lt[1] > 0)]  # shading.phong skips black lights
+        self.lights = None
+        shadow_rays = False
+        if mode == 0 and lights:
+            vec = lambda i: np.array([np.zeros(3) if lt[i] is None else lt[i] for lt in lights],  # noqa: E731
+                                     dtype=np.float64).reshape(-1, 3)
+            casts = np.array([bool(lt[7]) and view.shadows for lt in lights])
+            self.lights = (np.array([LIGHT_CODES[lt[0]] for lt in lights], dtype=np.int64),
+                           vec(1), vec(2), vec(3),
+                           np.array([lt[4] for lt in lights], dtype=np.float64).reshape(-1, 3),
+                           np.array([lt[5] for lt in lights], dtype=np.float64),
+                           np.array([lt[6] for lt in lights], dtype=np.float64), casts)
+            shadow_rays = bool(casts.any())
+        self.isect = E.intersect_function(WIDTH)
+        self.occl = E.occluded_function(WIDTH) if shadow_rays else None
+        bg = scene.background
+        miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
+        self.opts = (mode, bool(view.smooth), float(scene.radius * 2.0 ** -40), float(np.max(np.abs(view.eye))),
+                     np.asarray(bg, dtype=np.float64), miss, colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
+
+    def _outputs(self, n):
+        return (np.empty(n, np.float64), np.empty(n, np.int32), np.empty((n, 3), np.float32),
+                np.empty((n, 3), np.float32) if self.mode <= 2 else None,
+                np.empty((n, 3), np.uint8) if self.mode <= 3 else None)
+
+    def _args(self):
+        return self.cam, self.a_tab, self.eye32, self.mesh, self.mat, self.lights, self.opts
+
+    def trace(self, x: np.ndarray, y: np.ndarray) -> Samples:
+        """Samples at image positions x, y (contiguous float64, pixel units): see
+        ``View.trace``."""
+        t, ids, normals, value, rgb = out = self._outputs(len(x))
+        if len(x):
+            trace_samples(self.isect, self.occl, self.emb.handle, x, y, *self._args(),
+                          (t, ids, normals, _EMPTY_F32 if value is None else value,
+                           _EMPTY_U8 if rgb is None else rgb))
+        return Samples(*out)
+
+    def render_into(self, executor, t, ids, normals, value, rgb) -> None:
+        """The whole image into (H, W, ...) framebuffers (``value``, ``rgb`` None where the
+        mode has none), rectangles of RECT×RECT pixels on ``executor``'s threads."""
+        W, H = self.view.width, self.view.height
+        out = (t.reshape(-1), ids.reshape(-1), normals.reshape(-1, 3),
+               _EMPTY_F32 if value is None else value.reshape(-1, 3),
+               _EMPTY_U8 if rgb is None else rgb.reshape(-1, 3))
+        args = self._args()
+        handle = self.emb.handle  # the BVH is built here on first use
+
+        def run(rect):
+            x0, y0 = rect
+            trace_rect(self.isect, self.occl, handle, x0, y0, min(RECT, W - x0), min(RECT, H - y0), W, *args, out)
+
+        rects = [(x, y) for y in range(0, H, RECT) for x in range(0, W, RECT)]
+        if len(rects) == 1:
+            run(rects[0])
+        else:
+            list(executor.map(run, rects))

@@ -1,0 +1,277 @@
+"""The compiled mesh kernels (raycaster/kernels) against the numpy path.
+
+The numpy path (View.trace with the kernel switched off: Scene.intersect, Scene.normals,
+shading.phong) is a separate implementation of the same scene-format formulas; the
+kernel must give the same samples bit for bit, in every mode, with every kind of light
+and shadows on and off, for jittered positions as well as pixel centres.
+"""
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+from numba import njit
+
+from raycaster import Camera, Light, Material, Mesh, Scene, View, render
+from raycaster.kernels import camera as kcamera
+from raycaster.kernels import colour, maths
+from raycaster.scene import headlight
+from raycaster.shading import srgb_encode, to_u8
+from raycaster.shapes import Sphere
+
+MODES = ("shaded", "flat", "normals", "ids", "depth")
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+LIGHTS = {
+    "directional": lambda: [headlight(), Light("directional", (0.3, 0.5, 0.2), direction=(1, -2, -1),
+                                               casts_shadows=False)],
+    "shadowing": lambda: [Light("directional", (0.7, 0.6, 0.5), direction=(-1, -2, -1.5)),
+                          Light("directional", (0.2, 0.3, 0.4), direction=(2, -1, -1))],
+    "point": lambda: [Light("point", (0.8, 0.7, 0.6), position=(1.0, 2.0, 3.0), attenuation=(1, 0.1, 0.05))],
+    "spot": lambda: [Light("spot", (0.9, 0.9, 0.9), position=(2.0, 1.0, 3.0), direction=(-0.5, -0.3, -1.0),
+                           cutoff=0.5, dropoff=2.0, attenuation=(0.5, 0.2, 0.0))],
+    "area": lambda: [Light("area", (0.6, 0.5, 0.4), position=(-2.0, 1.5, 2.0), direction=(0, 0, -1), radius=0.5)],
+    "all": lambda: [headlight(), Light("point", (0.5, 0.5, 0.5), position=(0.5, 2.5, 1.0)),
+                    Light("spot", (0.9, 0.8, 0.7), position=(2.5, 2.0, 2.0), direction=(0.0, -1.0, -0.5),
+                          cutoff=0.7, dropoff=5.0),
+                    Light("directional", (0.0, 0.0, 0.0), direction=(0, -1, 0)),  # black: skipped
+                    Light("area", (0.3, 0.3, 0.3), position=(-1.5, 0.0, 2.5), direction=(0, 0, -1), radius=0.2)],
+}
+
+
+def _scene(far: float = 0.0, lights: str = "directional") -> Scene:
+    """An icosphere and a torus beside it (so each shadows the other under most lights),
+    materials with and without a specular term, a coloured background."""
+    ico = trimesh.creation.icosphere(subdivisions=3)
+    tor = trimesh.creation.torus(1.0, 0.3)
+    return Scene(
+        [Mesh(ico.vertices + far, ico.faces), Mesh(tor.vertices + (2.0 + far, far, far), tor.faces, material=0)],
+        [Material(ks=(0.9, 0.2, 0.0), n=37.5), Material(ks=(0.0, 0.0, 0.0))],
+        LIGHTS[lights](), None, (0.1, 0.2, 0.3), (0.3, 0.3, 0.3))
+
+
+def _numpy_path(view: View) -> View:
+    slow = View(view.scene, view.camera, view.width, view.height, view.mode,
+                shadows=view.shadows, smooth=view.smooth)
+    slow._fast = None
+    return slow
+
+
+def _same(a, b):
+    for name in ("t", "ids", "normals", "value", "rgb"):
+        x, y = getattr(a, name), getattr(b, name)
+        if x is None or y is None:
+            assert x is None and y is None, name
+            continue
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert np.array_equal(x, y), f"{name}: {(x != y).sum()} values differ"
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("smooth", [True, False])
+def test_samples_equal_the_numpy_path(mode, smooth):
+    scene = _scene(lights="all")
+    cam = scene.default_camera(97, 61).replace(towards=(0.1, -0.2, -1.0))
+    view = View(scene, cam, 97, 61, mode, smooth=smooth)
+    assert view._fast is not None
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0, 97, 5000)
+    y = rng.uniform(0, 61, 5000)
+    a = view.trace(x, y)
+    assert (a.ids == 0).sum() > 300 and (a.ids == 1).sum() > 300 and (a.ids < 0).sum() > 500
+    _same(a, _numpy_path(view).trace(x, y))
+
+
+@pytest.mark.parametrize("lights", sorted(LIGHTS))
+@pytest.mark.parametrize("shadows", [True, False])
+def test_every_light_kind_with_and_without_shadows_equals_the_numpy_path(lights, shadows):
+    scene = _scene(lights=lights)
+    W, H = 120, 70
+    cam = Camera(scene.centre + (0.5, 2.5, 5.0), (-0.1, -0.45, -1.0), (0, 1, 0), 0.55)
+    view = View(scene, cam, W, H, shadows=shadows)
+    ys, xs = np.mgrid[0:H, 0:W] + 0.5
+    x, y = xs.ravel(), ys.ravel()
+    a = view.trace(x, y)
+    b = _numpy_path(view).trace(x, y)
+    _same(a, b)
+    hit = a.ids >= 0
+    assert hit.sum() > 2000
+    # the lights reach some hits and (but for the headlight) not others: the test means something
+    base = scene.mat_e + scene.mat_ka * scene.ambient
+    dark = np.all(a.value[hit] == base[scene.prim_material[a.ids[hit]]].astype(np.float32), axis=1)
+    assert not dark.all() and (dark.any() or lights == "all")
+    if shadows and lights != "directional":  # these lights cast shadow rays: some land in shadow
+        lit = render(scene, cam, W, H, shadows=False).value.reshape(-1, 3)
+        assert np.any(np.any(lit[hit] != a.value[hit], axis=1))
+
+
+@pytest.mark.parametrize("mode, size", [(m, (83, 45)) for m in MODES] + [("shaded", (300, 130))])
+def test_render_equals_the_numpy_path_far_from_origin(mode, size, monkeypatch):
+    W, H = size  # 300×130: rectangles of 128 and a short last column and row, blocks cut at the edges
+    scene = _scene(far=1e4, lights="all")
+    cam = scene.default_camera(W, H).replace(towards=(-0.1, 0.1, -1.0))
+    fast = render(scene, cam, W, H, mode)
+    monkeypatch.setattr(sys.modules["raycaster.render"], "_mesh_view", lambda view: None)
+    slow = render(scene, cam, W, H, mode)
+    for name in ("rgb", "t", "ids", "normals", "value"):
+        x, y = getattr(fast, name), getattr(slow, name)
+        assert (x is None and y is None) or np.array_equal(x, y), name
+
+
+def test_every_scene_of_meshes_only_takes_the_kernel():
+    scene = _scene()
+    cam = scene.default_camera(32, 24)
+    for lights in LIGHTS:
+        lit = Scene(scene.meshes, scene.materials[:-1], LIGHTS[lights]())
+        for mode in MODES:
+            for shadows in (True, False):
+                assert View(lit, cam, 32, 24, mode, shadows=shadows)._fast is not None
+    mixed = Scene(list(scene.meshes) + [Sphere((0, 0, 0), 0.5)], scene.materials[:-1], [headlight()])
+    assert View(mixed, cam, 32, 24)._fast is None           # an analytic shape: the numpy path
+
+
+def test_coincident_meshes_lowest_id_wins_in_the_kernel():
+    ico = trimesh.creation.icosphere(subdivisions=2)
+    mats = [Material(kd=(1, 0, 0)), Material(kd=(0, 1, 0))]
+    scene = Scene([Mesh(ico.vertices, ico.faces, material=1), Mesh(ico.vertices, ico.faces, material=0),
+                   Mesh(ico.vertices * 0.5, ico.faces)], mats, [headlight()])
+    cam = scene.default_camera(64, 48)
+    res = render(scene, cam, 64, 48, "flat")
+    hit = res.ids >= 0
+    assert hit.sum() > 500 and np.all(res.ids[hit] == 0)
+    assert np.all(res.rgb[hit] == (0, 255, 0))
+
+
+@njit
+def _srgb_all(c, thresholds, guess):
+    out = np.empty(len(c), np.uint8)
+    for i in range(len(c)):
+        out[i] = colour.srgb_u8(c[i], thresholds, guess)
+    return out
+
+
+def test_srgb_table_is_the_formula():
+    # Every threshold and its neighbouring doubles, and a dense sweep of [−0.1, 1.1].
+    thr = colour.SRGB_THRESHOLDS[1:-1]
+    c = np.concatenate([thr, np.nextafter(thr, -np.inf), np.nextafter(thr, np.inf),
+                        np.linspace(-0.1, 1.1, 200_001), [0.0, 1.0, 2.0, -1.0, np.inf, -np.inf]])
+    want = to_u8(srgb_encode(np.clip(c, 0.0, 1.0)))
+    got = _srgb_all(c, colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
+    assert np.array_equal(got, want)
+    # the formula never decreases, so thresholds describe it completely
+    assert np.all(np.diff(want[3 * len(thr):-6].astype(int)) >= 0)
+    # NaN (never a hit's colour) stays inside the table: 0, as rint(NaN) casts on x86
+    assert _srgb_all(np.array([np.nan]), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)[0] == 0
+
+
+def test_power_is_the_c_library_pow():
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.random(20000), [0.0, 1.0, 0.5]])
+    for n in (1.0, 3.0, 10.0, 17.0, 37.5):
+        got = maths.power(x, n)
+        assert got.dtype == np.float64 and got.shape == x.shape
+        assert np.array_equal(got, [math.pow(v, n) for v in x])
+    assert maths.power(np.zeros(0), 2.0).shape == (0,)
+    assert np.array_equal(maths.power([[2.0], [3.0]], [1.0, 2.0]), [[2.0, 4.0], [3.0, 9.0]])
+
+
+def test_pixel_centres_match_camera_directions():
+    cam = Camera((0.3, -0.2, 4.0), (0.05, 0.1, -1.0), (0.0, 1.0, 0.2), 0.6)
+    # pixel centres (looked up by column), jittered and outside positions (computed)
+    x = np.concatenate([np.arange(0.5, 64, 1.0), [0.0, 3.7, 63.99, 64.5, -0.5, 1e300]]).repeat(3)
+    y = np.tile([0.5, 17.25, 47.5], len(x) // 3)
+    out = np.empty((len(x), 3))
+    out32 = np.empty((len(x), 3), np.float32)
+    consts = kcamera.camera_constants(cam, 64, 48, np.zeros(3))
+    kcamera.directions(x, y, consts, kcamera.column_table(64, consts[kcamera.TX]), out, out32)
+    with np.errstate(over="ignore"):  # the 1e300 position overflows a² in both
+        want = cam.directions(64, 48, x, y)
+    assert np.array_equal(out, want) and np.array_equal(out32, want.astype(np.float32))
+
+
+def _run(code: str, env: dict | None = None, cwd: str = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                          env=env, cwd=cwd)
+
+
+def test_import_compiles_nothing_and_a_headlight_scene_compiles_no_shadow_rays():
+    code = """
+import sys, numpy as np, trimesh
+import raycaster
+assert 'raycaster.kernels.mesh' not in sys.modules and 'raycaster.embree' not in sys.modules
+from raycaster import Mesh, Scene, render
+from raycaster.scene import headlight
+from raycaster.kernels import mesh
+assert all(not d.signatures for d in (mesh.trace_rect, mesh.trace_samples, mesh._packet, mesh._shade))
+ico = trimesh.creation.icosphere(2)
+scene = Scene([Mesh(ico.vertices, ico.faces)], [], [headlight()])
+render(scene, scene.default_camera(40, 30), 40, 30)
+print([str(s[1]) for s in mesh.trace_rect.signatures])
+print(len(mesh.trace_samples.signatures))
+"""
+    r = _run(code)
+    assert r.returncode == 0, r.stderr
+    occl, others = r.stdout.split("\n")[:2]
+    assert occl == "['none']"  # one variant, its occluded function None: no shadow-ray code
+    assert others == "0"       # the kernel of image positions is not needed by render()
+
+
+_RENDER = """
+import numpy as np, trimesh, raycaster.kernels.mesh as m
+assert m.__file__.startswith(%r), m.__file__
+from raycaster import Mesh, Scene, render
+from raycaster.kernels import maths
+ico = trimesh.creation.icosphere(1)
+scene = Scene([Mesh(ico.vertices, ico.faces)])
+res = render(scene, scene.default_camera(16, 12), 16, 12, "ids")
+assert (res.ids == 0).sum() > 20
+print(maths.power(np.array([2.0]), 3.0)[0])
+"""
+
+
+def _read_only_copy(tmp_path):
+    import shutil
+
+    src = tmp_path / "site"
+    shutil.copytree(os.path.join(ROOT, "raycaster"), src / "raycaster",
+                    ignore=shutil.ignore_patterns("__pycache__", "tools"))
+    for folder, _, _ in os.walk(src):
+        os.chmod(folder, 0o555)
+    return src
+
+
+def _cache_files(folder):
+    return [f for _, _, files in os.walk(folder) for f in files if f.endswith((".nbi", ".nbc"))]
+
+
+def test_a_read_only_install_caches_in_numba_cache_dir(tmp_path):
+    src = _read_only_copy(tmp_path)
+    cache = tmp_path / "cache"
+    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(cache))
+    try:
+        r = _run(_RENDER % str(src), env, cwd=str(tmp_path))
+    finally:
+        for folder, _, _ in os.walk(src):
+            os.chmod(folder, 0o755)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "8.0" and "Traceback" not in r.stderr
+    assert any(f.startswith("mesh.trace_rect") for f in _cache_files(cache))
+    assert not _cache_files(src)
+
+
+@pytest.mark.xfail(strict=True, reason="raycaster/accel.py decorates its kernels with numba's cache=True "
+                   "itself: with no cache folder writable, numba raises 'no locator available' when "
+                   "raycaster is imported (raycaster.kernels.jit.jit falls back instead)")
+def test_with_no_writable_cache_folder_the_kernels_compile_without_a_cache(tmp_path):
+    # numba looks only at NUMBA_CACHE_DIR here, and that cannot be made (its parent is a
+    # file): no folder to cache in, whoever runs the test
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    env = dict(os.environ, NUMBA_CACHE_LOCATOR_CLASSES="UserProvidedCacheLocator",
+               NUMBA_CACHE_DIR=str(blocker / "numba"))
+    r = _run(_RENDER % ROOT, env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "8.0" and "Traceback" not in r.stderr
