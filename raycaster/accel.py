@@ -362,7 +362,7 @@ class Accel:
         ends = np.concatenate((cut, [len(pk)]))
         tt = np.empty(len(pk))
         g = rows[pr]
-        for a, b in zip(starts.tolist(), ends.tolist()):
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
             tt[a:b] = self._test(int(pk[a]), o, d, per_ray, g[a:b])
         return pr, pk, tt
 
@@ -824,7 +824,8 @@ class _StackWalk:
         tn, tf = _slab(tree.node_lo[0], tree.node_hi[0], self.o, self.inv)
         ok = (tn <= tf) & (tn <= limit)
         self.snode[ok, 0] = 0
-        for name, first in zip(self.slots, (tn, tf)):
+        # a walk keeps one (tn) or two (tn, tf) entry distances per stack slot
+        for name, first in zip(self.slots, (tn, tf), strict=False):
             a = np.empty((n, depth))
             a[ok, 0] = first[ok]
             setattr(self, name, a)
@@ -841,7 +842,7 @@ class _TreeWalk(_StackWalk):
 
     slots = ("st",)
 
-    def __init__(self, tree: "_BoxTree", o, d, limit):
+    def __init__(self, tree: _BoxTree, o, d, limit):
         super().__init__(tree, o, d, limit, tree.stack_depth)
 
     def advance(self, active, limit, quota):
@@ -859,7 +860,7 @@ class _KdWalk(_StackWalk):
 
     slots = ("st0", "st1")
 
-    def __init__(self, tree: "BSP", o, d, limit):
+    def __init__(self, tree: BSP, o, d, limit):
         super().__init__(tree, o, d, limit, tree.depth + 2)
 
     def advance(self, active, limit, quota):
@@ -1058,7 +1059,7 @@ class BSP(_BoxTree):
 class _GridWalk:
     """3D-DDA through the grid's cells, per ray (see ``_grid_advance``)."""
 
-    def __init__(self, g: "Grid", o, d, limit):
+    def __init__(self, g: Grid, o, d, limit):
         self.g = g
         self.o = np.ascontiguousarray(o)
         self.inv = _inverse(d)

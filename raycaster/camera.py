@@ -83,7 +83,7 @@ class Camera:
         object.__setattr__(self, "half_angle", half)
 
     # ------------------------------------------------------------------ helpers
-    def replace(self, **changes) -> "Camera":
+    def replace(self, **changes) -> Camera:
         """A copy with some of eye, towards, up, half_angle replaced."""
         args = dict(eye=self.eye, towards=self.towards, up=self.up, half_angle=self.half_angle)
         args.update(changes)

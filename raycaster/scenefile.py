@@ -52,12 +52,12 @@ def _c_number(text: str) -> float | None:
 class _Reader:
     """Reads one file's tokens; ``include`` makes a nested reader sharing the builder."""
 
-    def __init__(self, builder: "_Builder", path: str):
+    def __init__(self, builder: _Builder, path: str):
         self.b = builder
         self.path = path
         self.dir = os.path.dirname(os.path.abspath(path))
         try:
-            with open(path, "r", encoding="utf-8", errors="replace") as fh:
+            with open(path, encoding="utf-8", errors="replace") as fh:
                 text = fh.read()
         except OSError as exc:
             raise SceneError(f"{path}: cannot read scene file: {exc.strerror or exc}") from exc

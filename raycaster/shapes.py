@@ -63,7 +63,7 @@ class Shape:
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def shifted(self, offset: np.ndarray) -> "Shape":
+    def shifted(self, offset: np.ndarray) -> Shape:
         raise NotImplementedError
 
     @property
@@ -570,7 +570,7 @@ class Polygon(Shape):
         inside = np.zeros(px.shape, dtype=bool)
         a = self._2d
         b = np.roll(a, -1, axis=0)
-        for (ax, ay), (bx, by) in zip(a, b):
+        for (ax, ay), (bx, by) in zip(a, b, strict=True):
             crosses = (ay > py) != (by > py)
             with np.errstate(divide="ignore", invalid="ignore"):
                 xi = ax + (py - ay) * (bx - ax) / (by - ay)

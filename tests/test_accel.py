@@ -16,8 +16,7 @@ from raycaster import accel
 from raycaster.accel import build
 from raycaster.render import render
 from raycaster.scene import Light, Scene
-from raycaster.shapes import (Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed,
-                              Triangle)
+from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
 
 STRUCTURES = ("bvh", "grid", "octree", "bsp")
 
@@ -41,7 +40,7 @@ def _brute_nearest(shapes, ids, o, d):
 
 def _brute_occluded(shapes, ids, o, d, tmax, from_prim):
     blocked = np.zeros(len(d), dtype=bool)
-    for s, pid in zip(shapes, ids):
+    for s, pid in zip(shapes, ids, strict=True):
         t = s.intersect(o, d)
         hit = t < tmax
         if s.convex:

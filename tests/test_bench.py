@@ -15,7 +15,7 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
     text = capsys.readouterr().out
     lines = text.splitlines()
     # the machine first: cores and library versions before any section
-    first_section = next(i for i, l in enumerate(lines) if l.startswith("## "))
+    first_section = next(i for i, ln in enumerate(lines) if ln.startswith("## "))
     head = "\n".join(lines[:first_section])
     assert "cores: " in head and "numpy " in head and "embreex " in head
     for title, _ in bench.SECTIONS:
@@ -24,7 +24,7 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
     # every target is reported plainly, met or missed
     for target in ("raw two-thread embreex", "trimesh intersects_location", "first coarse pass",
                    "within 3 x one sphere"):
-        line = next(l for l in lines if l.startswith("target:") and target in l)
+        line = next(ln for ln in lines if ln.startswith("target:") and target in ln)
         assert line.endswith("met") or line.endswith("MISSED"), line
     with open(out / "peers.csv") as fh:
         rows = {r["contender"]: r for r in csv.DictReader(fh)}

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 import trimesh
+from geometry import ray_grid, unit
 
 from raycaster import Camera, Mesh, Scene, render
 from raycaster.scenefile import load_scene
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Polygon, Sphere, Transformed, Triangle
-from geometry import ray_grid, unit
 
 RNG_SEED = 426
 

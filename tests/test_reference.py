@@ -146,6 +146,14 @@ def test_watertight_shared_edges_and_vertex_fans():
     np.testing.assert_allclose(np.abs(fn[:, 2]), 1.0)
 
 
+def _signed_volume(p, q, org, D):
+    """The signed volume of (p − org, q − org, D), exactly (Fractions in, Fraction out)."""
+    a = [p[k] - org[k] for k in range(3)]
+    b = [q[k] - org[k] for k in range(3)]
+    return (a[1] * b[2] - a[2] * b[1]) * D[0] + (a[2] * b[0] - a[0] * b[2]) * D[1] + \
+        (a[0] * b[1] - a[1] * b[0]) * D[2]
+
+
 def test_watertight_matches_exact_barycentrics():
     """Random rays and triangles: hit or miss as the exact rational barycentric signs
     say, wherever the ray is not within 1e-9 of an edge."""
@@ -157,25 +165,18 @@ def test_watertight_matches_exact_barycentrics():
     A, B, C = ([Fraction(float(x)) for x in v] for v in tri[0])
     checked = 0
     for i in range(len(d)):
-        O = [Fraction(float(x)) for x in o[i]]
+        org = [Fraction(float(x)) for x in o[i]]
         D = [Fraction(float(x)) for x in d[i]]
-
-        def vol(p, q):  # signed volume of (p − O, q − O, D)
-            a = [p[k] - O[k] for k in range(3)]
-            b = [q[k] - O[k] for k in range(3)]
-            return (a[1] * b[2] - a[2] * b[1]) * D[0] + (a[2] * b[0] - a[0] * b[2]) * D[1] + \
-                (a[0] * b[1] - a[1] * b[0]) * D[2]
-
-        w = [vol(B, C), vol(C, A), vol(A, B)]
+        w = [_signed_volume(B, C, org, D), _signed_volume(C, A, org, D), _signed_volume(A, B, org, D)]
         if min(abs(x) for x in w) < 1e-9:
             continue
         inside = all(x > 0 for x in w) or all(x < 0 for x in w)
         if inside:
-            # the plane's t, exactly: n·(A − O) / n·D
+            # the plane's t, exactly: n·(A − org) / n·D
             e1 = [B[k] - A[k] for k in range(3)]
             e2 = [C[k] - A[k] for k in range(3)]
             n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]]
-            tt = sum(n[k] * (A[k] - O[k]) for k in range(3)) / sum(n[k] * D[k] for k in range(3))
+            tt = sum(n[k] * (A[k] - org[k]) for k in range(3)) / sum(n[k] * D[k] for k in range(3))
             inside = tt > 0
             if inside:
                 assert t[i] == pytest.approx(float(tt), rel=1e-12)

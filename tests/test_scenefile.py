@@ -161,7 +161,7 @@ def test_defaults_without_camera_lights_or_materials(tmp_path):
     np.testing.assert_array_equal(cam.up, [0, 1, 0])
     assert cam.half_angle == 0.25
     np.testing.assert_allclose(s.near_far, (0.01 * r, 100 * r))
-    kinds = [(l.kind, tuple(l.color), tuple(l.direction)) for l in s.lights]
+    kinds = [(light.kind, tuple(light.color), tuple(light.direction)) for light in s.lights]
     assert kinds == [("directional", (1, 1, 1), tuple(unit([-3, -4, -5]))),
                      ("directional", (.5, .5, .5), tuple(unit([3, 2, 3])))]
 
@@ -376,7 +376,7 @@ def test_the_showcase_holds_every_primitive_and_every_light_kind():
     s = load_scene(os.path.join(ASSETS, "showcase.scn"))
     kinds = set(s.prim_kind)
     assert kinds >= {"sphere", "box", "cylinder", "cone", "ellipsoid", "plane", "tri", "polygon", "mesh"}
-    assert {l.kind for l in s.lights} == {"directional", "point", "spot", "area"}
+    assert {light.kind for light in s.lights} == {"directional", "point", "spot", "area"}
     assert not s.notices
     # a convex and a concave polygon, and a sphere scaled by its group (an ellipsoid)
     polys = [sh for sh in s.shapes if sh.kind == "polygon"]

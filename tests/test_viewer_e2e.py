@@ -12,7 +12,6 @@ import time
 
 import numpy as np
 import pytest
-
 from gui.support import ROOT, skip_or_fail
 from gui.xserver import Xvfb, find_window, grab_window, missing_tools, xdotool
 

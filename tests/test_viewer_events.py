@@ -7,7 +7,6 @@ import subprocess
 import sys
 
 import pytest
-
 from gui.support import ROOT, run_scenario
 
 CHECKS = [

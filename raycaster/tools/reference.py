@@ -249,7 +249,7 @@ def _hit_polygon(vertices, normal, o, d):
     px, py = p[:, keep[0]], p[:, keep[1]]
     inside = np.zeros(len(d), dtype=bool)
     ring = vertices[:, keep]
-    for (ax, ay), (bx, by) in zip(ring, np.roll(ring, -1, axis=0)):
+    for (ax, ay), (bx, by) in zip(ring, np.roll(ring, -1, axis=0), strict=True):
         if ay == by:  # a horizontal edge is never crossed by the rule below
             continue
         straddles = (ay > py) != (by > py)
@@ -474,8 +474,8 @@ def trace(scene, o: np.ndarray, d: np.ndarray, smooth: bool = True) -> RefHits:
         d = d / np.linalg.norm(d, axis=1, keepdims=True)
     N = len(d)
     o = np.broadcast_to(np.asarray(o, dtype=np.float64), d.shape)
-    prims = [(int(pid), "shape", s) for pid, s in zip(scene.shape_ids, scene.shapes)]
-    prims += [(int(pid), "mesh", m) for pid, m in zip(scene.mesh_ids, scene.meshes)]
+    prims = [(int(pid), "shape", s) for pid, s in zip(scene.shape_ids, scene.shapes, strict=True)]
+    prims += [(int(pid), "mesh", m) for pid, m in zip(scene.mesh_ids, scene.meshes, strict=True)]
     prims.sort(key=lambda p: p[0])
     t = np.full(N, np.inf)
     ids = np.full(N, -1, dtype=np.int64)

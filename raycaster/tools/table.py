@@ -36,7 +36,8 @@ class Table:
         widths = [max([len(c)] + [len(r[k]) for r in cells]) for k, c in enumerate(self.columns)]
 
         def line(values):
-            return "  ".join(v.rjust(w) if k else v.ljust(w) for k, (v, w) in enumerate(zip(values, widths)))
+            cells = zip(values, widths, strict=False)  # a row's extra cells (beyond the columns) are not shown
+            return "  ".join(v.rjust(w) if k else v.ljust(w) for k, (v, w) in enumerate(cells))
 
         print(line(self.columns).rstrip(), file=file)
         for r in cells:

@@ -21,9 +21,9 @@ def exact_sphere(o, d, c, r):
     D = [Fraction(float(x)) for x in d]
     C = [Fraction(float(x)) for x in c]
     R = Fraction(float(r))
-    f = [a - b for a, b in zip(F, C)]
+    f = [a - b for a, b in zip(F, C, strict=True)]
     a = sum(x * x for x in D)
-    b = sum(x * y for x, y in zip(f, D))
+    b = sum(x * y for x, y in zip(f, D, strict=True))
     cc = sum(x * x for x in f) - R * R
     disc = b * b - a * cc
     margin = disc / a
