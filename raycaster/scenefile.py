@@ -9,12 +9,15 @@ from __future__ import annotations
 import math
 import os
 import re
+import stat
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import shapes as S
 from .camera import Camera
+from .confine import PathRefused, confine, escaped, folders, shown
 from .meshes import Mesh, MeshError, load_mesh_file
 from .scene import Light, Material, Scene, headlight
 
@@ -25,7 +28,13 @@ MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".dae", ".3mf"
 
 
 class SceneError(ValueError):
-    """A scene that cannot be read; the message names the file, the line and the token."""
+    """A scene that cannot be read; the message names the file, the line and the token.
+
+    The message is made safe to print: control characters are escaped, so that a scene
+    cannot write to the terminal through an error."""
+
+    def __init__(self, message: str):
+        super().__init__(escaped(str(message)))
 
 
 @dataclass
@@ -49,32 +58,57 @@ def _c_number(text: str) -> float | None:
     return float(text) if _NUMBER.fullmatch(text) else None
 
 
-class _Reader:
-    """Reads one file's tokens; ``include`` makes a nested reader sharing the builder."""
+def _regular_file(path: str) -> None:
+    """SceneError unless ``path`` (a scene or mesh file that was opened) is a regular
+    file: a folder, FIFO or device is refused from its ``stat``, before it is opened."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise SceneError(f"{path}: is a folder, not a scene or mesh file")
+    if not stat.S_ISREG(st.st_mode):
+        raise SceneError(f"{path}: not a regular file (a device, FIFO or socket), not a scene or mesh file")
 
-    def __init__(self, builder: _Builder, path: str):
+
+def _read_text(path: str) -> str:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return fh.read()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read scene file: {exc.strerror or exc}") from exc
+
+
+class _Reader:
+    """Reads one file's tokens; ``include`` makes a nested reader sharing the builder.
+
+    ``path`` is the file as messages name it (for an included file, the includer's
+    folder joined with the name as written); ``text`` is its content."""
+
+    def __init__(self, builder: _Builder, path: str, text: str):
         self.b = builder
         self.path = path
         self.dir = os.path.dirname(os.path.abspath(path))
-        try:
-            with open(path, encoding="utf-8", errors="replace") as fh:
-                text = fh.read()
-        except OSError as exc:
-            raise SceneError(f"{path}: cannot read scene file: {exc.strerror or exc}") from exc
         self.toks = _tokens(text)
         self.i = 0
         self.materials: list[int] = []  # this file's material numbers -> the scene's
 
     # -- token helpers
+    def at(self, line: int) -> str:
+        """``file:line`` of this file."""
+        return f"{self.path}:{line}"
+
     def error(self, tok: _Token | None, what: str) -> SceneError:
         if tok is None:
             line = self.toks[-1].line if self.toks else 1
-            return SceneError(f"{self.path}:{line}: {what} (end of file)")
-        return SceneError(f"{self.path}:{tok.line}: {what}: '{tok.text}'")
+            return SceneError(f"{self.at(line)}: {what} (end of file)")
+        return SceneError(f"{self.at(tok.line)}: {what}: {shown(tok.text)}")
 
     def next(self, cmd: _Token, what: str) -> _Token:
         if self.i >= len(self.toks):
-            raise SceneError(f"{self.path}:{cmd.line}: '{cmd.text}' is missing {what} (end of file)")
+            raise SceneError(f"{self.at(cmd.line)}: '{cmd.text}' is missing {what} (end of file)")
         tok = self.toks[self.i]
         self.i += 1
         return tok
@@ -135,7 +169,7 @@ class _Reader:
         try:
             cam = Camera(v[0:3], v[3:6], v[6:9], v[9])
         except ValueError as exc:
-            raise SceneError(f"{self.path}:{cmd.line}: 'camera': {exc}") from None
+            raise SceneError(f"{self.at(cmd.line)}: 'camera': {exc}") from None
         self.b.camera = cam
         self.b.near_far = (v[10], v[11])
 
@@ -148,23 +182,33 @@ class _Reader:
     def cmd_material(self, cmd):
         v = self.numbers(cmd, 17)
         tex = self.word(cmd, "a texture name (or 0)")
-        texture = None if tex.text == "0" else tex.text
+        texture = None if tex.text == "0" else self.texture(tex)
         mat = Material(ka=v[0:3], kd=v[3:6], ks=v[6:9], kt=v[9:12], e=v[12:15], n=v[15], ir=v[16],
-                       texture=None if texture is None else os.path.join(self.dir, texture))
+                       texture=texture)
         if np.any(mat.kt != 0) or mat.ir != 1.0:
             self.b.note("transmission (kt) and refraction (ir) are read but not rendered")
-        if texture is not None:
-            self.b.note("textures are read but not rendered")
-            if not os.path.isfile(mat.texture):
-                self.b.note(f"{self.path}:{cmd.line}: texture file {texture!r} not found")
         self.b.materials.append(mat)
         self.materials.append(len(self.b.materials) - 1)
+
+    def texture(self, tok: _Token) -> str | None:
+        """A material's texture path (kept, never read). A texture that is missing or
+        refused is a notice, not an error; a refused one is dropped (None)."""
+        self.b.note("textures are read but not rendered")
+        try:
+            confine(tok.text, self.dir, self.b.root, self.b.allowed)
+        except PathRefused as exc:
+            if exc.reason == "missing":
+                self.b.note(f"{self.at(tok.line)}: {exc.phrase('texture file')}")
+                return os.path.normpath(os.path.join(self.dir, tok.text))
+            self.b.note(f"{self.at(tok.line)}: {exc.phrase('texture file')}: not read")
+            return None
+        return os.path.normpath(os.path.join(self.dir, tok.text))
 
     def _light(self, cmd, **kw):
         try:
             self.b.lights.append(Light(**kw))
         except ValueError as exc:
-            raise SceneError(f"{self.path}:{cmd.line}: '{cmd.text}': {exc}") from None
+            raise SceneError(f"{self.at(cmd.line)}: '{cmd.text}': {exc}") from None
 
     def cmd_dir_light(self, cmd):
         v = self.numbers(cmd, 6)
@@ -188,7 +232,7 @@ class _Reader:
         try:
             self.b.add_shape(make())
         except ValueError as exc:
-            raise SceneError(f"{self.path}:{cmd.line}: '{cmd.text}': {exc}") from None
+            raise SceneError(f"{self.at(cmd.line)}: '{cmd.text}': {exc}") from None
 
     def cmd_sphere(self, cmd):
         m = self.material(cmd)
@@ -233,7 +277,7 @@ class _Reader:
         try:
             self.b.primitives.append(S.Triangle(w[0], w[1], w[2], m))
         except ValueError as exc:
-            raise SceneError(f"{self.path}:{cmd.line}: 'tri': {exc}") from None
+            raise SceneError(f"{self.at(cmd.line)}: 'tri': {exc}") from None
 
     def cmd_polygon(self, cmd):
         m = self.material(cmd)
@@ -246,7 +290,7 @@ class _Reader:
         try:
             self.b.primitives.append(S.Polygon(w, m))
         except ValueError as exc:
-            raise SceneError(f"{self.path}:{cmd.line}: 'polygon': {exc}") from None
+            raise SceneError(f"{self.at(cmd.line)}: 'polygon': {exc}") from None
 
     def cmd_line(self, cmd):
         self.material(cmd)
@@ -256,9 +300,15 @@ class _Reader:
     def cmd_mesh(self, cmd):
         m = self.material(cmd)
         tok = self.word(cmd, "a mesh file name")
-        path = os.path.join(self.dir, tok.text)
+        path = os.path.normpath(os.path.join(self.dir, tok.text))
         try:
-            mesh = self.b.load_mesh(path)
+            real = confine(tok.text, self.dir, self.b.root, self.b.allowed)
+        except PathRefused as exc:
+            if exc.reason == "missing":
+                raise self.error(tok, "cannot load mesh: file not found") from None
+            raise SceneError(f"{self.at(tok.line)}: {exc.phrase('mesh file')}") from None
+        try:
+            mesh = self.b.load_mesh(real, path)
         except MeshError as exc:
             raise self.error(tok, f"cannot load mesh ({exc})") from None
         mesh = Mesh(mesh.vertices, mesh.faces, mesh.file_normals, m, name=path, _clean=False)
@@ -282,21 +332,37 @@ class _Reader:
 
     def cmd_include(self, cmd):
         tok = self.word(cmd, "a file name")
-        path = os.path.abspath(os.path.join(self.dir, tok.text))
-        if path in self.b.include_stack:
+        path = os.path.normpath(os.path.join(self.dir, tok.text))
+        try:
+            real = confine(tok.text, self.dir, self.b.root, self.b.allowed)
+        except PathRefused as exc:
+            if exc.reason == "missing":
+                raise self.error(tok, "included file not found") from None
+            raise SceneError(f"{self.at(tok.line)}: {exc.phrase('included file')}") from None
+        if real in self.b.include_stack:
             raise self.error(tok, "include cycle")
-        if not os.path.isfile(path):
-            raise self.error(tok, "included file not found")
-        self.b.include_stack.append(path)
-        _Reader(self.b, path).run()
+        reader = _Reader(self.b, path, _read_text(real))
+        if reader.toks and reader.toks[0].text not in COMMANDS:
+            # Not a scene: say so without echoing a word of it.
+            raise SceneError(f"{self.at(tok.line)}: included file {shown(tok.text)} is not a scene file "
+                             "(it does not begin with a scene command)")
+        self.b.include_stack.append(real)
+        reader.run()
         self.b.include_stack.pop()
+
+
+#: the format's commands (what a scene file's first token must be)
+COMMANDS = frozenset(name[4:] for name in vars(_Reader) if name.startswith("cmd_"))
 
 
 class _Builder:
     """State shared by a scene file and the files it includes."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, allow: Iterable[str] = ()):
         self.path = path
+        #: names of files must resolve inside the opened scene's folder or an allowed one
+        self.root = os.path.realpath(os.path.dirname(os.path.abspath(path)))
+        self.allowed = tuple(allow)
         self.primitives: list = []
         self.materials: list[Material] = []
         self.lights: list[Light] = []
@@ -307,10 +373,11 @@ class _Builder:
         self.ambient = np.zeros(3)
         self.notices: list[str] = []
         self.stack: list[tuple[object, _Token, np.ndarray, int]] = []  # (reader, 'begin', matrix, material)
-        self.include_stack = [os.path.abspath(path)]
+        self.include_stack = [os.path.realpath(path)]  # real paths: a cycle through links is one too
         self._mesh_cache: dict[str, Mesh] = {}
 
     def note(self, msg: str) -> None:
+        msg = escaped(msg)
         if msg not in self.notices:
             self.notices.append(msg)
 
@@ -336,18 +403,21 @@ class _Builder:
     def add_shape(self, shape) -> None:
         self.primitives.append(S.transformed(shape, self.matrix()))
 
-    def load_mesh(self, path: str) -> Mesh:
-        key = os.path.abspath(path)
-        if key not in self._mesh_cache:
-            v, f, vn = load_mesh_file(path)
-            self._mesh_cache[key] = Mesh(v, f, vn, -1, name=path)
-        return self._mesh_cache[key]
+    def load_mesh(self, real: str, name: str) -> Mesh:
+        """The mesh at real path ``real`` (read once per scene); ``name`` is how it is shown."""
+        if real not in self._mesh_cache:
+            v, f, vn = load_mesh_file(real)
+            self._mesh_cache[real] = Mesh(v, f, vn, -1, name=name)
+        return self._mesh_cache[real]
 
 
-def read_scn(path: str) -> Scene:
-    """Read a `.scn` file into a Scene (docs/scene-format.md)."""
-    b = _Builder(path)
-    _Reader(b, path).run()
+def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike | None = ()) -> Scene:
+    """Read a `.scn` file into a Scene (docs/scene-format.md). The files it names must
+    lie in its folder or below it, or in one of the ``allow`` folders."""
+    path = os.fspath(path)
+    b = _Builder(path, folders(allow))
+    _regular_file(path)
+    _Reader(b, path, _read_text(path)).run()
     scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,
                   lines=b.lines, notices=b.notices)
     if scene.camera is None:
@@ -369,17 +439,21 @@ def mesh_scene(path: str, mesh: Mesh | None = None) -> Scene:
     return scene
 
 
-def load_scene(path: str) -> Scene:
+def load_scene(path: str | os.PathLike,
+               allow: Iterable[str | os.PathLike] | str | os.PathLike | None = ()) -> Scene:
     """Load a `.scn` scene or a mesh file (any format trimesh reads) into a Scene.
 
-    Raises SceneError (a ValueError) with a message naming the file."""
+    The files a scene names (includes, meshes, textures) must resolve, after symbolic
+    links, to regular files inside the scene file's folder or its subfolders, or inside
+    one of the ``allow`` folders (one folder or several: the API's ``--allow-path``).
+
+    Raises SceneError (a ValueError) with a message naming the file; ValueError or
+    TypeError for an ``allow`` that is not a list of existing folders."""
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise SceneError(f"{path}: no such file")
-    if os.path.isdir(path):
-        raise SceneError(f"{path}: is a folder, not a scene or mesh file")
+    allowed = folders(allow)
+    _regular_file(path)
     if path.lower().endswith(".scn"):
-        return read_scn(path)
+        return read_scn(path, allowed)
     try:
         return mesh_scene(path)
     except MeshError as exc:
