@@ -13,9 +13,10 @@ result is ready) is how the viewer's event wait is interrupted.
 """
 from __future__ import annotations
 
+import functools
 import threading
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from raycaster.scene import Scene
@@ -36,14 +37,15 @@ class Loaded:
     error: str | None = None
 
 
-def prepare_scene(path: str, accel: str = "auto") -> tuple[Scene, list[str]]:
+def prepare_scene(path: str, accel: str = "auto", allow: Sequence[str] = ()) -> tuple[Scene, list[str]]:
     """Read ``path`` and build what the first frame would otherwise wait for: the Embree
     scene, the meshes' corner normals and the structure for shadow rays over the shapes
-    (``accel``, a ``raycaster.accel`` choice). Returns the scene and the text of every
-    warning and notice it raised."""
+    (``accel``, a ``raycaster.accel`` choice). ``allow``: folders besides the scene's own
+    that the files it names may lie in (``--allow-path``). Returns the scene and the
+    text of every warning and notice it raised."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        scene = load_scene(path)
+        scene = load_scene(path, allow=allow)
         if scene.embree is not None:
             scene.embree.commit()
             for m in scene.meshes:
@@ -60,12 +62,15 @@ class SceneLoader:
     wake : called (from the loader thread) when a result is ready to ``take``.
     prepare : ``(path, accel) -> (scene, notes)``; ``prepare_scene`` unless a test
         gives its own.
+    allow : the folders, besides each file's own, that ``prepare_scene`` lets a scene
+        read from (the viewer's ``--allow-path``; used for every file opened or dropped).
     """
 
     def __init__(self, wake: Callable[[], None] = lambda: None,
-                 prepare: Callable[[str, str], tuple[Scene, list[str]]] = prepare_scene):
+                 prepare: Callable[[str, str], tuple[Scene, list[str]]] | None = None,
+                 allow: Sequence[str] = ()):
         self._wake = wake
-        self._prepare = prepare
+        self._prepare = prepare or functools.partial(prepare_scene, allow=tuple(allow))
         self._lock = threading.Lock()
         self._generation = 0
         self._taken = 0  # the generation whose result take() last handed out

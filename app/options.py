@@ -49,6 +49,7 @@ def build_parser(prog: str = "raycast") -> argparse.ArgumentParser:
     p.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
     p.add_argument("--no-shadows", action="store_true", help="no shadow rays")
     p.add_argument("--aa", action="store_true", help="anti-aliasing passes after the exact image")
+    core_cli.add_allow_option(p)
     p.add_argument("--screenshot", metavar="PATH.png",
                    help="save the finished image to PATH (replacing it) and exit")
     p.add_argument("--screenshot-dir", metavar="DIR", default=".",

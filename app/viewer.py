@@ -36,7 +36,7 @@ from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
 from raycaster.scene import Scene
 from raycaster.shading import MODES
-from raycaster.userio import CliError, default_scene_path
+from raycaster.userio import CliError, allowed_folders, default_scene_path
 
 from . import orbit, panel
 from .display import Display
@@ -110,12 +110,14 @@ class Viewer:
     screenshot_path : if given, save the first finished image there (replacing it) and
         close: the ``--screenshot`` path for scripts.
     null_platform : GLFW's null platform with EGL (tests, no X server).
+    allow : folders besides a scene's own that the files it names may lie in
+        (``--allow-path``); files opened or dropped later are read with them too.
     """
 
     def __init__(self, scene: Scene, scene_path: str, *, camera: Camera | None = None,
                  width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1],
                  options: dict[str, object] | None = None, screenshot_dir: str = ".",
-                 screenshot_path: str | None = None, null_platform: bool = False):
+                 screenshot_path: str | None = None, null_platform: bool = False, allow: tuple[str, ...] = ()):
         self.options = dict(DEFAULT_OPTIONS)
         self.options.update(options or {})
         self.screenshot_dir = screenshot_dir
@@ -154,7 +156,7 @@ class Viewer:
         self._cursor = self._to_framebuffer(*glfw.get_cursor_pos(self.window))
         self._pending_size: tuple[int, int] | None = None
         self._pending_drop: list[str] | None = None
-        self._loader = SceneLoader(wake=glfw.post_empty_event)  # thread-safe in GLFW
+        self._loader = SceneLoader(wake=glfw.post_empty_event, allow=allow)  # wake: thread-safe in GLFW
         self._dropped_extra = ""
         self._restart: dict[str, object] = {}
         self._settle = SETTLE_FRAMES
@@ -555,7 +557,8 @@ def main(argv: list[str] | None = None) -> int:
         if not os.path.isdir(args.screenshot_dir):
             raise CliError(f"--screenshot-dir {args.screenshot_dir}: no such folder")
         path = args.input or default_scene_path()
-        scene = core_cli.load(path)
+        allow = allowed_folders(args.allow_path)
+        scene = core_cli.load(path, allow)
         camera = core_cli.camera_from_args(scene, args, args.width, args.height)
     except CliError as exc:
         print(f"raycast: error: {exc}", file=sys.stderr)
@@ -564,7 +567,7 @@ def main(argv: list[str] | None = None) -> int:
                "aa": args.aa}
     try:
         viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
-                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot)
+                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow)
     except NoWindow as exc:
         print(f"raycast: {exc}; without a screen use `raycast render` or run under Xvfb "
               f"(xvfb-run raycast FILE)", file=sys.stderr)

@@ -15,6 +15,7 @@ from .shading import MODES
 from .userio import (
     CliError,
     Parser,
+    add_allow_option,
     add_camera_options,
     camera_from_args,
     default_scene_path,
@@ -30,8 +31,8 @@ _Parser = Parser
 _join_vector_options = join_vector_options
 
 __all__ = [
-    "CliError", "_Parser", "_join_vector_options", "add_camera_options", "build_parser", "camera_from_args",
-    "default_scene_path", "finite_float", "load", "main", "parse_vector", "positive_int",
+    "CliError", "_Parser", "_join_vector_options", "add_allow_option", "add_camera_options", "build_parser",
+    "camera_from_args", "default_scene_path", "finite_float", "load", "main", "parse_vector", "positive_int",
 ]
 
 
@@ -62,9 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--accel", choices=ACCEL_CHOICES, default="auto",
                    help="acceleration structure for shadow rays over the analytic shapes "
                         "(same image with each; auto: none for a handful of shapes, else the fastest)")
+    add_allow_option(r)
 
     i = sub.add_parser("info", help="print what a scene or mesh holds")
     i.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
+    add_allow_option(i)
 
     add_bench_parser(sub)
     return parser
@@ -81,7 +84,7 @@ def cmd_render(args) -> int:
     outdir = os.path.dirname(os.path.abspath(out))
     if not os.path.isdir(outdir):
         raise CliError(f"{out}: folder {outdir} does not exist")
-    scene = load(args.input)
+    scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
     res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
                  smooth=not args.flat_normals, accel=args.accel)
@@ -96,7 +99,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_info(args) -> int:
-    scene = load(args.input)
+    scene = load(args.input, args.allow_path)
     print(scene.describe())
     return 0
 

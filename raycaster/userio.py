@@ -134,16 +134,34 @@ def camera_from_args(scene, args, width: int, height: int):
 
 
 # ------------------------------------------------------------------------ scene
-def load(path: str | None):
+def add_allow_option(p: argparse.ArgumentParser) -> None:
+    """``--allow-path DIR`` (repeatable), shared by ``render``, ``info`` and the viewer."""
+    p.add_argument("--allow-path", action="append", default=[], metavar="DIR", dest="allow_path",
+                   help="let a scene read files (meshes, includes, textures) from DIR as well as from its "
+                        "own folder (repeatable)")
+
+
+def allowed_folders(dirs) -> tuple[str, ...]:
+    """The ``--allow-path`` folders as given; a CliError for one that is not a folder."""
+    dirs = tuple(dirs or ())
+    for d in dirs:
+        if not os.path.isdir(d):
+            raise CliError(f"--allow-path {d}: no such folder")
+    return dirs
+
+
+def load(path: str | None, allow=()):
     """The scene or mesh at ``path`` (default: the showcase), its warnings and notices
-    printed to stderr one a line; a CliError when it cannot be read."""
+    printed to stderr one a line; a CliError when it cannot be read. The files a scene
+    names must lie in its folder, or in one of the ``allow`` folders (``--allow-path``)."""
     from .scenefile import load_scene
 
     path = path or default_scene_path()
+    allow = allowed_folders(allow)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            scene = load_scene(path)
+            scene = load_scene(path, allow=allow)
     except (ValueError, OSError) as exc:
         raise CliError(str(exc)) from None
     for w in caught:
