@@ -254,11 +254,17 @@ class Scene:
             pass
 
 
-def packet_buffer(width: int, count: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """(uint32 words, float32 view) of ``count`` RTCRayHit packets of ``width`` lanes
-    one after another, 64-byte aligned (for calls from Python, as the tests make)."""
-    words = packet_words(width) * count
-    raw = np.zeros(words + ALIGN // 4, np.uint32)
-    off = (-raw.ctypes.data % ALIGN) // 4
-    u = raw[off:off + words]
+def aligned_zeros(count: int, dtype) -> np.ndarray:
+    """A zeroed 1-D array of ``count`` items at a 64-byte aligned address (packets and
+    valid masks of every width)."""
+    dtype = np.dtype(dtype)
+    raw = np.zeros(count * dtype.itemsize + ALIGN, np.uint8)
+    off = -raw.ctypes.data % ALIGN
+    return raw[off:off + count * dtype.itemsize].view(dtype)
+
+
+def packet_buffer(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(uint32 words, float32 view) of one aligned RTCRayHit packet of ``width`` lanes
+    (the first 12·width words are its RTCRay, for the occluded calls)."""
+    u = aligned_zeros(packet_words(width), np.uint32)
     return u, u.view(np.float32)

@@ -285,7 +285,7 @@ class EmbreeMeshes:
 
     def intersect(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray | None = None) -> dict:
         """Nearest hit: dict with tfar, primID, geomID, u, v (Embree's outputs; primID and
-        geomID −1 at a miss), in packets of 16 as the mesh kernels trace primary rays."""
+        geomID −1 at a miss), in the packets the mesh kernels trace primary rays in."""
         from .kernels import rays
 
         self.commit()

@@ -104,7 +104,7 @@ def test_every_width_equals_the_single_ray_call_ray_for_ray():
         assert np.array_equal(rays.occluded(sc, o, d, tfar, width=w), blocked), w
     # a ray's answer does not depend on the other rays of its packet
     perm = np.random.default_rng(4).permutation(len(d))
-    res = rays.intersect(sc, o[perm], d[perm], tfar[perm], width=16)
+    res = rays.intersect(sc, o[perm], d[perm], tfar[perm], width=rays.WIDTH)
     for key in ("tfar", "primID", "geomID"):
         assert np.array_equal(res[key], one[key][perm]), key
 

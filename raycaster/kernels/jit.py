@@ -1,5 +1,5 @@
-"""The decorator of every kernel: ``nopython``, ``nogil``, cached on disk, compiled on
-first call (a scene compiles only the kernels it uses).
+"""The decorator of every kernel (``nopython``, ``nogil``, cached on disk, compiled on
+first call: a scene compiles only the kernels it uses), and ``unmanaged``.
 
 numba keeps the cache beside the source where that folder is writable, else in
 ``NUMBA_CACHE_DIR`` or the user's cache folder. Where no folder can be written at all,
@@ -8,7 +8,10 @@ compiled in every process instead (slower to start, the same results).
 """
 from __future__ import annotations
 
+from llvmlite import ir
 from numba import njit
+from numba.core import types
+from numba.extending import intrinsic
 
 
 def jit(fn=None, **options):
@@ -22,3 +25,32 @@ def jit(fn=None, **options):
 
     return wrap if fn is None else wrap(fn)
 
+
+
+def _strip(context, builder, ty, value):
+    if isinstance(ty, types.Array):
+        ary = context.make_array(ty)(context, builder, value)
+        ary.meminfo = ir.Constant(ary.meminfo.type, None)
+        ary.parent = ir.Constant(ary.parent.type, None)
+        return ary._getvalue()
+    if isinstance(ty, types.BaseTuple):
+        items = [_strip(context, builder, t, builder.extract_value(value, i)) for i, t in enumerate(ty)]
+        return context.make_tuple(builder, ty, items)
+    return value
+
+
+@intrinsic
+def unmanaged(typingctx, x):
+    """``x`` (an array, or a tuple holding arrays, at any depth) as views that numba
+    does not reference-count.
+
+    numba counts references to every array it passes to a function, with atomic
+    instructions; in a kernel that hands a dozen arrays to small helpers per packet,
+    those counts took 35 % of a tile's time on one core (measured with perf), and more
+    on two, where both threads count on the same arrays. A kernel's entry strips its
+    arguments once; the caller keeps the arrays alive for the call (arguments from
+    Python are), so only arrays the kernel did not allocate may be stripped."""
+    def codegen(context, builder, sig, args):
+        return _strip(context, builder, sig.args[0], args[0])
+
+    return x(x), codegen

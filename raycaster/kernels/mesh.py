@@ -1,7 +1,8 @@
 """One kernel call per tile for a scene of meshes only: ray generation, the nearest hit
-through Embree in packets of 16 (``rtcIntersect16``), the hit surface, every display
-mode, and in shaded mode the scene format's Phong over every kind of light with shadow
-rays in packets of 16 (``rtcOccluded16``), the clamp, sRGB and 8 bits. The GIL is
+through Embree in packets of 8 (``rtcIntersect8``: the fastest width measured, see
+``rays.WIDTH``), the hit surface, every display mode, and in shaded mode the scene
+format's Phong over every kind of light with shadow rays in packets of 8
+(``rtcOccluded8``), the clamp, sRGB and 8 bits. The GIL is
 released for the whole call; Python only allocates the framebuffers and hands out
 tiles.
 
@@ -18,9 +19,9 @@ Where meshes share a triangle (the same float32 vertices), the face hit is repla
 its first copy, so the lowest mesh id wins as the scene format says for equal t (the
 ``first_copy`` table of ``EmbreeMeshes``).
 
-Every primary ray goes through the same query width, 16: ``render`` hands the kernel
-rectangles, which it traces in 4×4-pixel packets; ``View.trace`` (the progressive
-passes, anti-aliasing samples, picks) gives image positions, traced 16 consecutive
+Every primary ray goes through the same query width: ``render`` hands the kernel
+rectangles, which it traces in 4×2-pixel packets; ``View.trace`` (the progressive
+passes, anti-aliasing samples, picks) gives image positions, traced 8 consecutive
 samples to a packet. Embree's answer for a ray does not depend on the other rays of
 its packet (tests/test_embree.py), so both give the same pixels.
 
@@ -39,8 +40,8 @@ from ..samples import Samples
 from ..shading import MESH_OFFSET, srgb_encode, to_u8
 from . import colour
 from .camera import EYE, TX, camera_constants, column_coordinate, column_table, direction, row_coordinate
-from .jit import jit
-from .rays import WIDTH, aligned_words, set_ray
+from .jit import jit, unmanaged
+from .rays import WIDTH, set_ray
 
 MODE_CODES = {"shaded": 0, "flat": 1, "normals": 2, "ids": 3, "depth": 4}
 LIGHT_CODES = {"directional": 0, "point": 1, "spot": 2}  # an area light is a point light
@@ -50,31 +51,28 @@ LIGHT_CODES = {"directional": 0, "point": 1, "spot": 2}  # an area light is a po
 TFAR = np.nextafter(np.float32(3.0e38), np.float32(np.inf))
 #: the far bound of a shadow ray, as ``Scene.occluded`` clamps it (float32 3e38 in float64)
 SHADOW_TFAR_MAX = float(np.float32(3.0e38))
-#: pixels per side of a packet of primary rays in a rectangle
-BLOCK = 4
+#: the pixels of a packet of primary rays in a rectangle: BLOCK_W × BLOCK_H = WIDTH
+BLOCK_W, BLOCK_H = 4, WIDTH // 4
 _INVALID = E.INVALID_GEOMETRY_ID
 _PW = WIDTH
 
 
 # ------------------------------------------------------------------ the kernel
-@jit
-def _workspace():  # pragma: no cover - compiled
-    """The buffers one kernel call reuses for every packet."""
-    ray = aligned_words(21 * _PW)                 # RTCRayHit16
-    valid = aligned_words(_PW).view(np.int32)
-    shadow = aligned_words(12 * _PW)              # RTCRay16
-    svalid = aligned_words(_PW).view(np.int32)
-    lanes = np.empty((_ROWS, _PW))                # per-lane float64 values (the rows below)
-    mats = np.empty(_PW, np.int64)
-    hit = np.zeros(_PW, np.bool_)                 # shaded mode: the lane hit a mesh
-    live = np.zeros(_PW, np.bool_)                # this light reaches the lane
-    return ray, valid, shadow, svalid, lanes, mats, hit, live
+# rows of ``lanes``: direction, shading normal, hit point, colour, shadow-ray offset,
+# and for the light at hand L, N·L and its scale
+_D, _N, _P, _C, _OFF, _L, _NL, _SC = 0, 3, 6, 9, 12, 13, 16, 17
+_ROWS = 18
 
 
-# rows of ``lanes``: direction, shading normal, geometric normal, hit point, colour,
-# shadow-ray offset, and for the light at hand L, N·L and its scale
-_D, _N, _G, _P, _C, _OFF, _L, _NL, _SC = 0, 3, 6, 9, 12, 15, 16, 19, 20
-_ROWS = 21
+def workspace():
+    """The buffers of one kernel call, reused for every packet: the primary and shadow
+    packets with their valid masks (aligned for Embree), the lanes' float64 values
+    (``lanes``, rows above), material, hit and lit flags, image positions, output rows
+    and faces hit. Allocated by the caller, which keeps them alive for the call."""
+    return (E.packet_buffer(_PW)[0], E.aligned_zeros(_PW, np.int32),          # RTCRayHit8, valid
+            E.aligned_zeros(12 * _PW, np.uint32), E.aligned_zeros(_PW, np.int32),  # RTCRay8, valid
+            np.empty((_ROWS, _PW)), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_), np.zeros(_PW, np.bool_),
+            np.empty(_PW), np.empty(_PW), np.empty(_PW, np.int64), np.empty(_PW, np.int64))
 
 
 @jit
@@ -92,8 +90,8 @@ def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - com
 @jit
 def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - compiled
     """Scene.normals at lane k: the corner normals interpolated in float32, normalised
-    in float64 (the face normal where that is 0), then turned to face the viewer
-    (N·V <= 0, V the ray); the geometric normal as it is."""
+    in float64 (the face normal where that is 0, or where ``smooth`` is off), then
+    turned to face the viewer (N·V <= 0, V the ray)."""
     one = np.float32(1.0)
     ln = s0 = s1 = s2 = 0.0
     if smooth:
@@ -102,15 +100,14 @@ def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - c
         s1 = np.float64(corner[f, 1] * w + corner[f, 4] * bu + corner[f, 7] * bv)
         s2 = np.float64(corner[f, 2] * w + corner[f, 5] * bu + corner[f, 8] * bv)
         ln = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
-    g0 = np.float64(face[f, 0])
-    g1 = np.float64(face[f, 1])
-    g2 = np.float64(face[f, 2])
     if ln > 0:
         n0 = s0 / ln
         n1 = s1 / ln
         n2 = s2 / ln
-    else:
-        n0, n1, n2 = g0, g1, g2
+    else:  # read only here: one cache miss less per hit (meshes of ~a triangle a pixel)
+        n0 = np.float64(face[f, 0])
+        n1 = np.float64(face[f, 1])
+        n2 = np.float64(face[f, 2])
     if n0 * lanes[_D, k] + n1 * lanes[_D + 1, k] + n2 * lanes[_D + 2, k] > 0:
         n0 = n0 * -1.0
         n1 = n1 * -1.0
@@ -118,19 +115,16 @@ def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - c
     lanes[_N, k] = n0
     lanes[_N + 1, k] = n1
     lanes[_N + 2, k] = n2
-    lanes[_G, k] = g0
-    lanes[_G + 1, k] = g1
-    lanes[_G + 2, k] = g2
 
 
 @jit
-def _light_lanes(j, lights, ws, occl):  # pragma: no cover - compiled
+def _light_lanes(j, lights, face, ws, occl):  # pragma: no cover - compiled
     """Light j at every live lane: L, N·L and the scale in ``lanes``; ``live`` stays set
     where it contributes (shading.phong: N·L > 0, and for a point or spot light a
     positive scale and distance); where it casts shadows (and ``occl`` is not None),
     its shadow rays filled in the shadow packet. Returns the number of shadow rays."""
     kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
-    ray, valid, shadow, svalid, lanes, mats, hit, live = ws
+    ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces = ws
     su = shadow
     sf = shadow.view(np.float32)
     count = 0
@@ -175,9 +169,10 @@ def _light_lanes(j, lights, ws, occl):  # pragma: no cover - compiled
         lanes[_SC, k] = scale
         if occl is not None:
             if casts[j]:
-                g0 = lanes[_G, k]
-                g1 = lanes[_G + 1, k]
-                g2 = lanes[_G + 2, k]
+                f = faces[k]  # the geometric normal: the face's
+                g0 = np.float64(face[f, 0])
+                g1 = np.float64(face[f, 1])
+                g2 = np.float64(face[f, 2])
                 s = g0 * L0 + g1 * L1 + g2 * L2
                 side = -1.0 if s < 0 else (1.0 if s >= 0 else np.nan)  # np.sign, with 0 -> 1
                 so = lanes[_OFF, k] * side
@@ -192,14 +187,14 @@ def _light_lanes(j, lights, ws, occl):  # pragma: no cover - compiled
 
 
 @jit
-def _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+def _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
-    """Trace and colour the n (<= 16) samples at image positions px, py; write them at
-    rows dst of the outputs."""
+    """Trace and colour the n (<= WIDTH) samples at the image positions px, py of the
+    workspace; write them at its rows dst of the outputs."""
     mesh_ids, face_offset, first_copy, corner, face, prim_material = mesh
     mode, smooth, off_min, eye_max, bg, miss_rgb, thresholds, guess = opts
     t_out, ids_out, n_out, value_out, rgb_out = out
-    ray, valid, shadow, svalid, lanes, mats, hit, live = ws
+    ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces = ws
     ru = ray
     rf = ray.view(np.float32)
     for k in range(_PW):
@@ -260,6 +255,7 @@ def _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, li
         elif mode == 0:
             m = prim_material[pid]
             mats[k] = m
+            faces[k] = f
             hit[k] = True
             po = 0.0
             for c in range(3):
@@ -271,7 +267,7 @@ def _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, li
             lanes[_OFF, k] = max(off, off_min)
     if mode == 0:
         if lights is not None:
-            _shade(occl, scene, mat, lights, ws)
+            _shade(occl, scene, mat, lights, face, ws)
         for k in range(n):
             if hit[k]:
                 i = dst[k]
@@ -282,17 +278,17 @@ def _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, li
 
 
 @jit
-def _shade(occl, scene, mat, lights, ws):  # pragma: no cover - compiled
+def _shade(occl, scene, mat, lights, face, ws):  # pragma: no cover - compiled
     """shading.phong at the lanes that hit, light by light in its order, into the
     colour rows of ``lanes`` (which start at e + ka·ambient)."""
     base, kd, ks, shiny, spec = mat
     kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
-    ray, valid, shadow, svalid, lanes, mats, hit, live = ws
+    ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces = ws
     sf = shadow.view(np.float32)
     for j in range(kind.shape[0]):
         for k in range(_PW):
             live[k] = hit[k]
-        count = _light_lanes(j, lights, ws, occl)
+        count = _light_lanes(j, lights, face, ws, occl)
         if occl is not None:
             if count:
                 occl(svalid.ctypes.data, scene, shadow.ctypes.data, 0)
@@ -329,14 +325,13 @@ def _shade(occl, scene, mat, lights, ws):  # pragma: no cover - compiled
 
 
 @jit
-def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out):
+def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
-    """Samples at image positions x[i], y[i] into row i of the outputs, 16 consecutive
-    samples to a packet."""
-    ws = _workspace()
-    px = np.empty(_PW)
-    py = np.empty(_PW)
-    dst = np.empty(_PW, np.int64)
+    """Samples at image positions x[i], y[i] into row i of the outputs, WIDTH consecutive
+    samples to a packet; ``ws`` from ``workspace()``."""
+    x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
+        (x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
+    px, py, dst = ws[8], ws[9], ws[10]
     count = x.shape[0]
     for start in range(0, count, _PW):
         n = min(_PW, count - start)
@@ -344,29 +339,28 @@ def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights
             px[k] = x[start + k]
             py[k] = y[start + k]
             dst[k] = start + k
-        _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+        _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
 @jit
-def trace_rect(isect, occl, scene, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights, opts, out):
+def trace_rect(isect, occl, scene, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
     """The pixels of the rectangle [x0, x0 + w) × [y0, y0 + h) of an image ``width``
     pixels wide into row-major framebuffers (flat: pixel (i, j) is row j·width + i), in
-    packets of 4×4 pixels."""
-    ws = _workspace()
-    px = np.empty(_PW)
-    py = np.empty(_PW)
-    dst = np.empty(_PW, np.int64)
-    for by in range(y0, y0 + h, BLOCK):
-        for bx in range(x0, x0 + w, BLOCK):
+    packets of BLOCK_W × BLOCK_H pixels; ``ws`` from ``workspace()``."""
+    cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
+        (cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
+    px, py, dst = ws[8], ws[9], ws[10]
+    for by in range(y0, y0 + h, BLOCK_H):
+        for bx in range(x0, x0 + w, BLOCK_W):
             n = 0
-            for j in range(by, min(by + BLOCK, y0 + h)):
-                for i in range(bx, min(bx + BLOCK, x0 + w)):
+            for j in range(by, min(by + BLOCK_H, y0 + h)):
+                for i in range(bx, min(bx + BLOCK_W, x0 + w)):
                     px[n] = i + 0.5
                     py[n] = j + 0.5
                     dst[n] = j * width + i
                     n += 1
-            _packet(isect, occl, scene, n, px, py, dst, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+            _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
 # ------------------------------------------------------------------- the view
@@ -436,7 +430,7 @@ class MeshView:
         if len(x):
             trace_samples(self.isect, self.occl, self.emb.handle, x, y, *self._args(),
                           (t, ids, normals, _EMPTY_F32 if value is None else value,
-                           _EMPTY_U8 if rgb is None else rgb))
+                           _EMPTY_U8 if rgb is None else rgb), workspace())
         return Samples(*out)
 
     def render_into(self, executor, t, ids, normals, value, rgb) -> None:
@@ -451,7 +445,8 @@ class MeshView:
 
         def run(rect):
             x0, y0 = rect
-            trace_rect(self.isect, self.occl, handle, x0, y0, min(RECT, W - x0), min(RECT, H - y0), W, *args, out)
+            trace_rect(self.isect, self.occl, handle, x0, y0, min(RECT, W - x0), min(RECT, H - y0), W, *args, out,
+                       workspace())
 
         rects = [(x, y) for y in range(0, H, RECT) for x in range(0, W, RECT)]
         if len(rects) == 1:

@@ -1,6 +1,6 @@
 """Embree queries over arrays of rays, in packets: the nearest hit and the any-hit
-test. The numpy path's meshes go through them (16 lanes, as the tile kernel's primary
-rays), and the tests compare the widths with them.
+test. The numpy path's meshes go through them (``WIDTH`` lanes, as the tile kernel's
+primary and shadow rays), and the tests compare the widths with them.
 
 Lane k of a packet of width N holds ray ``start + k``; a packet is traced with the
 ``valid`` lanes of the rays that exist. Each call takes the Embree function of its
@@ -11,28 +11,19 @@ from __future__ import annotations
 import numpy as np
 
 from .. import embree as E
-from .jit import jit
+from .jit import jit, unmanaged
 
-#: the width of every packet of primary and shadow rays
-WIDTH = 16
-_WORDS_PER_LANE = 21   # RTCRayHit words per lane of a packet (embree.packet_words)
-_SINGLE_WORDS = E.packet_words(1)
-_ALIGN_WORDS = E.ALIGN // 4
-
-
-@jit
-def aligned_words(words):  # pragma: no cover - compiled
-    """A uint32 array of ``words`` words at a 64-byte aligned address."""
-    raw = np.zeros(words + _ALIGN_WORDS, np.uint32)
-    addr = np.int64(raw.ctypes.data)
-    off = ((E.ALIGN - addr % E.ALIGN) % E.ALIGN) // 4
-    return raw[off:off + words]
+#: the width of every packet of primary and shadow rays. Measured on this project's
+#: 2-core AVX-512 machine, one thread, the 1M-triangle bench mesh at 1280×720 (medians
+#: of 7): rtcIntersect8 on 4×2-pixel packets 118 ms, rtcIntersect4 on 2×2 120 ms,
+#: rtcIntersect16 on 4×4 139 ms, rtcIntersect1 134 ms (embreex's own loop 135 ms).
+WIDTH = 8
 
 
 @jit
 def set_ray(u, f, n, k, o0, o1, o2, d0, d1, d2, tfar):  # pragma: no cover - compiled
     """Lane k of a packet of width n: origin o, direction d (float32), t in [0, tfar],
-    every mask bit, and no hit yet."""
+    every mask bit (a nearest-hit query also sets the lane's HIT_GEOM_ID invalid)."""
     f[E.RAY_ORG_X * n + k] = o0
     f[E.RAY_ORG_Y * n + k] = o1
     f[E.RAY_ORG_Z * n + k] = o2
@@ -48,8 +39,10 @@ def set_ray(u, f, n, k, o0, o1, o2, d0, d1, d2, tfar):  # pragma: no cover - com
 
 
 @jit
-def _fill(u, f, n, valid, start, count, o, d, tfar):  # pragma: no cover - compiled
+def _fill(u, f, n, valid, start, o, d, tfar):  # pragma: no cover - compiled
+    """The packet of rays start, start + 1, ... (the lanes past the last ray invalid)."""
     per_ray = o.shape[0] > 1
+    count = d.shape[0]
     for k in range(n):
         i = start + k
         if i < count:
@@ -62,8 +55,8 @@ def _fill(u, f, n, valid, start, count, o, d, tfar):  # pragma: no cover - compi
 
 
 @jit
-def _read_hits(u, f, n, start, count, t, prim, geom, bu, bv):  # pragma: no cover - compiled
-    for k in range(min(n, count - start)):
+def _read_hits(u, f, n, start, t, prim, geom, bu, bv):  # pragma: no cover - compiled
+    for k in range(min(n, t.shape[0] - start)):
         i = start + k
         g = u[E.HIT_GEOM_ID * n + k]
         t[i] = f[E.RAY_TFAR * n + k]
@@ -78,70 +71,54 @@ def _read_hits(u, f, n, start, count, t, prim, geom, bu, bv):  # pragma: no cove
 
 
 @jit
-def intersect_packets(fn, n, scene, o, d, tfar, t, prim, geom, bu, bv):  # pragma: no cover - compiled
+def intersect_packets(fn, n, scene, packet, valid, o, d, tfar, t, prim, geom, bu, bv):  # pragma: no cover
     """Nearest hits of rays (o (1, 3) or (N, 3), d (N, 3), tfar (N,), float32) in
-    packets of width n (4, 8, 16) through ``fn`` = rtcIntersect{n}: t (tfar where
+    packets of width n (4, 8, 16) through ``fn`` = rtcIntersect{n}, with the caller's
+    aligned ``packet`` (embree.packet_buffer) and ``valid`` (n int32): t (tfar where
     nothing is hit), prim and geom (−1 at a miss), barycentrics bu, bv."""
-    u = aligned_words(_WORDS_PER_LANE * n)
-    f = u.view(np.float32)
-    valid = aligned_words(n).view(np.int32)
-    count = d.shape[0]
-    for start in range(0, count, n):
-        _fill(u, f, n, valid, start, count, o, d, tfar)
-        fn(valid.ctypes.data, scene, u.ctypes.data, 0)
-        _read_hits(u, f, n, start, count, t, prim, geom, bu, bv)
+    packet, valid, o, d, tfar, t, prim, geom, bu, bv = unmanaged((packet, valid, o, d, tfar, t, prim, geom, bu, bv))
+    f = packet.view(np.float32)
+    for start in range(0, d.shape[0], n):
+        _fill(packet, f, n, valid, start, o, d, tfar)
+        fn(valid.ctypes.data, scene, packet.ctypes.data, 0)
+        _read_hits(packet, f, n, start, t, prim, geom, bu, bv)
 
 
 @jit
-def intersect_single(fn, scene, o, d, tfar, t, prim, geom, bu, bv):  # pragma: no cover - compiled
+def intersect_single(fn, scene, packet, o, d, tfar, t, prim, geom, bu, bv):  # pragma: no cover - compiled
     """As ``intersect_packets``, one ray at a time through ``fn`` = rtcIntersect1."""
-    u = aligned_words(_SINGLE_WORDS)
-    f = u.view(np.float32)
+    packet, o, d, tfar, t, prim, geom, bu, bv = unmanaged((packet, o, d, tfar, t, prim, geom, bu, bv))
+    f = packet.view(np.float32)
     valid = np.zeros(1, np.int32)
     for start in range(d.shape[0]):
-        _fill(u, f, 1, valid, start, d.shape[0], o, d, tfar)
-        fn(scene, u.ctypes.data, 0)
-        _read_hits(u, f, 1, start, d.shape[0], t, prim, geom, bu, bv)
+        _fill(packet, f, 1, valid, start, o, d, tfar)
+        fn(scene, packet.ctypes.data, 0)
+        _read_hits(packet, f, 1, start, t, prim, geom, bu, bv)
 
 
 @jit
-def occluded_packets(fn, n, scene, o, d, tfar, blocked):  # pragma: no cover - compiled
+def occluded_packets(fn, n, scene, packet, valid, o, d, tfar, blocked):  # pragma: no cover - compiled
     """Any-hit test in packets of width n through ``fn`` = rtcOccluded{n}: blocked[i]
-    where something lies on ray i within [0, tfar[i]]."""
-    u = aligned_words(12 * n)
-    f = u.view(np.float32)
-    valid = aligned_words(n).view(np.int32)
-    count = d.shape[0]
-    for start in range(0, count, n):
-        _fill_ray(u, f, n, valid, start, count, o, d, tfar)
-        fn(valid.ctypes.data, scene, u.ctypes.data, 0)
-        for k in range(min(n, count - start)):
-            blocked[start + k] = not f[E.RAY_TFAR * n + k] >= 0.0  # −inf where occluded
+    where something lies on ray i within [0, tfar[i]] (its tfar turns −inf)."""
+    packet, valid, o, d, tfar, blocked = unmanaged((packet, valid, o, d, tfar, blocked))
+    f = packet.view(np.float32)
+    for start in range(0, d.shape[0], n):
+        _fill(packet, f, n, valid, start, o, d, tfar)
+        fn(valid.ctypes.data, scene, packet.ctypes.data, 0)
+        for k in range(min(n, d.shape[0] - start)):
+            blocked[start + k] = not f[E.RAY_TFAR * n + k] >= 0.0
 
 
 @jit
-def occluded_single(fn, scene, o, d, tfar, blocked):  # pragma: no cover - compiled
+def occluded_single(fn, scene, packet, o, d, tfar, blocked):  # pragma: no cover - compiled
     """As ``occluded_packets``, one ray at a time through ``fn`` = rtcOccluded1."""
-    u = aligned_words(12)
-    f = u.view(np.float32)
+    packet, o, d, tfar, blocked = unmanaged((packet, o, d, tfar, blocked))
+    f = packet.view(np.float32)
     valid = np.zeros(1, np.int32)
     for start in range(d.shape[0]):
-        _fill_ray(u, f, 1, valid, start, d.shape[0], o, d, tfar)
-        fn(scene, u.ctypes.data, 0)
+        _fill(packet, f, 1, valid, start, o, d, tfar)
+        fn(scene, packet.ctypes.data, 0)
         blocked[start] = not f[E.RAY_TFAR] >= 0.0
-
-
-@jit
-def _fill_ray(u, f, n, valid, start, count, o, d, tfar):  # pragma: no cover - compiled
-    per_ray = o.shape[0] > 1
-    for k in range(n):
-        i = start + k
-        if i < count:
-            r = i if per_ray else 0
-            set_ray(u, f, n, k, o[r, 0], o[r, 1], o[r, 2], d[i, 0], d[i, 1], d[i, 2], tfar[i])
-            valid[k] = -1
-        else:
-            valid[k] = 0
 
 
 def _prepare(o, d, tfar):
@@ -165,10 +142,13 @@ def intersect(scene, o, d, tfar, width: int = WIDTH) -> dict:
     bu = np.zeros(n, np.float32)
     bv = np.zeros(n, np.float32)
     if n:
+        fn = E.intersect_function(width)
+        packet, _ = E.packet_buffer(width)
         if width == 1:
-            intersect_single(E.intersect_function(1), scene.handle, o, d, tfar, t, prim, geom, bu, bv)
+            intersect_single(fn, scene.handle, packet, o, d, tfar, t, prim, geom, bu, bv)
         else:
-            intersect_packets(E.intersect_function(width), width, scene.handle, o, d, tfar, t, prim, geom, bu, bv)
+            intersect_packets(fn, width, scene.handle, packet, E.aligned_zeros(width, np.int32),
+                              o, d, tfar, t, prim, geom, bu, bv)
     return {"tfar": t, "primID": prim, "geomID": geom, "u": bu, "v": bv}
 
 
@@ -177,8 +157,10 @@ def occluded(scene, o, d, tfar, width: int = WIDTH) -> np.ndarray:
     o, d, tfar = _prepare(o, d, tfar)
     blocked = np.zeros(len(d), bool)
     if len(d):
+        fn = E.occluded_function(width)
+        packet, _ = E.packet_buffer(width)
         if width == 1:
-            occluded_single(E.occluded_function(1), scene.handle, o, d, tfar, blocked)
+            occluded_single(fn, scene.handle, packet, o, d, tfar, blocked)
         else:
-            occluded_packets(E.occluded_function(width), width, scene.handle, o, d, tfar, blocked)
+            occluded_packets(fn, width, scene.handle, packet, E.aligned_zeros(width, np.int32), o, d, tfar, blocked)
     return blocked
