@@ -22,19 +22,53 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
         assert f"## {title}" in text
     assert "## stability (--stability)" in text and "skipped: run with --stability" in text
     # every target is reported plainly, met or missed
-    for target in ("raw two-thread embreex", "trimesh intersects_location", "first coarse pass",
-                   "within 3 x one sphere"):
+    for target in ("raw two-thread embreex", "trimesh intersects_location", "progressive first coarse pass",
+                   "progressive finished image <= 60 ms", "within 3 x one sphere", "finished <= 200 ms",
+                   "peak memory with", "<= 1,236 MB"):
         line = next(ln for ln in lines if ln.startswith("target:") and target in ln)
         assert line.endswith("met") or line.endswith("MISSED"), line
+    # the targets against Mitsuba: a verdict with the vectorised variant, else no claim and why
+    mitsuba = [ln for ln in lines if ln.startswith("target:") and "Mitsuba 3 rays-only" in ln]
+    assert len(mitsuba) == 2 and any("(headlight) >= 0.8 x" in ln for ln in mitsuba)
+    assert any("point light with shadows (primary + shadow rays) >= 0.4 x" in ln for ln in mitsuba)
+    variant = next((ln for ln in lines if ln.startswith("Mitsuba 3 variant: ")), None)
+    for ln in mitsuba:
+        if variant is not None and "llvm" in variant:
+            assert "(stretch " in ln and (ln.endswith("met)") or ln.endswith("MISSED)")), ln
+        else:
+            assert "no claim: " in ln, ln
     with open(out / "peers.csv") as fh:
         rows = {r["contender"]: r for r in csv.DictReader(fh)}
     raw2 = rows["raw embreex, 2 threads"]
     assert float(raw2["x raw 2 threads"]) == 1.0
-    assert float(rows["raycast render (rays+trace+shading)"]["ms"]) > 0
+    # our image with the headlight and lit by a point light, its shadows on and off, on the same rays
+    ours = ("raycast render, headlight (rays+trace+shading)",
+            "raycast render, point light, shadows on (primary + shadow rays)",
+            "raycast render, point light, shadows off")
+    for name in ours:
+        assert float(rows[name]["ms"]) > 0 and float(rows[name]["hits agree %"]) == 100.0
     # trimesh traced the very same rays: it agrees with Embree on every hit and miss
     assert float(rows["trimesh intersects_first"]["hits agree %"]) == 100.0
-    for name in ("convergence", "analytic_vs_mesh", "antialiasing", "scaling_meshes", "scaling_images",
-                 "scaling_spheres", "work_skipped"):
+    # peers that are not installed say so
+    for name, module in (("Open3D", "open3d"), ("Mitsuba 3", "mitsuba")):
+        try:
+            __import__(module)
+        except Exception:
+            assert any(c.startswith(name) and "(skipped: " in c for c in rows), name
+    # the stage table of the tile kernel: rays only, ids mode, headlight, shadows off and on, 1 and 2 threads
+    with open(out / "stages.csv") as fh:
+        reader = csv.DictReader(fh)
+        assert reader.fieldnames[:3] == ["stage", "ms 1 thread", "ms 2 threads"]
+        stages = {r["stage"]: r for r in reader}
+    for prefix in ("rays only: ", "ids mode: ", "shaded, headlight", "shaded, point light, shadows off",
+                   "shaded, point light, shadows on", "render() as called"):
+        row = next(r for name, r in stages.items() if name.startswith(prefix))
+        assert float(row["ms 2 threads"]) > 0
+    assert any(name.startswith("rays only") and "robust flag" in name for name in stages)
+    assert any(ln.startswith("robust mode costs ") for ln in lines)
+    assert "fused" not in text and "fastpath" not in text
+    for name in ("convergence", "analytic_vs_mesh", "antialiasing", "scaling_meshes", "scaling_largest",
+                 "scaling_images", "scaling_spheres", "work_skipped"):
         assert (out / f"{name}.csv").stat().st_size > 0
     pytest.importorskip("matplotlib")
     for png in ("convergence.png", "analytic_vs_mesh.png", "antialiasing.png", "scaling.png"):
@@ -98,3 +132,21 @@ def test_rows_in_child_reports_missing_and_failing_calls():
         bench.rows_in_child("raycaster.tools.bench", "no_such_function()")
     with pytest.raises(RuntimeError, match="KeyError"):
         bench.rows_in_child("raycaster.tools.bench", "ratio({}, 'a', 'b')")
+
+
+def test_mitsuba_variants_trace_the_same_rays():
+    mi = pytest.importorskip("mitsuba")
+    from raycaster.tools.bench import peers, scenes
+
+    scene = bench.mesh_scene_of(*bench.bumpy_sphere(2_000), "small")
+    eye32, chunks = scenes.tile_rays(bench.mesh_camera(scene), scene.centre, 64, 36)
+    d = np.concatenate(chunks)
+    hits = {}
+    for variant in peers.MITSUBA_VARIANTS:
+        go, ran, _ = peers.mitsuba_tracer(mi, scene, eye32, d, (variant,))
+        if go is not None:
+            assert ran == variant
+            hits[variant] = np.isfinite(go())
+    assert hits and all(np.array_equal(h, next(iter(hits.values()))) for h in hits.values())
+    go, ran, why = peers.mitsuba_tracer(mi, scene, eye32, d, ("no_such_variant",))
+    assert go is None and ran is None and "no_such_variant not in this build" in why

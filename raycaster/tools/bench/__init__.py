@@ -6,9 +6,11 @@ same run on the same rays, with the contenders called in turn in each round (so 
 load that comes and goes on a shared machine falls on all of them alike) and the
 ratio taken per round before the median. The machine is printed first.
 
-Sections, a module each: 1 ``convergence`` of the progressive renderer, 2
-``analytic`` against tessellated shapes, 3 ``antialiasing``, 4 ``peers`` on the same
-rays and mesh (with the speed targets), 5 ``scaling``, 6 ``work`` skipped, then the
+Sections, a module each: 1 ``convergence`` of the progressive renderer (with its
+targets), 2 ``analytic`` against tessellated shapes, 3 ``antialiasing``, 4 ``peers``
+on the same rays and mesh (the headlight and a point light with shadows on and off,
+the speed targets, and the tile kernel's ``stages``), 5 ``scaling`` (the largest mesh
+at the target size, its memory), 6 ``work`` skipped, then the
 acceleration structures of the analytic shapes (``accel``) and, with
 ``--stability``, the table of the accuracy and stability checks
 (``raycaster.tools.stability``; the COS 426 example scenes join it where ``--cos426``

@@ -1,13 +1,16 @@
 """1. Convergence of the progressive renderer: error against its finished image at each
-pass and at elapsed times."""
+pass and at elapsed times, and its speed targets on the bench's mesh (the first pass
+within a frame, the finished image; medians of restarts)."""
 from __future__ import annotations
 
 import time
 
-from raycaster.render import render
+import numpy as np
+
+from raycaster.render import View, render
 
 from ..table import Table
-from .config import Config
+from .config import TARGET_COARSE_MS, TARGET_PROGRESSIVE_MS, Config, verdict
 from .scenes import image_error, mesh_camera, progressive_module, showcase
 
 
@@ -21,7 +24,9 @@ def section_convergence(cfg: Config, ctx: dict) -> list[Table]:
     mesh = ctx["peer_scene"]
     for name, scene, cam in (("mesh", mesh, mesh_camera(mesh)), ("showcase.scn", showcase(), None)):
         cam = cam or scene.camera_or_default(W, H)
-        render(scene, cam, W, H)  # build Embree and compile kernels outside the timing
+        # build Embree and compile the kernels (render()'s and View.trace's) outside the timing
+        render(scene, cam, W, H)
+        View(scene, cam, W, H).trace(np.array([0.5]), np.array([0.5]))
         snaps = []
         t0 = time.perf_counter()
         with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
@@ -45,4 +50,27 @@ def section_convergence(cfg: Config, ctx: dict) -> list[Table]:
         tab.notes.append(f"{name}: finished in {finished * 1e3:.1f} ms (renderer's own clock)")
         curves[name] = curve
     ctx["plots"]["convergence"] = curves
+    restart_targets(cfg, prog, mesh, mesh_camera(mesh), W, H, tab.notes)
     return [tab]
+
+
+def restart_targets(cfg: Config, prog, scene, cam, W: int, H: int, notes: list[str]) -> None:
+    """The first full-frame pass and the finished image after a restart (the renderer
+    already running, as when the camera moves), medians of ``cfg.repeats`` restarts,
+    and their target lines."""
+    first, finished = [], []
+    with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
+        pr.wait()
+        for _ in range(cfg.repeats):
+            pr.restart(cam)
+            pr.wait()
+            st = pr.stats
+            first.append(st.first_frame_seconds)
+            finished.append(st.finished_seconds)
+    f_ms = float(np.median(first)) * 1e3
+    d_ms = float(np.median(finished)) * 1e3
+    what = f"the {scene.triangle_count:,}-triangle mesh at {W}x{H}, medians of {cfg.repeats} restarts"
+    notes.append(f"target: progressive first coarse pass within one {TARGET_COARSE_MS:.0f} ms frame ({what}): "
+                 f"{f_ms:.1f} ms -> {verdict(f_ms <= TARGET_COARSE_MS)}")
+    notes.append(f"target: progressive finished image <= {TARGET_PROGRESSIVE_MS:.0f} ms ({what}): {d_ms:.1f} ms -> "
+                 f"{verdict(d_ms <= TARGET_PROGRESSIVE_MS)}")

@@ -1,5 +1,7 @@
 """4. Peers on the same rays and mesh (raw embreex, trimesh, Open3D, Mitsuba 3 where they
-install), the speed targets, and where the time of the finished image goes."""
+install) against our finished image with the headlight and lit by one point light with
+its shadows on and off, the speed targets, and where the time of a frame goes (the
+stage table, ``stages``)."""
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
@@ -7,13 +9,32 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from raycaster.camera import Camera
-from raycaster.render import View, render
+from raycaster.render import render
 from raycaster.scene import Scene
 
 from ..table import Table
-from .config import TARGET_COARSE_MS, TARGET_RAW2, TARGET_TRIMESH, Config, Skipped, verdict
-from .scenes import mesh_camera, progressive_module, tile_rays
+from .config import (
+    STRETCH_MITSUBA,
+    STRETCH_SHADOWS_MITSUBA,
+    TARGET_MITSUBA,
+    TARGET_RAW2,
+    TARGET_SHADOWS_MITSUBA,
+    TARGET_TRIMESH,
+    Config,
+    verdict,
+)
+from .scenes import PEER_TILE, mesh_camera, point_lit, tile_rays
+from .stages import stage_table
 from .timing import ratio, rounds
+
+RAW1 = "raw embreex, 1 thread"
+RAW2 = "raw embreex, 2 threads"
+HEADLIGHT = "raycast render, headlight (rays+trace+shading)"
+SHADOWS_ON = "raycast render, point light, shadows on (primary + shadow rays)"
+SHADOWS_OFF = "raycast render, point light, shadows off"
+MITSUBA = "Mitsuba 3 ray_intersect_preliminary (rays only)"
+TRIMESH_LOC = "trimesh intersects_location"
+OPEN3D = "Open3D cast_rays (default threads)"
 
 
 def raw_embreex(scene: Scene):
@@ -31,8 +52,11 @@ def raw_embreex(scene: Scene):
     return emb
 
 
-def _peer_rows(cfg: Config, scene: Scene, cam: Camera, W: int, H: int):
-    """The contenders of section 4: name -> (callable, rays it traces, note)."""
+def _peer_rows(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: int):
+    """The contenders of section 4: (name -> callable, rays each traces (the primary
+    rays), share hit, name -> why skipped, name -> share of hits agreeing with
+    embreex's, the Mitsuba variant or None, why no claim is made against Mitsuba or
+    None)."""
     emb = raw_embreex(scene)
     eye32, chunks = tile_rays(cam, scene.centre, W, H)
     one = ThreadPoolExecutor(1)
@@ -42,19 +66,28 @@ def _peer_rows(cfg: Config, scene: Scene, cam: Camera, W: int, H: int):
         return emb.run(np.broadcast_to(eye32, d.shape), d, output=1)
 
     cont = {
-        "raw embreex, 1 thread": lambda: list(one.map(raw, chunks)),
-        "raw embreex, 2 threads": lambda: list(two.map(raw, chunks)),
-        "raycast render (rays+trace+shading)": lambda: render(scene, cam, W, H),
+        RAW1: lambda: list(one.map(raw, chunks)),
+        RAW2: lambda: list(two.map(raw, chunks)),
+        HEADLIGHT: lambda: render(scene, cam, W, H),
+        SHADOWS_ON: lambda: render(lit, cam, W, H),
+        SHADOWS_OFF: lambda: render(lit, cam, W, H, shadows=False),
     }
     skipped = {}
     d_all = np.concatenate(chunks)
     hits = np.concatenate([raw(c)["primID"] for c in chunks]) >= 0
     agree = {}
+    # our image's hits, in the chunks' tile order
+    ids = render(scene, cam, W, H, "ids").ids
+    side = PEER_TILE
+    ours = np.concatenate([ids[y0:y0 + side, x0:x0 + side].reshape(-1) >= 0
+                           for y0 in range(0, H, side) for x0 in range(0, W, side)])
+    for name in (HEADLIGHT, SHADOWS_ON, SHADOWS_OFF):
+        agree[name] = float(np.mean(ours == hits))
     try:
         import trimesh
         from trimesh.ray.ray_pyembree import RayMeshIntersector
     except ImportError as exc:
-        skipped["trimesh RayMeshIntersector"] = str(exc)
+        skipped["trimesh RayMeshIntersector"] = f"trimesh not importable ({exc})"
     else:
         m = scene.meshes[0]
         tm = trimesh.Trimesh(m.vertices, m.faces, process=False)
@@ -62,48 +95,95 @@ def _peer_rows(cfg: Config, scene: Scene, cam: Camera, W: int, H: int):
         o64 = np.broadcast_to(eye32.astype(np.float64), d_all.shape)
         d64 = d_all.astype(np.float64)
         cont["trimesh intersects_first"] = lambda: rmi.intersects_first(o64, d64)
-        cont["trimesh intersects_location"] = lambda: rmi.intersects_location(o64, d64, multiple_hits=False)
+        cont[TRIMESH_LOC] = lambda: rmi.intersects_location(o64, d64, multiple_hits=False)
         agree["trimesh intersects_first"] = float(np.mean((rmi.intersects_first(o64, d64) >= 0) == hits))
     try:
         import open3d as o3d
     except Exception as exc:  # an ImportError, or a missing system library such as libusb
-        skipped["Open3D RaycastingScene.cast_rays"] = f"open3d not importable ({exc})"
+        skipped["Open3D RaycastingScene.cast_rays"] = f"open3d not installed or not importable ({exc})"
     else:
         rs = o3d.t.geometry.RaycastingScene()
         m = scene.meshes[0]
         rs.add_triangles(o3d.core.Tensor(m.vertices.astype(np.float32)),
                          o3d.core.Tensor(m.faces.astype(np.uint32)))
         rays = o3d.core.Tensor(np.hstack([np.broadcast_to(eye32, d_all.shape), d_all]).astype(np.float32))
-        cont["Open3D cast_rays (default threads)"] = lambda: rs.cast_rays(rays)
+        cont[OPEN3D] = lambda: rs.cast_rays(rays)
         o3hit = np.isfinite(rs.cast_rays(rays)["t_hit"].numpy())
-        agree["Open3D cast_rays (default threads)"] = float(np.mean(o3hit == hits))
+        agree[OPEN3D] = float(np.mean(o3hit == hits))
+    variant = no_claim = None
     try:
         import mitsuba as mi
     except Exception as exc:
-        skipped["Mitsuba 3 ray_intersect_preliminary"] = f"mitsuba not importable ({exc})"
+        skipped[MITSUBA] = f"mitsuba not installed or not importable ({exc})"
+        no_claim = "Mitsuba 3 did not run"
     else:
+        go, variant, why = mitsuba_tracer(mi, scene, eye32, d_all)
+        if go is None:
+            skipped[MITSUBA] = why
+            no_claim = "Mitsuba 3 did not run"
+        else:
+            agree[MITSUBA] = float(np.mean(np.isfinite(go()) == hits))
+            cont[MITSUBA] = go
+            if not variant.startswith("llvm"):
+                no_claim = (f"only Mitsuba's {variant} variant ran ({why}): it traces one ray per call, "
+                            f"not Mitsuba's vectorised rate")
+    return cont, len(d_all), float(hits.mean()), skipped, agree, variant, no_claim
+
+
+#: Mitsuba's variants in the order tried: the vectorised CPU one (it needs libLLVM
+#: at run time), then the scalar one
+MITSUBA_VARIANTS = ("llvm_ad_rgb", "scalar_rgb")
+
+
+def mitsuba_tracer(mi, scene: Scene, eye32, d, variants=MITSUBA_VARIANTS):
+    """(callable returning the hits' t for the rays, the variant that runs it, why the
+    variants before it did not run) with Mitsuba 3's ``ray_intersect_preliminary``, in
+    the first of ``variants`` that this install has and this machine runs;
+    (None, None, why) where none does."""
+    why = []
+    have = mi.variants()
+    for variant in variants:
+        if variant not in have:
+            why.append(f"{variant} not in this build")
+            continue
         try:
-            go = _mitsuba(mi, scene, eye32, d_all)
-            agree["Mitsuba 3 ray_intersect_preliminary"] = float(np.mean(np.isfinite(np.array(go().t)) == hits))
-            cont["Mitsuba 3 ray_intersect_preliminary"] = go
+            go = _mitsuba(mi, variant, scene, eye32, d)
+            go()
         except Exception as exc:  # a variant that this machine cannot run (no libLLVM)
-            skipped["Mitsuba 3 ray_intersect_preliminary"] = f"mitsuba could not run: {exc}"
-    return cont, len(d_all), float(hits.mean()), skipped, agree
+            why.append(f"{variant} could not run: {exc}")
+            continue
+        return go, variant, "; ".join(why)
+    return None, None, "mitsuba could not run: " + "; ".join(why)
 
 
-def _mitsuba(mi, scene: Scene, eye32, d):
-    """A callable tracing the rays with Mitsuba 3's ray_intersect (llvm variant if any)."""
-    import drjit as dr
-
-    variants = mi.variants()
-    mi.set_variant("llvm_ad_rgb" if "llvm_ad_rgb" in variants else "scalar_rgb")
+def _mitsuba(mi, variant: str, scene: Scene, eye32, d):
+    mi.set_variant(variant)
     m = scene.meshes[0]
     mesh = mi.Mesh("bench", vertex_count=len(m.vertices), face_count=len(m.faces))
     params = mi.traverse(mesh)
-    params["vertex_positions"] = mi.Float(m.vertices.astype(np.float32).ravel())
-    params["faces"] = mi.UInt32(m.faces.astype(np.uint32).ravel())
+    v32 = np.ascontiguousarray(m.vertices, dtype=np.float32)
+    f32 = np.ascontiguousarray(m.faces, dtype=np.uint32)
+    if variant.startswith("scalar"):
+        params["vertex_positions"] = v32.ravel().tolist()
+        params["faces"] = f32.ravel().tolist()
+    else:
+        params["vertex_positions"] = mi.Float(v32.ravel())
+        params["faces"] = mi.UInt32(f32.ravel())
     params.update()
     ms = mi.load_dict({"type": "scene", "mesh": mesh})
+    if variant.startswith("scalar"):
+        o = mi.Point3f(*(float(c) for c in eye32))
+        rays = [mi.Ray3f(o, mi.Vector3f(*(float(c) for c in row))) for row in d]
+        t = np.empty(len(d), np.float32)
+
+        def go_scalar():
+            for k, ray in enumerate(rays):
+                t[k] = ms.ray_intersect_preliminary(ray).t
+            return t
+
+        return go_scalar
+    import drjit as dr
+
     o = mi.Point3f(*[np.full(len(d), eye32[k], np.float32) for k in range(3)])
     rays = mi.Ray3f(o, mi.Vector3f(*[np.ascontiguousarray(d[:, k]) for k in range(3)]))
 
@@ -111,99 +191,60 @@ def _mitsuba(mi, scene: Scene, eye32, d):
         si = ms.ray_intersect_preliminary(rays)
         dr.eval(si.t)
         dr.sync_thread()  # the llvm backend runs kernels asynchronously
-        return si
+        return np.array(si.t)
 
     return go
 
 
-def stage_table(cfg: Config, scene: Scene, cam: Camera, W: int, H: int) -> Table:
-    """Where the time of the finished shaded image goes: each stage of the fused mesh
-    pipeline (raycaster.fastpath) over the whole frame on one thread, in the bands
-    that render() hands its threads; medians of ``cfg.repeats`` frames."""
-    try:
-        from raycaster import fastpath  # the fused mesh path's own stages and bands
-    except ImportError as exc:
-        raise Skipped(f"no fused mesh path to time by stage ({exc})") from None
-
-    fast = View(scene, cam, W, H)._fast
-    if fast is None:
-        raise Skipped("the scene does not take the fused mesh path")
-    rows = max(1, -(-fastpath.BAND_RAYS // W))
-    xs = np.arange(W, dtype=np.float64) + 0.5
-    bands = [(np.tile(xs, min(H, y0 + rows) - y0), np.repeat(np.arange(y0, min(H, y0 + rows)) + 0.5, W))
-             for y0 in range(0, H, rows)]
-    per: dict[str, list[float]] = {k: [] for k in fastpath.STAGES}
-    for k in range(cfg.repeats + 1):
-        clock: dict[str, float] = {}
-        for x, y in bands:
-            fast.trace(x, y, clock=clock)
-        if k:  # the first frame warms the caches
-            for stage in fastpath.STAGES:
-                per[stage].append(clock[stage])
-    med = {k: float(np.median(v)) * 1e3 for k, v in per.items()}
-    total = sum(med.values())
-    tab = Table("stages", f"where the time goes: the shaded {W}x{H} frame on one thread, by stage",
-                ["stage", "ms/frame", "share %"])
-    for stage, ms in med.items():
-        tab.add(stage, ms, 100 * ms / total)
-    tab.add("total", total, 100.0)
-    rest = total - med["Embree"]
-    tab.notes.append(f"everything but Embree costs {100 * rest / med['Embree']:.0f} % of Embree's own time: with "
-                     f"both cores busy the finished image can reach at most about "
-                     f"{med['Embree'] / total:.2f} x the raw two-thread rate")
-    return tab
-
-
 def section_peers(cfg: Config, ctx: dict) -> list[Table]:
-    """4. Peers on the same rays and mesh, and the speed targets."""
+    """4. Peers on the same rays and mesh, the speed targets, and the stage table."""
     W, H = cfg.peer_size
     scene = ctx["peer_scene"]
+    lit = point_lit(scene)
     cam = mesh_camera(scene)
-    cont, n, hit, skipped, agree = _peer_rows(cfg, scene, cam, W, H)
+    cont, n, hit, skipped, agree, variant, no_claim = _peer_rows(cfg, scene, lit, cam, W, H)
     times = rounds(cont, cfg.repeats)
-    base = "raw embreex, 2 threads"
-    ours = "raycast render (rays+trace+shading)"
-    tab = Table("peers", f"peers on the same {n:,} rays ({W}x{H}, {hit:.0%} hit) and the same "
-                f"{scene.triangle_count:,}-triangle mesh; medians of {cfg.repeats} rounds",
-                ["contender", "ms", "Mrays/s", "x raw 2 threads", "hits agree %"])
+    has_mi = MITSUBA in times
+    tab = Table("peers", f"peers on the same {n:,} primary rays ({W}x{H}, {hit:.0%} hit) and the same "
+                f"{scene.triangle_count:,}-triangle mesh; medians of {cfg.repeats} rounds, ratios per round",
+                ["contender", "ms", "Mrays/s", "x raw 2 threads", "x Mitsuba rays only", "hits agree %"])
     for name, ts in times.items():
         med = float(np.median(ts))
-        tab.add(name, med * 1e3, n / med / 1e6, ratio(times, name, base),
-                100 * agree[name] if name in agree else None)
+        tab.add(name, med * 1e3, n / med / 1e6, ratio(times, name, RAW2),
+                ratio(times, name, MITSUBA) if has_mi else None, 100 * agree[name] if name in agree else None)
     for name, why in skipped.items():
-        tab.add(name + " (skipped: " + why + ")", None, None, None, None)
-    r_raw = ratio(times, ours, base)
-    tab.notes.append(f"target: finished shaded image >= {TARGET_RAW2} x raw two-thread embreex: "
+        tab.add(name + " (skipped: " + why + ")", None, None, None, None, None)
+    if variant is not None:
+        threads = ""
+        if variant.startswith("llvm"):
+            import drjit as dr
+
+            threads = f", {dr.thread_count()} threads" if hasattr(dr, "thread_count") else ""
+        tab.notes.append(f"Mitsuba 3 variant: {variant}{threads}")
+    tab.notes.append("Mrays/s: primary rays a second (the shadow rays of the lit image are not counted); the "
+                     "point light sits above, right of and behind the camera; x raw 2 threads, x Mitsuba: the "
+                     "contender's rate over theirs, per round")
+    r_raw = ratio(times, HEADLIGHT, RAW2)
+    for what, name, target, stretch in (("finished shaded image (headlight)", HEADLIGHT, TARGET_MITSUBA,
+                                         STRETCH_MITSUBA),
+                                        ("point light with shadows (primary + shadow rays)", SHADOWS_ON,
+                                         TARGET_SHADOWS_MITSUBA, STRETCH_SHADOWS_MITSUBA)):
+        line = f"target: {what} >= {target} x Mitsuba 3 rays-only"
+        if no_claim is None:
+            r = ratio(times, name, MITSUBA)
+            tab.notes.append(f"{line} ({variant}): {r:.2f} x -> {verdict(r >= target)} "
+                             f"(stretch {stretch}: {verdict(r >= stretch)})")
+        elif has_mi:
+            tab.notes.append(f"{line}: {ratio(times, name, MITSUBA):.2f} x -> no claim: {no_claim}")
+        else:
+            tab.notes.append(f"{line}: no claim: {no_claim}")
+    tab.notes.append(f"target: finished shaded image (headlight) >= {TARGET_RAW2} x raw two-thread embreex: "
                      f"{r_raw:.2f} x -> {verdict(r_raw >= TARGET_RAW2)}")
-    if "trimesh intersects_location" in times:
-        r_tm = ratio(times, ours, "trimesh intersects_location")
+    if TRIMESH_LOC in times:
+        r_tm = ratio(times, HEADLIGHT, TRIMESH_LOC)
         tab.notes.append(f"target: >= {TARGET_TRIMESH} x trimesh intersects_location: {r_tm:.2f} x -> "
                          f"{verdict(r_tm >= TARGET_TRIMESH)}")
-    if "Open3D cast_rays (default threads)" in times:
+    if OPEN3D in times:
         tab.notes.append(f"Open3D cast_rays (rays only, no shading) against our finished image: "
-                         f"ours takes {1 / ratio(times, ours, 'Open3D cast_rays (default threads)'):.2f} x its time")
-    tabs = [tab]
-    try:
-        tabs.append(stage_table(cfg, scene, cam, W, H))
-    except Skipped as exc:
-        tab.notes.append(f"stages: skipped: {exc}")
-    try:
-        prog = progressive_module()
-    except Skipped as exc:
-        tab.notes.append(f"target: first coarse pass <= {TARGET_COARSE_MS:.0f} ms: skipped: {exc}")
-    else:
-        first, finished = [], []
-        with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
-            pr.wait()
-            for _ in range(cfg.repeats):
-                pr.restart(cam)
-                pr.wait()
-                st = pr.stats
-                first.append(st.first_frame_seconds)
-                finished.append(st.finished_seconds)
-        f_ms = float(np.median(first)) * 1e3
-        tab.notes.append(f"progressive: first full-frame pass {f_ms:.1f} ms, finished image "
-                         f"{float(np.median(finished)) * 1e3:.1f} ms (medians of {cfg.repeats} restarts)")
-        tab.notes.append(f"target: first coarse pass <= {TARGET_COARSE_MS:.0f} ms at {W}x{H}: {f_ms:.1f} ms -> "
-                         f"{verdict(f_ms <= TARGET_COARSE_MS)}")
-    return tabs
+                         f"ours takes {1 / ratio(times, HEADLIGHT, OPEN3D):.2f} x its time")
+    return [tab, stage_table(cfg, scene, lit, cam, W, H)]

@@ -12,8 +12,8 @@ from raycaster.camera import Camera
 from raycaster.render import render
 from raycaster.scene import Scene, headlight
 
-from ..table import Table
-from .config import TARGET_SPHERES, Config, verdict
+from ..table import Table, fmt
+from .config import TARGET_SCALE_MB, TARGET_SCALE_MS, TARGET_SPHERES, Config, verdict
 from .scenes import bumpy_sphere, mesh_camera, mesh_scene_of, sphere_grid
 from .timing import PeakRSS, median_time, ratio, rounds
 
@@ -24,6 +24,8 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
     mt = Table("scaling_meshes", f"meshes at {W}x{H} (shaded, headlight)",
                ["triangles", "normals ms", "Embree build ms", "ms/image", "Mrays/s", "peak memory MB"])
     curves = {"meshes": [], "images": [], "spheres": []}
+    TW, TH = cfg.scale_target_size
+    largest = max(cfg.scale_triangles)
     for tri in cfg.scale_triangles:
         v, f = bumpy_sphere(tri)
         with PeakRSS() as mem:
@@ -35,6 +37,8 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
             scene.embree.commit()
             t2 = time.perf_counter()
             ms = median_time(partial(render, scene, cam, W, H), cfg.repeats) * 1e3
+            if tri == largest:  # the target size, within the same memory measurement
+                target_ms = median_time(partial(render, scene, cam, TW, TH), cfg.repeats) * 1e3
         mt.add(scene.triangle_count, (t1 - t0) * 1e3, (t2 - t1) * 1e3, ms, W * H / ms / 1e3, mem.peak_mb)
         curves["meshes"].append((scene.triangle_count, ms))
         if tri == cfg.scale_triangles[min(2, len(cfg.scale_triangles) - 1)]:  # 1M in the full run
@@ -42,6 +46,20 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
     mt.notes.append("normals: the shading normals' table; build: Embree's TriangleMesh and BVH; peak memory: the "
                     "process's resident size above its level before the mesh was made, sampled every 2 ms while "
                     "making, building and rendering")
+    big = mt.rows[-1]
+    lt = Table("scaling_largest", f"the largest mesh at {TW}x{TH} (shaded, headlight)",
+               ["triangles", "image", "ms/image", "Mrays/s", "peak memory MB"])
+    lt.add(big[0], f"{TW}x{TH}", target_ms, TW * TH / target_ms / 1e3, big[5])
+    sizes = f"{W}x{H}" + ("" if (TW, TH) == (W, H) else f" and at {TW}x{TH}")
+    lt.notes.append(f"peak memory: as in the table above, while making, building and rendering at {sizes}")
+    lt.notes.append(f"target: {big[0]:,} triangles at {TW}x{TH} finished <= {TARGET_SCALE_MS:.0f} ms: "
+                    f"{target_ms:.1f} ms -> {verdict(target_ms <= TARGET_SCALE_MS)}")
+    if big[5] is None:
+        lt.notes.append(f"target: peak memory with {big[0]:,} triangles <= {TARGET_SCALE_MB:,.0f} MB: not measured "
+                        "(no /proc/self/statm here)")
+    else:
+        lt.notes.append(f"target: peak memory with {big[0]:,} triangles <= {TARGET_SCALE_MB:,.0f} MB: "
+                        f"{fmt(big[5])} MB -> {verdict(big[5] <= TARGET_SCALE_MB)}")
     it = Table("scaling_images", f"images, {image_scene.triangle_count:,}-triangle mesh",
                ["image", "rays", "ms/image", "Mrays/s"])
     for w, h in cfg.scale_images:
@@ -65,4 +83,4 @@ def section_scaling(cfg: Config, ctx: dict) -> list[Table]:
     st.notes.append(f"target: {last[0]:,} spheres within {TARGET_SPHERES:.0f} x one sphere of the same area: "
                     f"{last[4]:.2f} x -> {verdict(last[4] <= TARGET_SPHERES)}")
     ctx["plots"]["scaling"] = curves
-    return [mt, it, st]
+    return [mt, lt, it, st]

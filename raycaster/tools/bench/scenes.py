@@ -2,6 +2,7 @@
 spheres, the showcase scene, and the error of an image against another."""
 from __future__ import annotations
 
+import copy
 import importlib
 import math
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from raycaster.camera import Camera
 from raycaster.meshes import Mesh
-from raycaster.scene import Scene, headlight
+from raycaster.scene import Light, Scene, headlight
 from raycaster.scenefile import load_scene
 from raycaster.shapes import Sphere
 from raycaster.userio import default_scene_path
@@ -53,6 +54,17 @@ def mesh_camera(scene: Scene) -> Camera:
     """A view in which the bumpy sphere fills most of a 16:9 image (about 70 % of rays hit)."""
     r = scene.radius / math.sqrt(3)  # the bumpy sphere's radius (its box is a cube)
     return Camera(scene.centre + np.array([0.0, 0.3, 2.6]) * r, (0.0, -0.1, -1.0), (0.0, 1.0, 0.0), 0.5)
+
+
+def point_lit(scene: Scene) -> Scene:
+    """The scene (its meshes and their Embree scene shared, not rebuilt) lit by one
+    white point light that casts shadows, above, right of and behind the bench camera
+    (the bumps shadow one another), instead of the headlight."""
+    scene.embree.commit()  # built once, shared by the copy
+    lit = copy.copy(scene)
+    r = scene.radius / math.sqrt(3)
+    lit.lights = [Light("point", (1.0, 1.0, 1.0), position=scene.centre + np.array([1.5, 2.0, 2.0]) * r)]
+    return lit
 
 
 def pixel_centres(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
