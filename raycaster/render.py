@@ -25,6 +25,7 @@ from .accel import PRIMARY_MIN_SHAPES, SPARSE_PIXELS
 from .accel import check_kind as check_accel
 from .accel import resolve_kind as resolve_accel
 from .camera import Camera
+from .limits import image_size
 from .samples import Samples
 from .scene import Scene
 from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
@@ -65,9 +66,7 @@ class View:
 
     def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
                  shadows: bool = True, smooth: bool = True, accel: str = "auto"):
-        width, height = int(width), int(height)
-        if width < 1 or height < 1:
-            raise ValueError(f"image size must be at least 1×1, got {width}×{height}")
+        width, height = image_size(width, height)  # whole numbers within raycaster.limits, else Type/ValueError
         if not isinstance(camera, Camera):
             raise TypeError("camera must be a raycaster.Camera")
         self.scene = scene
