@@ -58,7 +58,7 @@ def restart_targets(cfg: Config, prog, scene, cam, W: int, H: int, notes: list[s
     """The first full-frame pass and the finished image after a restart (the renderer
     already running, as when the camera moves), medians of ``cfg.repeats`` restarts,
     and their target lines."""
-    first, finished = [], []
+    first, finished, one_shot = [], [], []
     with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
         pr.wait()
         for _ in range(cfg.repeats):
@@ -67,8 +67,14 @@ def restart_targets(cfg: Config, prog, scene, cam, W: int, H: int, notes: list[s
             st = pr.stats
             first.append(st.first_frame_seconds)
             finished.append(st.finished_seconds)
+            t0 = time.perf_counter()  # the one-shot image in the same round, the renderer idle
+            render(scene, cam, W, H)
+            one_shot.append(time.perf_counter() - t0)
     f_ms = float(np.median(first)) * 1e3
     d_ms = float(np.median(finished)) * 1e3
+    ratio = float(np.median(np.asarray(finished) / np.asarray(one_shot)))
+    notes.append(f"progressive after a restart: finished image {d_ms:.1f} ms, {ratio:.2f} x render()'s "
+                 f"{float(np.median(one_shot)) * 1e3:.1f} ms for the same image (per round, medians)")
     what = f"the {scene.triangle_count:,}-triangle mesh at {W}x{H}, medians of {cfg.repeats} restarts"
     notes.append(f"target: progressive first coarse pass within one {TARGET_COARSE_MS:.0f} ms frame ({what}): "
                  f"{f_ms:.1f} ms -> {verdict(f_ms <= TARGET_COARSE_MS)}")

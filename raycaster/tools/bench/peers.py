@@ -4,6 +4,7 @@ its shadows on and off, the speed targets, and where the time of a frame goes (t
 stage table, ``stages``)."""
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -196,6 +197,10 @@ def _mitsuba(mi, variant: str, scene: Scene, eye32, d):
     return go
 
 
+def _load() -> float | None:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
 def section_peers(cfg: Config, ctx: dict) -> list[Table]:
     """4. Peers on the same rays and mesh, the speed targets, and the stage table."""
     W, H = cfg.peer_size
@@ -203,7 +208,9 @@ def section_peers(cfg: Config, ctx: dict) -> list[Table]:
     lit = point_lit(scene)
     cam = mesh_camera(scene)
     cont, n, hit, skipped, agree, variant, no_claim = _peer_rows(cfg, scene, lit, cam, W, H)
+    load0 = _load()
     times = rounds(cont, cfg.repeats)
+    load1 = _load()
     has_mi = MITSUBA in times
     tab = Table("peers", f"peers on the same {n:,} primary rays ({W}x{H}, {hit:.0%} hit) and the same "
                 f"{scene.triangle_count:,}-triangle mesh; medians of {cfg.repeats} rounds, ratios per round",
@@ -221,6 +228,9 @@ def section_peers(cfg: Config, ctx: dict) -> list[Table]:
 
             threads = f", {dr.thread_count()} threads" if hasattr(dr, "thread_count") else ""
         tab.notes.append(f"Mitsuba 3 variant: {variant}{threads}")
+    if load0 is not None:
+        tab.notes.append(f"load average (1 min) {load0:.2f} before the rounds, {load1:.2f} after: on a shared machine "
+                         "the ratios per round are what counts")
     tab.notes.append("Mrays/s: primary rays a second (the shadow rays of the lit image are not counted); the "
                      "point light sits above, right of and behind the camera; x raw 2 threads, x Mitsuba: the "
                      "contender's rate over theirs, per round")

@@ -27,7 +27,7 @@ from raycaster.scene import Scene
 
 from ..table import Table
 from .config import Config
-from .timing import rounds
+from .timing import ratio, rounds
 
 
 def kernel_order_rays(cam: Camera, centre: np.ndarray, W: int, H: int) -> list[np.ndarray]:
@@ -124,7 +124,8 @@ def shadow_ray_count(lit: Scene, cam: Camera, W: int, H: int) -> int:
 
 def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: int) -> Table:
     """The stage table (see the module's docstring); medians of ``cfg.repeats`` rounds,
-    every row and thread count called in turn in each round."""
+    every row and thread count called in turn in each round, the speed-up and the
+    factor over rays only taken per round."""
     handle = scene.embree.handle
     eye = cam.eye - scene.centre
     eye32 = eye.astype(np.float32)
@@ -155,17 +156,18 @@ def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: i
         for pool in pools.values():
             pool.shutdown()
     med = {key: float(np.median(ts)) * 1e3 for key, ts in times.items()}
-    base = {k: med[(rows[0][0], k)] for k in pools}
 
     tab = Table("stages", f"where the time of a frame goes: the tile kernel on the {scene.triangle_count:,}-triangle "
                 f"mesh at {W}x{H} ({robust.hits() / n:.0%} hit), medians of {cfg.repeats} rounds",
                 ["stage", "ms 1 thread", "ms 2 threads", "2-thread speed-up", "x rays only (2 threads)",
                  "Mrays/s 2 threads"])
+    first = (rows[0][0], 2)
     for name, _ in rows:
-        a, b = med[(name, 1)], med[(name, 2)]
-        tab.add(name, a, b, a / b, b / base[2], n / b / 1e3)
+        b = med[(name, 2)]
+        tab.add(name, med[(name, 1)], b, ratio(times, (name, 2), (name, 1)), ratio(times, first, (name, 2)),
+                n / b / 1e3)
     name = "render() as called: + View set-up, framebuffers"
-    tab.add(name, None, med[(name, 2)], None, med[(name, 2)] / base[2], n / med[(name, 2)] / 1e3)
+    tab.add(name, None, med[(name, 2)], None, ratio(times, first, (name, 2)), n / med[(name, 2)] / 1e3)
     if plain is None:
         tab.add("rays only without the robust flag: not measured (the binding cannot clear the flag)",
                 None, None, None, None, None)
@@ -190,10 +192,10 @@ def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: i
                      f"{shadow / sh_ms / 1e3 if sh_ms > 0 else float('nan'):.1f} Mrays/s on 2 threads over what "
                      f"they add; the lit frame traces {(n + shadow) / med[(on, 2)] / 1e3:.1f} M primary + shadow "
                      f"rays/s")
-    tab.notes.append(f"bound: on 2 threads the finished headlight frame takes {med[(head, 2)] / base[2]:.2f} x the "
-                     f"rays-only frame, the lit one with shadows {med[(on, 2)] / base[2]:.2f} x: the share of each "
-                     f"frame that is Embree's own primary-ray work is at most "
-                     f"{base[2] / med[(head, 2)]:.0%} and {base[2] / med[(on, 2)]:.0%}")
+    xh, xs = ratio(times, first, (head, 2)), ratio(times, first, (on, 2))
+    tab.notes.append(f"bound: on 2 threads the finished headlight frame takes {xh:.2f} x the rays-only frame, the "
+                     f"lit one with shadows {xs:.2f} x: the share of each frame that is Embree's own primary-ray work "
+                     f"is at most {1 / xh:.0%} and {1 / xs:.0%}")
     if plain_scene is not None:
         plain_scene.release()
     return tab
