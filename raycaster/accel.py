@@ -40,8 +40,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .kernels.jit import jit
 from .shapes import Shape
 
 #: the structures, in the order the CLI and the panel list them
@@ -386,7 +386,7 @@ def _rays(o, d):
 # docstring for the figures.
 
 
-@njit(cache=True, nogil=True, inline="always")
+@jit(inline="always")
 def _box_entry(lo, hi, j, o, inv, r):
     """Entry and exit t of ray r into box j, entry clipped to 0; an axis where 0·inf is
     NaN (origin on the slab plane of a parallel ray) imposes no limit."""
@@ -406,7 +406,7 @@ def _box_entry(lo, hi, j, o, inv, r):
     return tn, tf
 
 
-@njit(cache=True, nogil=True)
+@jit
 def _tree_advance(node_lo, node_hi, children, node_leaf, leaf_start, o, inv, limit, snode, st, sp, done,
                   active, quota, max_pairs, out_r, out_l):
     """Move each active ray through the tree (ordered: children pushed far first) until
@@ -464,7 +464,7 @@ def _tree_advance(node_lo, node_hi, children, node_leaf, leaf_start, o, inv, lim
     return n_out, visits
 
 
-@njit(cache=True, nogil=True)
+@jit
 def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit, done,
                   active, quota, max_pairs, out_r, out_l):
     """3D-DDA (Amanatides & Woo) of each active ray until it reaches ``quota`` non-empty
@@ -514,7 +514,7 @@ def _grid_advance(glo, h, res, leaf_start, o, inv, step, cell, tcur, tend, limit
     return n_out, visits
 
 
-@njit(cache=True, nogil=True)
+@jit
 def _kd_advance(split_axis, split_pos, children, node_leaf, leaf_start, o, inv, limit, snode, st0, st1, sp,
                 done, active, quota, max_pairs, out_r, out_l):
     """The classic kd-tree (BSP) traversal of each active ray: at an inner node the
@@ -581,7 +581,7 @@ def _kd_advance(split_axis, split_pos, children, node_leaf, leaf_start, o, inv, 
     return n_out, visits
 
 
-@njit(cache=True, inline="always")
+@jit(inline="always")
 def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
     e0 = max(hi0 - lo0, 0.0)
     e1 = max(hi1 - lo1, 0.0)
@@ -589,7 +589,7 @@ def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
     return e0 * e1 + e1 * e2 + e2 * e0
 
 
-@njit(cache=True)
+@jit
 def _bvh_build(lo, hi, order, max_leaf, trav_cost):
     """Binary BVH by a full SAH sweep over the items presorted by centroid on each axis
     (``order`` (3, n); a split partitions the other two lists stably, so no sorting
@@ -693,7 +693,7 @@ def _bvh_build(lo, hi, order, max_leaf, trav_cost):
     return nlo[:m], nhi[:m], child[:m], leaf_a[:m], leaf_b[:m], P[0].copy()
 
 
-@njit(cache=True)
+@jit
 def _bsp_build(lo, hi, max_leaf, trav_cost, max_depth, bins):
     """kd-tree by binned SAH: on each axis the planes between ``bins`` equal slices of
     the node, costed from histograms of the items' box ends; an item goes to each

@@ -262,9 +262,6 @@ def test_a_read_only_install_caches_in_numba_cache_dir(tmp_path):
     assert not _cache_files(src)
 
 
-@pytest.mark.xfail(strict=True, reason="raycaster/accel.py decorates its kernels with numba's cache=True "
-                   "itself: with no cache folder writable, numba raises 'no locator available' when "
-                   "raycaster is imported (raycaster.kernels.jit.jit falls back instead)")
 def test_with_no_writable_cache_folder_the_kernels_compile_without_a_cache(tmp_path):
     # numba looks only at NUMBA_CACHE_DIR here, and that cannot be made (its parent is a
     # file): no folder to cache in, whoever runs the test
