@@ -2,10 +2,13 @@
 folder, with a counter suffix (``-2``, ``-3`` …) when a name is taken; ``--screenshot
 PATH`` saves to PATH, replacing it (the user named it).
 
-An F12 screenshot never replaces a file: the file is created exclusively, so a name that
+Both are written whole or not at all (``raycaster.images.write_file``): the image goes to
+a temporary file in the target's folder, which then takes the final name in one step, so
+a full disk or an interrupt leaves any earlier file intact and no temporary behind. An
+F12 screenshot never replaces a file: its final name is taken exclusively, so a name that
 another process (or a second F12 in the same second) takes between the check and the
 write moves on to the next counter. The image and its camera text chunks are written by
-the core (``raycaster.images``), the same way ``raycast render`` writes them.
+the core, the same way ``raycast render`` writes them.
 """
 from __future__ import annotations
 
@@ -37,23 +40,18 @@ def save_new_png(rgb: np.ndarray, folder: str, text: dict[str, str], when: float
     while True:
         path = screenshot_name(folder, when)
         try:
-            f = open(path, "xb")
+            images.save_png(rgb, path, text, replace=False)
         except FileExistsError:
-            continue
-        try:
-            with f:
-                images.save_png(rgb, f, text)
-        except BaseException:
-            os.remove(path)  # ours, created above: no half-written screenshot is left behind
-            raise
+            continue  # taken since screenshot_name looked: the next counter
         return path
 
 
 def save_screenshot(rgb: np.ndarray, text: dict[str, str], *, named: str | None = None,
                     folder: str = ".", when: float | None = None) -> str:
-    """Save a screenshot and return its path: to ``named`` (replaced if it exists), or
-    else under a fresh ``screenshot_name`` in ``folder`` (see ``save_new_png``)."""
+    """Save a screenshot and return its path: to ``named`` (replaced in one step if it
+    exists), or else under a fresh ``screenshot_name`` in ``folder`` (see
+    ``save_new_png``)."""
     if named is not None:
-        images.save_png(rgb, named, text)
+        images.save_png(rgb, named, text, replace=True)
         return named
     return save_new_png(rgb, folder, text, when)

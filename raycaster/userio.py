@@ -28,6 +28,23 @@ class CliError(Exception):
     """A user error: printed as one line, exit status 2."""
 
 
+def plain_text(text: str) -> str:
+    """``text`` as valid Unicode that any UTF-8 output can carry: a file name that is
+    not valid UTF-8 (a Linux name can be any bytes, which Python holds as surrogate
+    escapes) gets each byte that is not part of a UTF-8 character written as ``\\xNN``;
+    other text is returned unchanged. Used for messages, PNG text and window titles."""
+    try:
+        raw = text.encode("utf-8", "surrogateescape")
+    except UnicodeEncodeError:  # a lone surrogate that is no escaped byte
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return raw.decode("utf-8", "backslashreplace")
+
+
+def print_error(message: object, prefix: str = "raycast: error: ") -> None:
+    """Print one line of a user error to stderr, as ``plain_text``."""
+    print(plain_text(f"{prefix}{message}"), file=sys.stderr)
+
+
 # ----------------------------------------------------------------------- assets
 def _assets_folder() -> str:
     """The installed package data ``raycaster/assets``, or in a source checkout (an
@@ -93,6 +110,33 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
     return v
+
+
+def image_side(text: str) -> int:
+    """argparse type: an image side in pixels, a whole number from 1 to
+    ``raycaster.limits.MAX_IMAGE_SIDE``."""
+    from .limits import MAX_IMAGE_SIDE
+
+    v = positive_int(text)
+    if v > MAX_IMAGE_SIDE:
+        raise argparse.ArgumentTypeError(f"at most {MAX_IMAGE_SIDE} pixels (raycaster.limits.MAX_IMAGE_SIDE), "
+                                         f"got {text}")
+    return v
+
+
+def check_image(width: int, height: int) -> None:
+    """A CliError, before anything is allocated, for an image size past the limits of
+    ``raycaster.limits``: the pixel count, and the memory the framebuffers need against
+    what the process can have."""
+    from .limits import image_memory_problem, image_size
+
+    try:
+        image_size(width, height)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    problem = image_memory_problem(width, height)
+    if problem is not None:
+        raise CliError(problem)
 
 
 def finite_float(text: str) -> float:

@@ -76,3 +76,42 @@ def test_a_named_screenshot_replaces_its_file_and_f12_never_does(tmp_path):
     second = save_screenshot(rgb, text, folder=str(tmp_path), when=WHEN)
     assert os.path.basename(first) == f"raycast-{STAMP}.png"
     assert os.path.basename(second) == f"raycast-{STAMP}-2.png"
+
+
+def test_a_failed_screenshot_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monkeypatch):
+    named = tmp_path / "shot.png"
+    save_screenshot(np.full((2, 2, 3), 1, np.uint8), {}, named=str(named))
+    before = named.read_bytes()
+    from raycaster import images
+
+    def full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(images.os, "fsync", full)
+    with pytest.raises(OSError):
+        save_screenshot(np.full((2, 2, 3), 9, np.uint8), {}, named=str(named))
+    with pytest.raises(OSError):
+        save_screenshot(np.full((2, 2, 3), 9, np.uint8), {}, folder=str(tmp_path), when=WHEN)
+    assert named.read_bytes() == before  # never a 0-byte or truncated --screenshot
+    assert os.listdir(tmp_path) == ["shot.png"]  # and no F12 file or temporary either
+
+
+def test_f12_takes_the_final_name_exclusively(tmp_path, monkeypatch):
+    # The name is taken only when the image is complete, and never over a file: a file
+    # that appears during the write (another viewer's F12) makes it move on.
+    from raycaster import images
+
+    real = images.write_file
+    calls = []
+
+    def racing(path, write, *, replace=True):
+        calls.append(replace)
+        if len(calls) == 1:
+            with open(path, "wb") as f:
+                f.write(b"theirs")
+        return real(path, write, replace=replace)
+
+    monkeypatch.setattr(images, "write_file", racing)
+    path = save_new_png(np.zeros((1, 1, 3), np.uint8), str(tmp_path), {}, WHEN)
+    assert calls == [False, False] and os.path.basename(path) == f"raycast-{STAMP}-2.png"
+    assert (tmp_path / f"raycast-{STAMP}.png").read_bytes() == b"theirs"

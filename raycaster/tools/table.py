@@ -4,6 +4,7 @@ left-aligned) and written as CSV."""
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 import sys
@@ -46,11 +47,14 @@ class Table:
             print(n, file=file)
 
     def write_csv(self, folder: str) -> str:
+        from ..images import write_file  # whole or not at all: an old file stays intact on failure
+
         path = os.path.join(folder, f"{self.name}.csv")
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns)
-            w.writerows(self.rows)
+        text = io.StringIO(newline="")
+        w = csv.writer(text)
+        w.writerow(self.columns)
+        w.writerows(self.rows)
+        write_file(path, lambda fh: fh.write(text.getvalue().encode("utf-8")))
         return path
 
 

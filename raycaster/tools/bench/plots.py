@@ -16,9 +16,11 @@ def write_plots(plots: dict, folder: str) -> list[str]:
     written = []
 
     def save(fig, name):
+        from ...images import write_file  # whole or not at all: an old file stays intact on failure
+
         path = os.path.join(folder, name)
         fig.tight_layout()
-        fig.savefig(path, dpi=110)
+        write_file(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
         plt.close(fig)
         written.append(path)
 
