@@ -1,5 +1,6 @@
 """The decorator of every kernel (``nopython``, ``nogil``, cached on disk, compiled on
-first call: a scene compiles only the kernels it uses), and ``unmanaged``.
+first call: a scene compiles only the kernels it uses), ``kernel`` (the same without
+reference counting, for the hot loops) and ``unmanaged``.
 
 numba keeps the cache beside the source where that folder is writable, else in
 ``NUMBA_CACHE_DIR`` or the user's cache folder. Where no folder can be written at all,
@@ -25,6 +26,18 @@ def jit(fn=None, **options):
 
     return wrap if fn is None else wrap(fn)
 
+
+def kernel(fn=None, **options):
+    """``jit`` compiled without numba's reference counting (``_nrt=False``): no atomic
+    count on any array a function binds, passes or receives, so helpers called per lane
+    or per packet cost nothing but their work. Only for functions that allocate nothing
+    (numba refuses to compile an allocation there); the arrays must be kept alive by the
+    caller, as arguments from Python are.
+
+    Measured with perf on the 1M-triangle bench mesh, one thread: the counts a packet's
+    helpers still made after ``unmanaged`` (calls into ``NRT_incref``/``NRT_decref``,
+    each a no-op on the stripped arrays) were 5 % of a frame."""
+    return jit(fn, _nrt=False, **options)
 
 
 def _strip(context, builder, ty, value):

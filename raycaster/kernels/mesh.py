@@ -40,7 +40,7 @@ from ..samples import Samples
 from ..shading import MESH_OFFSET, srgb_encode, to_u8
 from . import colour
 from .camera import EYE, TX, camera_constants, column_coordinate, column_table, direction, row_coordinate
-from .jit import jit, unmanaged
+from .jit import kernel, unmanaged
 from .rays import WIDTH, set_ray
 
 MODE_CODES = {"shaded": 0, "flat": 1, "normals": 2, "ids": 3, "depth": 4}
@@ -75,7 +75,7 @@ def workspace():
             np.empty(_PW), np.empty(_PW), np.empty(_PW, np.int64), np.empty(_PW, np.int64))
 
 
-@jit
+@kernel
 def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - compiled
     """(global face, geometry) of a hit: its first copy where meshes share the triangle."""
     f = face_offset[geom] + prim
@@ -87,7 +87,7 @@ def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - com
     return f, geom
 
 
-@jit
+@kernel
 def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - compiled
     """Scene.normals at lane k: the corner normals interpolated in float32, normalised
     in float64 (the face normal where that is 0, or where ``smooth`` is off), then
@@ -117,7 +117,7 @@ def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - c
     lanes[_N + 2, k] = n2
 
 
-@jit(inline="always")  # measured: 45 -> 30 ms a frame for one light
+@kernel(inline="always")  # measured: 45 -> 30 ms a frame for one light
 def _light_lanes(j, lights, face, ws, occl):  # pragma: no cover - compiled
     """Light j at every live lane: L, N·L and the scale in ``lanes``; ``live`` stays set
     where it contributes (shading.phong: N·L > 0, and for a point or spot light a
@@ -186,7 +186,7 @@ def _light_lanes(j, lights, face, ws, occl):  # pragma: no cover - compiled
     return count
 
 
-@jit
+@kernel
 def _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
     """Trace and colour the n (<= WIDTH) samples at the image positions px, py of the
@@ -277,7 +277,7 @@ def _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, o
                     rgb_out[i, c] = colour.srgb_u8(v, thresholds, guess)
 
 
-@jit(inline="always")  # measured: 45 -> 30 ms a frame for one light
+@kernel(inline="always")  # measured: 45 -> 30 ms a frame for one light
 def _shade(occl, scene, mat, lights, face, ws):  # pragma: no cover - compiled
     """shading.phong at the lanes that hit, light by light in its order, into the
     colour rows of ``lanes`` (which start at e + ka·ambient)."""
@@ -324,7 +324,7 @@ def _shade(occl, scene, mat, lights, face, ws):  # pragma: no cover - compiled
                 lanes[_C + 2, k] = lanes[_C + 2, k] + (col[j, 2] * sc) * e2
 
 
-@jit
+@kernel
 def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
     """Samples at image positions x[i], y[i] into row i of the outputs, WIDTH consecutive
@@ -342,7 +342,7 @@ def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights
         _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
-@jit
+@kernel
 def trace_rect(isect, occl, scene, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
     """The pixels of the rectangle [x0, x0 + w) × [y0, y0 + h) of an image ``width``

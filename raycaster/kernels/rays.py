@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import embree as E
-from .jit import jit, unmanaged
+from .jit import jit, kernel, unmanaged
 
 #: the width of every packet of primary and shadow rays. Measured on this project's
 #: 2-core AVX-512 machine, one thread, the 1M-triangle bench mesh at 1280×720 (medians
@@ -20,7 +20,7 @@ from .jit import jit, unmanaged
 WIDTH = 8
 
 
-@jit
+@kernel
 def set_ray(u, f, n, k, o0, o1, o2, d0, d1, d2, tfar):  # pragma: no cover - compiled
     """Lane k of a packet of width n: origin o, direction d (float32), t in [0, tfar],
     every mask bit (a nearest-hit query also sets the lane's HIT_GEOM_ID invalid)."""
@@ -38,7 +38,7 @@ def set_ray(u, f, n, k, o0, o1, o2, d0, d1, d2, tfar):  # pragma: no cover - com
     u[E.RAY_FLAGS * n + k] = 0
 
 
-@jit
+@kernel
 def _fill(u, f, n, valid, start, o, d, tfar):  # pragma: no cover - compiled
     """The packet of rays start, start + 1, ... (the lanes past the last ray invalid)."""
     per_ray = o.shape[0] > 1
@@ -54,7 +54,7 @@ def _fill(u, f, n, valid, start, o, d, tfar):  # pragma: no cover - compiled
             valid[k] = 0
 
 
-@jit
+@kernel
 def _read_hits(u, f, n, start, t, prim, geom, bu, bv):  # pragma: no cover - compiled
     for k in range(min(n, t.shape[0] - start)):
         i = start + k
@@ -70,7 +70,7 @@ def _read_hits(u, f, n, start, t, prim, geom, bu, bv):  # pragma: no cover - com
             bv[i] = f[E.HIT_V * n + k]
 
 
-@jit
+@kernel
 def intersect_packets(fn, n, scene, packet, valid, o, d, tfar, t, prim, geom, bu, bv):  # pragma: no cover
     """Nearest hits of rays (o (1, 3) or (N, 3), d (N, 3), tfar (N,), float32) in
     packets of width n (4, 8, 16) through ``fn`` = rtcIntersect{n}, with the caller's
@@ -96,7 +96,7 @@ def intersect_single(fn, scene, packet, o, d, tfar, t, prim, geom, bu, bv):  # p
         _read_hits(packet, f, 1, start, t, prim, geom, bu, bv)
 
 
-@jit
+@kernel
 def occluded_packets(fn, n, scene, packet, valid, o, d, tfar, blocked):  # pragma: no cover - compiled
     """Any-hit test in packets of width n through ``fn`` = rtcOccluded{n}: blocked[i]
     where something lies on ray i within [0, tfar[i]] (its tfar turns −inf)."""
