@@ -8,16 +8,65 @@ Which of the two is meant is decided here, by ``route``, from the words alone an
 anything is imported that could open a window: the first word that is not an option or
 an option's value is the command or the file. A word that is neither is a one-line
 error, exit status 2.
+
+Ctrl-C at any moment ends the script with exit status 130 and the one line
+``raycast: interrupted``, never a traceback. The handler is installed before anything
+slow is imported (numpy and numba take most of a second) and ends the process at once:
+temporary files being written are removed first (an output file is replaced only when
+complete, so the old one stays intact), and worker threads and the viewer's window end
+with the process. It does not unwind by an exception because libraries swallow one:
+trimesh catches ``BaseException`` around its optional imports and in its loaders, where
+a KeyboardInterrupt would be lost and the command would run on.
 """
 from __future__ import annotations
 
-import argparse
+# Nothing above the handler may be slow to import: it must be in place before numpy.
 import os
+import signal
 import sys
-from collections.abc import Callable
-from dataclasses import dataclass
 
-from raycaster.userio import CliError
+INTERRUPTED = "raycast: interrupted"
+INTERRUPT_STATUS = 130
+
+
+def exit_interrupted(signum=None, frame=None) -> None:
+    """End the process after Ctrl-C (also the SIGINT handler): temporaries of files
+    being written removed, the one line, exit status 130, without waiting for threads."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C cannot cut this short
+    images = sys.modules.get("raycaster.images")
+    remove = getattr(images, "remove_temporaries", None)
+    if remove is not None:
+        remove()
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        pass
+    try:
+        os.write(2, (INTERRUPTED + "\n").encode())
+    except OSError:
+        pass
+    os._exit(INTERRUPT_STATUS)
+
+
+def _started_as_script() -> bool:
+    """Whether this process is the ``raycast`` script or ``python -m app`` (not a
+    program that imports this module, such as the tests)."""
+    top = sys.modules.get("__main__")
+    spec = getattr(top, "__spec__", None)
+    if spec is not None:
+        return spec.name == "app.__main__"
+    return os.path.basename(getattr(top, "__file__", None) or "").startswith("raycast")
+
+
+if _started_as_script() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+    signal.signal(signal.SIGINT, exit_interrupted)
+
+# isort: split
+import argparse  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+
+from raycaster.userio import CliError, print_error  # noqa: E402
 
 VIEW = "view"
 
@@ -88,11 +137,25 @@ def route(argv: list[str], commands: list[str] | None = None,
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Run ``raycast ARGV`` (default: the process's arguments) and return the exit
+    status. In the script Ctrl-C never returns here (``exit_interrupted``); a
+    KeyboardInterrupt that reaches this function all the same (a caller's own, in a
+    program that imports this one) is the one line and 130, or as the script
+    (``argv`` None) ends the process the same way."""
+    try:
+        return _run(list(sys.argv[1:] if argv is None else argv))
+    except KeyboardInterrupt:
+        if argv is None:
+            exit_interrupted()
+        print(INTERRUPTED, file=sys.stderr)
+        return INTERRUPT_STATUS
+
+
+def _run(argv: list[str]) -> int:
     try:
         where = route(argv)
     except CliError as exc:
-        print(f"raycast: error: {exc}", file=sys.stderr)
+        print_error(exc)
         return 2
     if where.to == "help":
         from .options import build_parser
@@ -100,9 +163,9 @@ def main(argv: list[str] | None = None) -> int:
         build_parser().print_help()
         return 0
     if where.to == "core":
-        from raycaster.cli import main as core_main
+        from raycaster.cli import run as core_run
 
-        return core_main(where.argv)
+        return core_run(where.argv)
     from .viewer import main as view_main
 
     return view_main(where.argv)

@@ -18,12 +18,15 @@ from .userio import (
     add_allow_option,
     add_camera_options,
     camera_from_args,
+    check_image,
     default_scene_path,
     finite_float,
+    image_side,
     join_vector_options,
     load,
     parse_vector,
     positive_int,
+    print_error,
 )
 
 # The viewer (app/viewer.py) still takes these from here; their home is raycaster.userio.
@@ -33,6 +36,7 @@ _join_vector_options = join_vector_options
 __all__ = [
     "CliError", "_Parser", "_join_vector_options", "add_allow_option", "add_camera_options", "build_parser",
     "camera_from_args", "default_scene_path", "finite_float", "load", "main", "parse_vector", "positive_int",
+    "run",
 ]
 
 
@@ -54,8 +58,11 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a scene or mesh to a PNG or .npy file")
     r.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
     r.add_argument("-o", "--output", required=True, help="output .png or .npy (replaced if it exists)")
-    r.add_argument("--width", type=positive_int, default=640)
-    r.add_argument("--height", type=positive_int, default=480)
+    r.add_argument("--width", type=image_side, default=640,
+                   help="image width in pixels (default 640; at most raycaster.limits.MAX_IMAGE_SIDE)")
+    r.add_argument("--height", type=image_side, default=480,
+                   help="image height in pixels (default 480; width × height at most "
+                        "raycaster.limits.MAX_IMAGE_PIXELS, and the image must fit in memory)")
     r.add_argument("--mode", choices=MODES, default="shaded")
     add_camera_options(r)
     r.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
@@ -84,6 +91,7 @@ def cmd_render(args) -> int:
     outdir = os.path.dirname(os.path.abspath(out))
     if not os.path.isdir(outdir):
         raise CliError(f"{out}: folder {outdir} does not exist")
+    check_image(args.width, args.height)
     scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
     res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
@@ -113,8 +121,9 @@ def cmd_bench(args) -> int:
 COMMANDS = {"render": cmd_render, "info": cmd_info, "bench": cmd_bench}
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+def run(argv: list[str]) -> int:
+    """``raycast ARGV`` for the headless commands; returns the exit status. A user's
+    error is one line and status 2; Ctrl-C is left to the caller (KeyboardInterrupt)."""
     parser = build_parser()
     args = parser.parse_args(join_vector_options(argv))
     if args.command is None:
@@ -123,7 +132,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except CliError as exc:
-        print(f"raycast: error: {exc}", file=sys.stderr)
+        print_error(exc)
         return 2
+    except MemoryError:
+        print_error("out of memory (a smaller image, or a simpler scene, needs less)")
+        return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``run`` with Ctrl-C as the one line ``raycast: interrupted`` and status 130."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return run(argv)
     except KeyboardInterrupt:
+        print("raycast: interrupted", file=sys.stderr)
         return 130

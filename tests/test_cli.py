@@ -161,3 +161,52 @@ def test_core_never_imports_the_gl_stack(extra, tmp_path):
     loaded = {m.split(".")[0] for m in modules_loaded_by(code)} & set(GUI_MODULES)
     assert Image.open(out).size == (16, 12)
     assert loaded == ({"glfw"} if extra else set()), loaded
+
+
+def _corrupt_files(folder):
+    """A broken file of every mesh format the reader accepts: garbage where text or a
+    header is expected, and for the zipped formats a zip with a broken member."""
+    import struct
+    import zipfile
+
+    from raycaster.scenefile import MESH_SUFFIXES
+
+    files = {}
+    for suffix in MESH_SUFFIXES:
+        p = folder / f"broken{suffix}"
+        p.write_bytes(b"garbage \x00\xff\x01 \xe9 not a mesh\n")
+        files[suffix] = p
+    extra = {
+        "short.obj": b"v 1 2\nf 1 2 3\n",
+        "latin1.off": "OFF\n3 1 0\n0 0 0\n1 0 0\n# caf\xe9\n".encode("latin-1"),
+        "truncated.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nend_header\n\x00",
+        "truncated.glb": b"glTF" + struct.pack("<II", 2, 1000) + b"\x00" * 20,
+    }
+    for name, data in extra.items():
+        (folder / name).write_bytes(data)
+        files[name] = folder / name
+    for name, member in (("member.3mf", "3D/3dmodel.model"), ("member.3dxml", "Manifest.xml")):
+        with zipfile.ZipFile(folder / name, "w") as z:
+            z.writestr(member, "<model><unclosed")
+        files[name] = folder / name
+    return files
+
+
+def test_corrupt_meshes_of_every_format_name_the_file_and_the_real_reason(tmp_path, capsys):
+    # Not "No module named 'charset_normalizer'" (or networkx, lxml, collada): the
+    # packages trimesh needs for these formats are dependencies.
+    for key, path in _corrupt_files(tmp_path).items():
+        assert main(["info", str(path)]) == 2, key
+        err = capsys.readouterr().err
+        line, = err.strip().splitlines()
+        assert str(path) in line, line
+        assert "No module named" not in line and "pip install" not in line, line
+        reason = line.split(str(path), 1)[1].lstrip(": ")
+        assert sum(c.isalpha() for c in reason) >= 8, line  # a reason, not an empty or bare message
+
+
+@pytest.mark.parametrize("module", ["charset_normalizer", "networkx", "lxml.etree", "collada"])
+def test_the_mesh_formats_packages_are_installed(module):
+    # declared in pyproject.toml's dependencies for trimesh's .obj/.off/.stl text, .3mf,
+    # .3dxml, .xaml and .dae readers
+    __import__(module)

@@ -38,6 +38,8 @@ def rows_in_child(module: str, call: str, limit_gb: float = CHILD_MEMORY_GB) -> 
         import resource
 
         cap = int(limit_gb * 2 ** 30)
+        # Under a tighter limit already (ulimit -v): keep that one; a limit cannot be raised past the hard one.
+        cap = min([cap] + [v for v in resource.getrlimit(resource.RLIMIT_AS) if v != resource.RLIM_INFINITY])
         resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
 
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
