@@ -9,6 +9,7 @@ import argparse
 
 from raycaster import cli as core_cli
 from raycaster.shading import MODES
+from raycaster.userio import image_side
 
 #: the window's size in screen coordinates when no --width / --height is given
 DEFAULT_SIZE = (1024, 720)
@@ -40,9 +41,9 @@ def build_parser(prog: str = "raycast") -> argparse.ArgumentParser:
         epilog=f"commands:\n{commands}")
     p.add_argument("input", nargs="?", metavar="FILE",
                    help="a .scn scene or a mesh file (default: the showcase scene)")
-    p.add_argument("--width", type=core_cli.positive_int, default=DEFAULT_SIZE[0],
+    p.add_argument("--width", type=image_side, default=DEFAULT_SIZE[0],
                    help=f"window width in screen coordinates (default {DEFAULT_SIZE[0]})")
-    p.add_argument("--height", type=core_cli.positive_int, default=DEFAULT_SIZE[1],
+    p.add_argument("--height", type=image_side, default=DEFAULT_SIZE[1],
                    help=f"window height in screen coordinates (default {DEFAULT_SIZE[1]})")
     p.add_argument("--mode", choices=MODES, default="shaded")
     core_cli.add_camera_options(p)

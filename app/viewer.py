@@ -17,6 +17,7 @@ import ctypes
 import math
 import os
 import sys
+import threading
 import time
 
 # imgui_bundle first: the libglfw loaded first is the one the process keeps, and only
@@ -32,11 +33,12 @@ from imgui_bundle import imgui
 from raycaster import cli as core_cli
 from raycaster import images
 from raycaster.camera import Camera
+from raycaster.limits import MAX_IMAGE_SIDE, image_memory_problem, image_size
 from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
 from raycaster.scene import Scene
 from raycaster.shading import MODES
-from raycaster.userio import CliError, allowed_folders, default_scene_path
+from raycaster.userio import CliError, allowed_folders, check_image, default_scene_path, plain_text, print_error
 
 from . import orbit, panel
 from .display import Display
@@ -55,8 +57,40 @@ IDLE_WAKE_S = 0.25
 MODE_KEYS = {getattr(glfw, f"KEY_{i + 1}"): m for i, m in enumerate(MODES)}
 DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": False}
 
+#: how long an interrupted viewer waits for its renderer's workers to stop (seconds)
+INTERRUPT_WAIT_S = 1.0
+
+
 class NoWindow(RuntimeError):
     """No display or no OpenGL 3.3 context: the viewer cannot open."""
+
+
+class WindowTooLarge(RuntimeError):
+    """The window asked for is larger than this machine's OpenGL can show (or than the
+    image limits of ``raycaster.limits``)."""
+
+
+def max_window_side(ctx: moderngl.Context) -> int:
+    """The longest framebuffer side the viewer can show on ``ctx``: the GL texture
+    limit (``GL_MAX_TEXTURE_SIZE``; the image is one texture), at most
+    ``raycaster.limits.MAX_IMAGE_SIDE``."""
+    try:
+        gl_limit = int(ctx.info["GL_MAX_TEXTURE_SIZE"])
+    except (KeyError, TypeError, ValueError):
+        gl_limit = MAX_IMAGE_SIDE
+    return max(1, min(gl_limit, MAX_IMAGE_SIDE))
+
+
+def window_size_problem(width: int, height: int, max_side: int) -> str | None:
+    """Why a ``width``×``height`` framebuffer cannot be shown (one line), or None."""
+    if width > max_side or height > max_side:
+        return (f"a {width}×{height} window is larger than the {max_side} pixels a side that this machine's "
+                f"OpenGL can show (GL_MAX_TEXTURE_SIZE)")
+    try:
+        image_size(width, height)
+    except ValueError as exc:
+        return str(exc)
+    return image_memory_problem(width, height)
 
 
 def open_window(width: int, height: int, title: str, *, null_platform: bool = False,
@@ -139,7 +173,13 @@ class Viewer:
             self._terminate_glfw()
             raise NoWindow(f"cannot use OpenGL 3.3: {exc}") from None
         glfw.swap_interval(1)
+        self.max_side = max_window_side(self.ctx)
         self.fb_size = self._framebuffer_size()
+        problem = window_size_problem(*self.fb_size, self.max_side)
+        if problem is not None:  # before any texture or buffer of that size exists
+            self.ctx.release()
+            self._terminate_glfw()
+            raise WindowTooLarge(problem)
         self.display = Display(self.ctx, *self.fb_size)
         imgui.create_context()
         # Content scale 2 with a framebuffer twice the window (macOS) already draws imgui
@@ -168,7 +208,8 @@ class Viewer:
     # ------------------------------------------------------------ scene and camera
     @staticmethod
     def _title(path: str) -> str:
-        return f"raycast view - {os.path.basename(path)}"
+        """The window title (UTF-8 for GLFW: a file name that is not is escaped)."""
+        return plain_text(f"raycast view - {os.path.basename(path)}")
 
     def _set_scene(self, scene: Scene, path: str, camera: Camera | None) -> None:
         """Show ``scene``: a fresh renderer, home camera, orbit target and up."""
@@ -254,7 +295,7 @@ class Viewer:
         return True
 
     def _say(self, text: str, error: bool = False) -> None:
-        self.message, self.message_is_error = text, error
+        self.message, self.message_is_error = plain_text(text), error
 
     # ------------------------------------------------------------------- callbacks
     def _install_callbacks(self) -> None:
@@ -399,7 +440,10 @@ class Viewer:
         changed |= self._apply_loaded()
         if self._pending_size is not None:
             size, self._pending_size = self._pending_size, None
-            if size != self.fb_size:
+            problem = window_size_problem(*size, self.max_side) if size != self.fb_size else None
+            if problem is not None:  # keep rendering at the size that works
+                self._say(f"{problem}; the image stays {self.fb_size[0]}×{self.fb_size[1]}", error=True)
+            elif size != self.fb_size:
                 self.fb_size = size
                 self.display.resize(*size)  # black until the new size's tiles arrive
                 self._restart["width"], self._restart["height"] = size
@@ -469,7 +513,7 @@ class Viewer:
     def _panel_info(self) -> panel.PanelInfo:
         return panel.PanelInfo(
             options=self.options, half_angle_deg=math.degrees(self.camera.half_angle),
-            file=self.scene_path, triangles=self.scene.triangle_count, shapes=len(self.scene.shapes),
+            file=plain_text(self.scene_path), triangles=self.scene.triangle_count, shapes=len(self.scene.shapes),
             stats=render_stats(self.renderer), size=self.fb_size, message=self.message,
             message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted)
 
@@ -483,8 +527,7 @@ class Viewer:
         except OSError as exc:
             self._say(f"screenshot not saved: {exc}", error=True)
             if self.screenshot_path is not None:
-                print(f"raycast: error: {self.screenshot_path}: cannot write: {exc.strerror or exc}",
-                      file=sys.stderr)
+                print_error(f"{self.screenshot_path}: cannot write: {exc.strerror or exc}")
                 self.exit_code = 2
                 glfw.set_window_should_close(self.window, True)
             return
@@ -513,14 +556,23 @@ class Viewer:
             self.exit_code = 1
         return self.exit_code
 
-    def close(self) -> None:
-        """Stop the renderer's workers and free the window, GL and imgui (idempotent)."""
+    def close(self, interrupted: bool = False) -> None:
+        """Stop the renderer's workers and free the window, GL and imgui (idempotent).
+        ``interrupted`` (Ctrl-C): the window goes at once and the workers are given
+        ``INTERRUPT_WAIT_S`` to stop, a load in progress none (the process is ending)."""
         if self._closed:
             return
         self._closed = True
+        if interrupted:
+            glfw.hide_window(self.window)
         if self.renderer is not None:
-            self.renderer.close()
-        self._loader.close(timeout=30)  # a load in progress: let it end (no stray thread)
+            if interrupted:
+                stopper = threading.Thread(target=self.renderer.close, name="raycast-stop", daemon=True)
+                stopper.start()
+                stopper.join(INTERRUPT_WAIT_S)
+            else:
+                self.renderer.close()
+        self._loader.close(timeout=0 if interrupted else 30)  # a load in progress: let it end (no stray thread)
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()
@@ -560,8 +612,9 @@ def main(argv: list[str] | None = None) -> int:
         allow = allowed_folders(args.allow_path)
         scene = core_cli.load(path, allow)
         camera = core_cli.camera_from_args(scene, args, args.width, args.height)
+        check_image(args.width, args.height)  # the framebuffer is checked again once the window is open
     except CliError as exc:
-        print(f"raycast: error: {exc}", file=sys.stderr)
+        print_error(exc)
         return 2
     options = {"mode": args.mode, "shadows": not args.no_shadows, "smooth": not args.flat_normals,
                "aa": args.aa}
@@ -569,12 +622,16 @@ def main(argv: list[str] | None = None) -> int:
         viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
                         screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow)
     except NoWindow as exc:
-        print(f"raycast: {exc}; without a screen use `raycast render` or run under Xvfb "
-              f"(xvfb-run raycast FILE)", file=sys.stderr)
+        print(plain_text(f"raycast: {exc}; without a screen use `raycast render` or run under Xvfb "
+                         f"(xvfb-run raycast FILE)"), file=sys.stderr)
+        return 2
+    except WindowTooLarge as exc:
+        print_error(f"--width {args.width} --height {args.height}: {exc}")
         return 2
     try:
         return viewer.run()
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt:  # closed quickly here; the caller prints the line and exits 130
+        viewer.close(interrupted=True)
+        raise
     finally:
         viewer.close()
