@@ -54,6 +54,7 @@ SHADOW_TFAR_MAX = float(np.float32(3.0e38))
 #: the pixels of a packet of primary rays in a rectangle: BLOCK_W × BLOCK_H = WIDTH
 BLOCK_W, BLOCK_H = 4, WIDTH // 4
 _INVALID = E.INVALID_GEOMETRY_ID
+_NO_SAMPLES = np.empty(0, np.float64)  # trace_rect's x, y
 _PW = WIDTH
 
 
@@ -75,7 +76,7 @@ def workspace():
             np.empty(_PW), np.empty(_PW), np.empty(_PW, np.int64), np.empty(_PW, np.int64))
 
 
-@kernel
+@kernel(inline="always")
 def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - compiled
     """(global face, geometry) of a hit: its first copy where meshes share the triangle."""
     f = face_offset[geom] + prim
@@ -87,7 +88,7 @@ def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - com
     return f, geom
 
 
-@kernel
+@kernel(inline="always")
 def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - compiled
     """Scene.normals at lane k: the corner normals interpolated in float32, normalised
     in float64 (the face normal where that is 0, or where ``smooth`` is off), then
@@ -187,94 +188,124 @@ def _light_lanes(j, lights, face, ws, occl):  # pragma: no cover - compiled
 
 
 @kernel
-def _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+def _packet(isect, occl, scene, sx, sy, rx0, ry0, rw, rh, rwidth, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
-    """Trace and colour the n (<= WIDTH) samples at the image positions px, py of the
-    workspace; write them at its rows dst of the outputs."""
+    """Trace and colour samples, WIDTH to a packet: with ``sx`` (not empty), the image
+    positions sx[i], sy[i] into row i of the outputs; else the pixels of the rectangle
+    [rx0, rx0 + rw) × [ry0, ry0 + rh) of an image ``rwidth`` pixels wide into row-major
+    outputs (pixel (i, j) at row j·rwidth + i), in packets of BLOCK_W × BLOCK_H pixels.
+
+    One call runs every packet (the packet's code is this function's body, not a
+    function called per packet: a call would copy its dozens of array arguments each
+    time, 6 % of a frame by perf)."""
     mesh_ids, face_offset, first_copy, corner, face, prim_material = mesh
     mode, smooth, off_min, eye_max, bg, miss_rgb, thresholds, guess = opts
     t_out, ids_out, n_out, value_out, rgb_out = out
     ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces = ws
     ru = ray
     rf = ray.view(np.float32)
-    for k in range(_PW):
-        hit[k] = False
-        if k < n:
-            d0, d1, d2 = direction(column_coordinate(px[k], cam, a_tab), row_coordinate(py[k], cam), cam)
-            lanes[_D, k] = d0
-            lanes[_D + 1, k] = d1
-            lanes[_D + 2, k] = d2
-            set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2],
-                    np.float32(d0), np.float32(d1), np.float32(d2), TFAR)
-            ru[E.HIT_GEOM_ID * _PW + k] = _INVALID
-            valid[k] = -1
+    count = sx.shape[0]
+    nbx = (rw + BLOCK_W - 1) // BLOCK_W
+    packets = (count + _PW - 1) // _PW if count else nbx * ((rh + BLOCK_H - 1) // BLOCK_H)
+    for q in range(packets):
+        if count:
+            start = q * _PW
+            n = min(_PW, count - start)
+            for k in range(n):
+                px[k] = sx[start + k]
+                py[k] = sy[start + k]
+                dst[k] = start + k
         else:
-            valid[k] = 0
-    isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
+            bx = rx0 + (q % nbx) * BLOCK_W
+            by = ry0 + (q // nbx) * BLOCK_H
+            bw = min(BLOCK_W, rx0 + rw - bx)  # a block cut by the rectangle's edge has fewer lanes
+            bh = min(BLOCK_H, ry0 + rh - by)
+            n = bw * bh
+            k = 0
+            for j in range(by, by + bh):
+                for i in range(bx, bx + bw):
+                    px[k] = i + 0.5
+                    py[k] = j + 0.5
+                    dst[k] = j * rwidth + i
+                    k += 1
+        for k in range(_PW):
+            hit[k] = False
+            if k < n:
+                d0, d1, d2 = direction(column_coordinate(px[k], cam, a_tab), row_coordinate(py[k], cam), cam)
+                lanes[_D, k] = d0
+                lanes[_D + 1, k] = d1
+                lanes[_D + 2, k] = d2
+                set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2],
+                        np.float32(d0), np.float32(d1), np.float32(d2), TFAR)
+                ru[E.HIT_GEOM_ID * _PW + k] = _INVALID
+                valid[k] = -1
+            else:
+                valid[k] = 0
+        isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
 
-    for k in range(n):
-        i = dst[k]
-        g = ru[E.HIT_GEOM_ID * _PW + k]
-        if g == _INVALID:
-            t_out[i] = np.inf
-            ids_out[i] = -1
-            for c in range(3):
-                n_out[i, c] = 0.0
-                if mode <= 2:
-                    value_out[i, c] = bg[c]
-                if mode <= 3:
-                    rgb_out[i, c] = miss_rgb[c]
-            continue
-        f, geom = _face_of_hit(np.int64(g), np.int64(ru[E.HIT_PRIM_ID * _PW + k]), face_offset, first_copy)
-        pid = mesh_ids[geom]
-        t = np.float64(rf[E.RAY_TFAR * _PW + k])
-        t_out[i] = t
-        ids_out[i] = pid
-        _surface(k, f, rf[E.HIT_U * _PW + k], rf[E.HIT_V * _PW + k], smooth, corner, face, lanes)
-        n0 = lanes[_N, k]
-        n1 = lanes[_N + 1, k]
-        n2 = lanes[_N + 2, k]
-        n_out[i, 0] = np.float32(n0)
-        n_out[i, 1] = np.float32(n1)
-        n_out[i, 2] = np.float32(n2)
-        if mode == 3:
-            h = ((np.int64(pid) + 1) * 0x9E3779B1) & 0xFFFFFF
-            rgb_out[i, 0] = np.uint8((h >> 16) & 0xFF)
-            rgb_out[i, 1] = np.uint8((h >> 8) & 0xFF)
-            rgb_out[i, 2] = np.uint8(h & 0xFF)
-        elif mode == 2:
-            for c in range(3):
-                v = 0.5 * (lanes[_N + c, k] + 1.0)
-                value_out[i, c] = np.float32(v)
-                rgb_out[i, c] = colour.u8(v)
-        elif mode == 1:
-            m = prim_material[pid]
-            for c in range(3):
-                value_out[i, c] = np.float32(mat[1][m, c])
-                rgb_out[i, c] = colour.u8(mat[1][m, c])
-        elif mode == 0:
-            m = prim_material[pid]
-            mats[k] = m
-            faces[k] = f
-            hit[k] = True
-            po = 0.0
-            for c in range(3):
-                p = cam[EYE + c] + t * lanes[_D + c, k]
-                lanes[_P + c, k] = p
-                po = max(po, abs(p))
-                lanes[_C + c, k] = mat[0][m, c]
-            off = MESH_OFFSET * (po + eye_max + t)
-            lanes[_OFF, k] = max(off, off_min)
-    if mode == 0:
-        if lights is not None:
-            _shade(occl, scene, mat, lights, face, ws)
         for k in range(n):
-            if hit[k]:
-                i = dst[k]
+            i = dst[k]
+            g = ru[E.HIT_GEOM_ID * _PW + k]
+            if g == _INVALID:
+                t_out[i] = np.inf
+                ids_out[i] = -1
                 for c in range(3):
-                    v = lanes[_C + c, k]
+                    n_out[i, c] = 0.0
+                    if mode <= 2:
+                        value_out[i, c] = bg[c]
+                    if mode <= 3:
+                        rgb_out[i, c] = miss_rgb[c]
+                continue
+            f, geom = _face_of_hit(np.int64(g), np.int64(ru[E.HIT_PRIM_ID * _PW + k]), face_offset, first_copy)
+            pid = mesh_ids[geom]
+            t = np.float64(rf[E.RAY_TFAR * _PW + k])
+            t_out[i] = t
+            ids_out[i] = pid
+            _surface(k, f, rf[E.HIT_U * _PW + k], rf[E.HIT_V * _PW + k], smooth, corner, face, lanes)
+            n0 = lanes[_N, k]
+            n1 = lanes[_N + 1, k]
+            n2 = lanes[_N + 2, k]
+            n_out[i, 0] = np.float32(n0)
+            n_out[i, 1] = np.float32(n1)
+            n_out[i, 2] = np.float32(n2)
+            if mode == 3:
+                h = ((np.int64(pid) + 1) * 0x9E3779B1) & 0xFFFFFF
+                rgb_out[i, 0] = np.uint8((h >> 16) & 0xFF)
+                rgb_out[i, 1] = np.uint8((h >> 8) & 0xFF)
+                rgb_out[i, 2] = np.uint8(h & 0xFF)
+            elif mode == 2:
+                for c in range(3):
+                    v = 0.5 * (lanes[_N + c, k] + 1.0)
                     value_out[i, c] = np.float32(v)
-                    rgb_out[i, c] = colour.srgb_u8(v, thresholds, guess)
+                    rgb_out[i, c] = colour.u8(v)
+            elif mode == 1:
+                m = prim_material[pid]
+                for c in range(3):
+                    value_out[i, c] = np.float32(mat[1][m, c])
+                    rgb_out[i, c] = colour.u8(mat[1][m, c])
+            elif mode == 0:
+                m = prim_material[pid]
+                mats[k] = m
+                faces[k] = f
+                hit[k] = True
+                po = 0.0
+                for c in range(3):
+                    p = cam[EYE + c] + t * lanes[_D + c, k]
+                    lanes[_P + c, k] = p
+                    po = max(po, abs(p))
+                    lanes[_C + c, k] = mat[0][m, c]
+                off = MESH_OFFSET * (po + eye_max + t)
+                lanes[_OFF, k] = max(off, off_min)
+        if mode == 0:
+            if lights is not None:
+                _shade(occl, scene, mat, lights, face, ws)
+            for k in range(n):
+                if hit[k]:
+                    i = dst[k]
+                    for c in range(3):
+                        v = lanes[_C + c, k]
+                        value_out[i, c] = np.float32(v)
+                        rgb_out[i, c] = colour.srgb_u8(v, thresholds, guess)
 
 
 @kernel(inline="always")  # measured: 45 -> 30 ms a frame for one light
@@ -327,19 +358,11 @@ def _shade(occl, scene, mat, lights, face, ws):  # pragma: no cover - compiled
 @kernel
 def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
-    """Samples at image positions x[i], y[i] into row i of the outputs, WIDTH consecutive
-    samples to a packet; ``ws`` from ``workspace()``."""
+    """Samples at image positions x[i], y[i] (not empty) into row i of the outputs,
+    WIDTH consecutive samples to a packet; ``ws`` from ``workspace()``."""
     x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
         (x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    px, py, dst = ws[8], ws[9], ws[10]
-    count = x.shape[0]
-    for start in range(0, count, _PW):
-        n = min(_PW, count - start)
-        for k in range(n):
-            px[k] = x[start + k]
-            py[k] = y[start + k]
-            dst[k] = start + k
-        _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+    _packet(isect, occl, scene, x, y, 0, 0, 0, 0, 0, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
 @kernel
@@ -350,20 +373,8 @@ def trace_rect(isect, occl, scene, x0, y0, w, h, width, cam, a_tab, eye32, mesh,
     packets of BLOCK_W × BLOCK_H pixels; ``ws`` from ``workspace()``."""
     cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
         (cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    px, py, dst = ws[8], ws[9], ws[10]
-    for by in range(y0, y0 + h, BLOCK_H):
-        for bx in range(x0, x0 + w, BLOCK_W):
-            # (a block cut by the rectangle's edge has fewer lanes; n is computed, not
-            # counted up from 0, so that numba types it int64 only and compiles _packet once)
-            bw = min(BLOCK_W, x0 + w - bx)
-            n = bw * min(BLOCK_H, y0 + h - by)
-            for k in range(n):
-                j = by + k // bw
-                i = bx + k % bw
-                px[k] = i + 0.5
-                py[k] = j + 0.5
-                dst[k] = j * width + i
-            _packet(isect, occl, scene, n, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+    _packet(isect, occl, scene, _NO_SAMPLES, _NO_SAMPLES, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights,
+            opts, out, ws)
 
 
 # ------------------------------------------------------------------- the view
