@@ -6,14 +6,11 @@ relative to the same centre, so a mesh far from the origin keeps its digits.
 """
 from __future__ import annotations
 
-import logging
 import os
 import threading
 import warnings
 
 import numpy as np
-
-log = logging.getLogger("raycaster")
 
 
 class MeshError(ValueError):
@@ -135,7 +132,6 @@ class Mesh:
                 f = f[keep]
                 cross, area2 = cross[keep], area2[keep]
                 msg = f"{name}: dropped {self.dropped} degenerate or non-finite triangle(s)"
-                log.warning(msg)
                 warnings.warn(msg, stacklevel=2)
             if len(f) == 0:
                 raise MeshError(f"{name}: mesh has no usable triangles")

@@ -1,3 +1,5 @@
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -60,6 +62,16 @@ def test_degenerate_triangles_are_dropped_with_one_warning_and_never_hit():
     cam = Camera((0.3, 0.3, 3), (0, 0, -1), (0, 1, 0), 0.8)
     res = render(scene, cam, 32, 32, "normals")
     assert not np.isnan(res.normals).any() and not np.isnan(res.t[np.isfinite(res.t)]).any()
+
+
+def test_raycast_info_prints_the_dropped_triangles_once(tmp_path):
+    p = tmp_path / "degenerate.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n")  # face 2 is collinear
+    r = subprocess.run([sys.executable, "-m", "raycaster", "info", str(p)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (r.stdout + r.stderr).count("dropped 1 degenerate") == 1, (r.stdout, r.stderr)
+    assert "triangles: 1" in r.stdout
 
 
 def test_empty_meshes_are_errors(tmp_path):
