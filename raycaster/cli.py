@@ -25,6 +25,7 @@ from .userio import (
     join_vector_options,
     load,
     parse_vector,
+    plain_text,
     positive_int,
     print_error,
 )
@@ -108,7 +109,7 @@ def cmd_render(args) -> int:
 
 def cmd_info(args) -> int:
     scene = load(args.input, args.allow_path)
-    print(scene.describe())
+    print(plain_text(scene.describe()))
     return 0
 
 

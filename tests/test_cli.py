@@ -1,5 +1,6 @@
 import ast
 import math
+import os
 import subprocess
 import sys
 
@@ -179,7 +180,8 @@ def _corrupt_files(folder):
     extra = {
         "short.obj": b"v 1 2\nf 1 2 3\n",
         "latin1.off": "OFF\n3 1 0\n0 0 0\n1 0 0\n# caf\xe9\n".encode("latin-1"),
-        "truncated.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nend_header\n\x00",
+        "truncated.ply": b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\n"
+                         b"end_header\n\x00",
         "truncated.glb": b"glTF" + struct.pack("<II", 2, 1000) + b"\x00" * 20,
     }
     for name, data in extra.items():
@@ -210,3 +212,29 @@ def test_the_mesh_formats_packages_are_installed(module):
     # declared in pyproject.toml's dependencies for trimesh's .obj/.off/.stl text, .3mf,
     # .3dxml, .xaml and .dae readers
     __import__(module)
+
+
+def test_a_scene_path_that_is_not_utf8_renders_and_is_described(tmp_path):
+    # A Linux file name can be any bytes; Python holds the undecodable ones as surrogate
+    # escapes, which UTF-8 output and PNG text cannot carry: they are written as \xNN.
+    folder = os.fsencode(str(tmp_path))
+    scn = os.path.join(folder, b"sc\xffene.scn")
+    with open(scn, "w") as f:
+        f.write(SCN)
+    out = os.path.join(folder, b"out\xfe.png")
+    script = [sys.executable, "-m", "raycaster"]
+    r = subprocess.run(script + [b"info", scn], capture_output=True, timeout=120)
+    assert r.returncode == 0 and b"materials: 1" in r.stdout, r
+    assert b"Traceback" not in r.stderr
+    r = subprocess.run(script + [b"render", scn, b"-o", out, b"--width", b"40", b"--height", b"30"],
+                       capture_output=True, timeout=120)
+    assert r.returncode == 0, r.stderr.decode(errors="replace")
+    im = Image.open(os.fsdecode(out))
+    assert im.size == (40, 30)
+    assert im.text["raycast:scene"] == os.path.join(str(tmp_path), "sc\\xffene.scn")
+    for bad in ([b"info", os.path.join(folder, b"missing\xfd.scn")],
+                [b"render", scn, b"-o", os.path.join(folder, b"no\xfc", b"x.png")]):
+        r = subprocess.run(script + bad, capture_output=True, timeout=120)
+        err = r.stderr.decode("utf-8")  # valid UTF-8: the bad byte is escaped, never raw
+        assert r.returncode == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+        assert "missing" in err or "no\\xfc" in err, err
