@@ -40,6 +40,7 @@ import math
 import queue
 import threading
 import time
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -241,10 +242,13 @@ class ProgressiveRenderer:
         self._threads: list[threading.Thread] = []
         self.restart(camera, width, height, mode=mode, shadows=shadows, smooth=smooth, aa=aa,
                      **view_options)
+        ref = weakref.ref(self)
         for k in range(worker_count()):
-            th = threading.Thread(target=self._work, name=f"progressive-{k}", daemon=True)
+            th = threading.Thread(target=_worker, args=(ref, self._queue), name=f"progressive-{k}", daemon=True)
             th.start()
             self._threads.append(th)
+        # A renderer nobody holds any more (never closed) is collected: then its workers stop.
+        self._finalizer = weakref.finalize(self, _stop_workers, self._queue, len(self._threads))
 
     # ------------------------------------------------------------------ public
     @property
@@ -363,8 +367,8 @@ class ProgressiveRenderer:
                     return
                 self._closed = True
                 self._cond.notify_all()
-            for _ in self._threads:
-                self._queue.put(None)
+            self._finalizer.detach()
+            _stop_workers(self._queue, len(self._threads))
             for th in self._threads:
                 th.join()
 
@@ -379,23 +383,20 @@ class ProgressiveRenderer:
         """Whether g's work may still be written (call with the lock held)."""
         return g is self._g and not self._closed
 
-    def _work(self) -> None:
-        while True:
-            task = self._queue.get()
-            if task is None:
-                return
-            g = task.gen
-            if g is not self._g or self._closed:
-                continue
-            try:
-                if task.rect is not None:
-                    last = self._exact_task(task)
-                else:
-                    last = self._aa_task(task)
-                if last:
-                    self._advance(g, task.pass_index)
-            except Exception as exc:
-                self._fail(g, exc)
+    def _work(self, task: _Task) -> None:
+        """Do one task of the queue (on a worker thread)."""
+        g = task.gen
+        if g is not self._g or self._closed:
+            return
+        try:
+            if task.rect is not None:
+                last = self._exact_task(task)
+            else:
+                last = self._aa_task(task)
+            if last:
+                self._advance(g, task.pass_index)
+        except Exception as exc:
+            self._fail(g, exc)
 
     def _fail(self, g: _Generation, exc: Exception) -> None:
         """Record the error that stopped generation g: poll() and wait() raise it."""
@@ -631,3 +632,22 @@ class ProgressiveRenderer:
             g.pending -= 1
             self._publish(g)
             return g.pending == 0
+
+
+def _worker(ref: weakref.ref, tasks: queue.SimpleQueue) -> None:
+    """A worker thread: it holds its renderer only while doing a task, so that a
+    renderer that nobody references is collected (and its finalizer stops the workers)."""
+    while True:
+        task = tasks.get()
+        if task is None:
+            return
+        renderer = ref()
+        if renderer is None:
+            return
+        renderer._work(task)
+        del renderer, task
+
+
+def _stop_workers(tasks: queue.SimpleQueue, count: int) -> None:
+    for _ in range(count):
+        tasks.put(None)

@@ -160,8 +160,6 @@ def test_the_bench_child_still_caps_an_unlimited_process():
 
 
 # ---------------------------------------------------------------------- threads
-@pytest.mark.xfail(strict=True, reason="ProgressiveRenderer's workers run the bound method self._work, which "
-                                       "keeps the renderer alive: it is never collected, its threads never end")
 def test_a_renderer_that_is_never_closed_ends_its_threads_when_collected(scene):
     pr = ProgressiveRenderer(scene, CAM, 32, 24)
     assert pr.wait(60)

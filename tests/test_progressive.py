@@ -159,7 +159,7 @@ def test_bad_options_are_refused_and_change_nothing(showcase):
             pr.restart(colour=1)
         with pytest.raises(ValueError, match="display mode"):
             pr.restart(mode="wireframe")
-        with pytest.raises(ValueError, match="image size"):
+        with pytest.raises(ValueError, match="width must be at least 1"):
             pr.restart(width=0)
         with pytest.raises(ValueError, match="nonsense"):  # View's options pass through
             pr.restart(accel="nonsense")
