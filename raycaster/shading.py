@@ -72,7 +72,8 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str =
     dropoff, casts shadows). ``n`` is the viewer-facing shading normal, ``ng`` the
     geometric normal, ``p`` the hit points, all for ``rows``. Shadow rays go through the
     acceleration structure ``accel`` (raycaster.accel.CHOICES). Powers go through
-    ``kernels.maths.power`` (the C library's ``pow``), as the compiled kernels take them.
+    ``kernels.maths.power`` (the compiled kernels' own function: whole exponents by squaring,
+    others by the C library's ``pow``), as the compiled kernels take them.
     """
     from .kernels.maths import power
 

@@ -167,13 +167,31 @@ def test_srgb_table_is_the_formula():
     assert _srgb_all(np.array([np.nan]), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)[0] == 0
 
 
-def test_power_is_the_c_library_pow():
+def _by_squaring(x: float, e: int) -> float:
+    r, b = 1.0, x
+    while e:
+        if e & 1:
+            r = r * b
+        e >>= 1
+        if e:
+            b = b * b
+    return r
+
+
+def test_power_squares_whole_exponents_and_calls_pow_for_others():
     rng = np.random.default_rng(3)
-    x = np.concatenate([rng.random(20000), [0.0, 1.0, 0.5]])
-    for n in (1.0, 3.0, 10.0, 17.0, 37.5):
+    x = np.concatenate([rng.random(20000), [0.0, 1.0, 0.5, 1.0000001]])
+    for n in (0.0, 1.0, 2.0, 3.0, 10.0, 17.0, 100.0, maths.SQUARING_MAX):
         got = maths.power(x, n)
         assert got.dtype == np.float64 and got.shape == x.shape
-        assert np.array_equal(got, [math.pow(v, n) for v in x])
+        assert np.array_equal(got, [_by_squaring(v, int(n)) for v in x])
+        exact = np.array([math.pow(v, n) for v in x])  # pow: correctly rounded or nearly
+        assert np.all(np.abs(got - exact) <= max(n, 1.0) * np.spacing(exact))  # n − 1 roundings at most
+    for n in (37.5, 0.3, -2.0, maths.SQUARING_MAX + 1.0):
+        with np.errstate(divide="ignore", over="ignore"):
+            assert np.array_equal(maths.power(x, n), [math.pow(v, n) if v or n >= 0 else np.inf for v in x])
+    assert maths.power(np.zeros(1), 0.0)[0] == 1.0  # 0**0 is 1, as pow
+    assert np.isnan(maths.power([np.nan], 10.0)[0]) and maths.power([np.inf], 10.0)[0] == np.inf
     assert maths.power(np.zeros(0), 2.0).shape == (0,)
     assert np.array_equal(maths.power([[2.0], [3.0]], [1.0, 2.0]), [[2.0, 4.0], [3.0, 9.0]])
 

@@ -1,6 +1,6 @@
 """The decorator of every kernel (``nopython``, ``nogil``, cached on disk, compiled on
 first call: a scene compiles only the kernels it uses), ``kernel`` (the same without
-reference counting, for the hot loops) and ``unmanaged``.
+reference counting, for the hot loops), ``unmanaged`` and ``prefetch``.
 
 numba keeps the cache beside the source where that folder is writable, else in
 ``NUMBA_CACHE_DIR`` or the user's cache folder. Where no folder can be written at all,
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from llvmlite import ir
 from numba import njit
-from numba.core import types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 
@@ -67,3 +67,23 @@ def unmanaged(typingctx, x):
         return _strip(context, builder, sig.args[0], args[0])
 
     return x(x), codegen
+
+
+@intrinsic
+def prefetch(typingctx, array, i, j):
+    """A hint to load element [i, j] of a 2-D array into the cache (LLVM's prefetch,
+    for reading, kept in every level); no effect on any value, and none for an index
+    out of bounds (nothing is read). A kernel issues the loads of a packet's lanes
+    together, so that their cache misses overlap instead of following one another."""
+    def codegen(context, builder, sig, args):
+        aty = sig.args[0]
+        ary = context.make_array(aty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aty, ary, [args[1], args[2]], wraparound=False,
+                                       boundscheck=False)
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [ptr.type, i32, i32, i32]),
+                                            "llvm.prefetch.p0")
+        builder.call(fn, [ptr, ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return types.none(array, i, j), codegen

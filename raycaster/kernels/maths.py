@@ -1,11 +1,19 @@
-"""``power``: x**y by the C library's ``pow``, for the kernels and the numpy path alike.
+"""``power``: x**y for the kernels and the numpy path alike, by one compiled function
+(``raise_to``), so both give the same colours bit for bit on every machine.
 
 numpy's ``power`` is not the C library's on every machine: on CPUs with AVX-512 numpy
 evaluates it with its own vector code, which differs from ``pow`` in the last bit for
 about one value in twenty (measured: 106,000 of 2,000,000 values in [0, 1) for
-exponents 3 to 100; up to 0.69 ulp from the exact value against 0.51 for ``pow``). A
-compiled kernel can only call ``pow``, so the numpy path raises to powers through
-``power`` too, and both give the same colours on every machine.
+exponents 3 to 100; up to 0.69 ulp from the exact value against 0.51 for ``pow``). So
+the numpy path raises to powers through the kernels' own function.
+
+Whole exponents n from 0 to ``SQUARING_MAX`` (Phong exponents are mostly whole: the
+default material's is 10) are raised by repeated squaring, a few multiplications (for
+10: x², x⁴, x⁸, x⁸·x²). The relative error is at most about (n − 1)·2⁻⁵³ (each
+multiplication rounds once, and squaring carries a factor's error into the power):
+2·10⁻¹⁵ for 10, 10⁻¹³ for 1024, far below what a float32 or 8-bit image shows. The C
+library's ``pow`` (~12 ns a call by perf) was 4 % of a headlit frame of the
+1M-triangle bench mesh. Other exponents go to ``pow``.
 """
 from __future__ import annotations
 
@@ -13,17 +21,38 @@ import math
 
 import numpy as np
 
-from .jit import jit
+from .jit import kernel
+
+#: the largest whole exponent raised by squaring (at most 2·log2 of it multiplications)
+SQUARING_MAX = 1024.0
 
 
-@jit
+@kernel
+def raise_to(x, y):  # pragma: no cover - compiled
+    """x**y of float64 scalars: by squaring for whole y in [0, SQUARING_MAX], else by
+    the C library's ``pow``."""
+    if y >= 0.0 and y <= SQUARING_MAX and y == math.floor(y):
+        e = np.int64(y)
+        r = 1.0
+        b = x
+        while e:
+            if e & 1:
+                r = r * b
+            e >>= 1
+            if e:
+                b = b * b
+        return r
+    return math.pow(x, y)
+
+
+@kernel
 def _power(x, y, out):  # pragma: no cover - compiled
     for i in range(len(x)):
-        out[i] = math.pow(x[i], y[i])
+        out[i] = raise_to(x[i], y[i])
 
 
 def power(x, y) -> np.ndarray:
-    """x**y elementwise (broadcasting) in float64 by the C library's ``pow``."""
+    """x**y elementwise (broadcasting) in float64 by ``raise_to``."""
     x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
     out = np.empty(x.shape)
     if out.size:

@@ -12,8 +12,8 @@ that path's bit for bit (tests/test_kernels.py): rays as ``Camera.directions`` m
 them, relative to the scene centre, float32 to Embree; t the float64 of Embree's
 float32 distance; the shading normal interpolated in float32 and normalised in
 float64, turned to face the viewer; shadow rays from the hit point offset along the
-geometric normal by ``MESH_OFFSET`` times the magnitudes involved; powers by the C
-library's ``pow`` (``colour.power``, which the numpy path uses too).
+geometric normal by ``MESH_OFFSET`` times the magnitudes involved; powers by
+``maths.raise_to``, which the numpy path uses too.
 
 Where meshes share a triangle (the same float32 vertices), the face hit is replaced by
 its first copy, so the lowest mesh id wins as the scene format says for equal t (the
@@ -40,7 +40,8 @@ from ..samples import Samples
 from ..shading import MESH_OFFSET, srgb_encode, to_u8
 from . import colour
 from .camera import EYE, TX, camera_constants, column_coordinate, column_table, direction, row_coordinate
-from .jit import kernel, unmanaged
+from .jit import kernel, prefetch, unmanaged
+from .maths import raise_to
 from .rays import WIDTH, set_ray
 
 MODE_CODES = {"shaded": 0, "flat": 1, "normals": 2, "ids": 3, "depth": 4}
@@ -154,7 +155,7 @@ def _light_lanes(j, lights, face, ws, occl):  # pragma: no cover - compiled
                 cosa = -(L0 * ldir[j, 0] + L1 * ldir[j, 1] + L2 * ldir[j, 2])
                 spot = 0.0
                 if cosa >= cos_cut[j]:
-                    spot = math.pow(min(max(cosa, 0.0), 1.0), dropoff[j])
+                    spot = raise_to(min(max(cosa, 0.0), 1.0), dropoff[j])
                 scale = scale * spot
         nl = lanes[_N, k] * L0 + lanes[_N + 1, k] * L1 + lanes[_N + 2, k] * L2
         if not nl > 0:
@@ -242,6 +243,13 @@ def _packet(isect, occl, scene, sx, sy, rx0, ry0, rw, rh, rwidth, cam, a_tab, ey
             else:
                 valid[k] = 0
         isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
+        if smooth:  # the hits' corner normals (36 bytes, up to two cache lines each) requested at once
+            for k in range(n):
+                g = ru[E.HIT_GEOM_ID * _PW + k]
+                if g != _INVALID:
+                    f = face_offset[g] + ru[E.HIT_PRIM_ID * _PW + k]
+                    prefetch(corner, f, 0)
+                    prefetch(corner, f, 8)
 
         for k in range(n):
             i = dst[k]
@@ -340,7 +348,7 @@ def _shade(occl, scene, mat, lights, face, ws):  # pragma: no cover - compiled
                 q1 = 2.0 * nl * lanes[_N + 1, k] - lanes[_L + 1, k]
                 q2 = 2.0 * nl * lanes[_N + 2, k] - lanes[_L + 2, k]
                 vr = max(-lanes[_D, k] * q0 + -lanes[_D + 1, k] * q1 + -lanes[_D + 2, k] * q2, 0.0)
-                pw = math.pow(vr, shiny[m])
+                pw = raise_to(vr, shiny[m])
                 e0 = e0 + ks[m, 0] * pw
                 e1 = e1 + ks[m, 1] * pw
                 e2 = e2 + ks[m, 2] * pw
