@@ -65,6 +65,8 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
         row = next(r for name, r in stages.items() if name.startswith(prefix))
         assert float(row["ms 2 threads"]) > 0
     assert any(name.startswith("rays only") and "robust flag" in name for name in stages)
+    if variant is not None:  # Mitsuba ran: it is timed in the stage table's rounds too
+        assert any(name.startswith("Mitsuba 3") for name in stages)
     assert any(ln.startswith("robust mode costs ") for ln in lines)
     assert "fused" not in text and "fastpath" not in text
     for name in ("convergence", "analytic_vs_mesh", "antialiasing", "scaling_meshes", "scaling_largest",

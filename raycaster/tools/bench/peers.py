@@ -257,4 +257,5 @@ def section_peers(cfg: Config, ctx: dict) -> list[Table]:
     if OPEN3D in times:
         tab.notes.append(f"Open3D cast_rays (rays only, no shading) against our finished image: "
                          f"ours takes {1 / ratio(times, HEADLIGHT, OPEN3D):.2f} x its time")
-    return [tab, stage_table(cfg, scene, lit, cam, W, H)]
+    reference = (f"Mitsuba 3 ray_intersect_preliminary ({variant})", cont[MITSUBA]) if has_mi else None
+    return [tab, stage_table(cfg, scene, lit, cam, W, H, reference)]

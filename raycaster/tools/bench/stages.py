@@ -122,10 +122,11 @@ def shadow_ray_count(lit: Scene, cam: Camera, W: int, H: int) -> int:
     return int((nl > 0).sum())
 
 
-def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: int) -> Table:
+def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: int, reference=None) -> Table:
     """The stage table (see the module's docstring); medians of ``cfg.repeats`` rounds,
     every row and thread count called in turn in each round, the speed-up and the
-    factor over rays only taken per round."""
+    factor over rays only taken per round. ``reference``: (name, callable) of a peer
+    tracing the same rays (Mitsuba 3's rays-only call), timed in the same rounds."""
     handle = scene.embree.handle
     eye = cam.eye - scene.centre
     eye32 = eye.astype(np.float32)
@@ -150,6 +151,8 @@ def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: i
         for k, pool in pools.items():
             cont[(name, k)] = (lambda fn=fn, pool=pool: fn(pool))
     cont[("render() as called: + View set-up, framebuffers", 2)] = lambda: render(scene, cam, W, H)
+    if reference is not None:
+        cont[(reference[0], 2)] = reference[1]
     try:
         times = rounds(cont, cfg.repeats)
     finally:
@@ -168,6 +171,10 @@ def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: i
                 n / b / 1e3)
     name = "render() as called: + View set-up, framebuffers"
     tab.add(name, None, med[(name, 2)], None, ratio(times, first, (name, 2)), n / med[(name, 2)] / 1e3)
+    if reference is not None:
+        ref = (reference[0], 2)
+        tab.add(reference[0] + ", rays only, its own threads", None, med[ref], None, ratio(times, first, ref),
+                n / med[ref] / 1e3)
     if plain is None:
         tab.add("rays only without the robust flag: not measured (the binding cannot clear the flag)",
                 None, None, None, None, None)
@@ -192,6 +199,13 @@ def stage_table(cfg: Config, scene: Scene, lit: Scene, cam: Camera, W: int, H: i
                      f"{shadow / sh_ms / 1e3 if sh_ms > 0 else float('nan'):.1f} Mrays/s on 2 threads over what "
                      f"they add; the lit frame traces {(n + shadow) / med[(on, 2)] / 1e3:.1f} M primary + shadow "
                      f"rays/s")
+    if reference is not None:
+        ref = (reference[0], 2)
+        line = (f"rays only against {reference[0]} on the same rays: the robust scene's trivial loop on 2 threads "
+                f"reaches {ratio(times, first, ref):.2f} x its rate")
+        if plain is not None:
+            line += f", without the robust flag {ratio(times, (names[1], 2), ref):.2f} x"
+        tab.notes.append(line + " (the ceiling of a finished image against it)")
     xh, xs = ratio(times, first, (head, 2)), ratio(times, first, (on, 2))
     tab.notes.append(f"bound: on 2 threads the finished headlight frame takes {xh:.2f} x the rays-only frame, the "
                      f"lit one with shadows {xs:.2f} x: the share of each frame that is Embree's own primary-ray work "
