@@ -48,6 +48,19 @@ import numpy as np
 from .. import shapes as S
 from .jit import jit
 
+#: the decorator of the per-ray functions: IEEE division (x/0 is ±inf or NaN, as numpy
+#: computes it, not Python's ZeroDivisionError), and no reference counting. They
+#: allocate nothing and return only numbers, so their arrays need no counts; with counts,
+#: every call receiving the table (a tuple of arrays) pays an atomic increment and
+#: decrement per array (numba's pruning leaves them in branching functions), which cost
+#: two thirds of a walk's time.
+kernel = jit(error_model="numpy", _nrt=False)
+#: the same, inlined by numba into the caller: the dispatch over the table, whose
+#: arguments (the table's arrays, passed by value) cost more to pass than a sphere test
+inline = jit(error_model="numpy", _nrt=False, inline="always")
+#: the loops over arrays of rays, called from Python
+array_kernel = jit(error_model="numpy")
+
 SPHERE, PLANE, TRIANGLE, BOX, CYLINDER, CONE, ELLIPSOID, POLYGON = range(8)
 #: the float64 numbers of a table row
 PARAMS = 13
@@ -134,7 +147,7 @@ def scene_table(scene) -> ShapeTable:
 
 
 # ------------------------------------------------------ numpy's little helpers
-@jit
+@kernel
 def fmin(a, b):  # pragma: no cover - compiled
     """numpy.fmin: the smaller, a NaN ignored."""
     if a != a:
@@ -144,7 +157,7 @@ def fmin(a, b):  # pragma: no cover - compiled
     return a if a < b else b
 
 
-@jit
+@kernel
 def fmax(a, b):  # pragma: no cover - compiled
     """numpy.fmax: the larger, a NaN ignored."""
     if a != a:
@@ -154,7 +167,7 @@ def fmax(a, b):  # pragma: no cover - compiled
     return a if a > b else b
 
 
-@jit
+@kernel
 def nearest_positive(t0, t1):  # pragma: no cover - compiled
     """The smaller root that is > 0, else inf (NaN counts as a miss)."""
     lo = fmin(t0, t1)
@@ -166,7 +179,7 @@ def nearest_positive(t0, t1):  # pragma: no cover - compiled
     return INF
 
 
-@jit
+@kernel
 def quadratic_roots(a, b, c, disc):  # pragma: no cover - compiled
     """Both roots of a·t² − 2b·t + c = 0 given disc = b² − a·c: q = b + copysign(√disc, b),
     roots q/a and c/q (a negative disc is taken as 0, a NaN stays NaN)."""
@@ -174,29 +187,29 @@ def quadratic_roots(a, b, c, disc):  # pragma: no cover - compiled
     return q / a, c / q
 
 
-@jit
+@kernel
 def rim_slack(fmax_, t):  # pragma: no cover - compiled
     """4 ulps of max|f| + |t|: how far a computed point f + t·d may lie from the true one."""
     return 2.0 ** -50 * (fmax_ + abs(t))
 
 
-@jit
+@kernel
 def positive(t, ok):  # pragma: no cover - compiled
     """t where ok and t > 0, else inf."""
     return t if ok and t > 0 else INF
 
 
-@jit
+@kernel
 def dot(a, b):  # pragma: no cover - compiled
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@jit
+@kernel
 def sub(a, b):  # pragma: no cover - compiled
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@jit
+@kernel
 def unit(v):  # pragma: no cover - compiled
     """v / |v| (shapes.normalize)."""
     n = math.sqrt(dot(v, v))
@@ -204,7 +217,7 @@ def unit(v):  # pragma: no cover - compiled
 
 
 # ------------------------------------------------------- one function a shape
-@jit
+@kernel
 def sphere(c, r, o, d):  # pragma: no cover - compiled
     """Ray Tracing Gems ch. 7: f = o − c, b = −f·d, D = r² − |f + b·d|²,
     q = b + copysign(√D, b); the roots are c/q and q (c = |f|² − r²)."""
@@ -220,14 +233,14 @@ def sphere(c, r, o, d):  # pragma: no cover - compiled
     return nearest_positive(cc / q, q)
 
 
-@jit
+@kernel
 def plane(p, n, o, d):  # pragma: no cover - compiled
     """t = (p − o)·n / d·n, where positive."""
     t = dot(sub(p, o), n) / dot(d, n)
     return t if t > 0 else INF
 
 
-@jit
+@kernel
 def triangle(v0, v1, v2, o, d):  # pragma: no cover - compiled
     """Watertight (Woop, Benthin & Wald, JCGT 2013): shear the vertices so that the ray
     runs along +z from the origin, then the 2-D edge functions u, v, w; two triangles
@@ -266,7 +279,7 @@ def triangle(v0, v1, v2, o, d):  # pragma: no cover - compiled
     return t if inside and det != 0 and t > 0 else INF
 
 
-@jit
+@kernel
 def box(lo, hi, o, d):  # pragma: no cover - compiled
     """Slabs: the latest entry and the earliest exit over the three axes; a ray parallel
     to a slab is inside it for all t or for none."""
@@ -290,7 +303,7 @@ def box(lo, hi, o, d):  # pragma: no cover - compiled
     return positive(t, tnear <= tfar)
 
 
-@jit
+@kernel
 def cylinder(c, r, height, o, d):  # pragma: no cover - compiled
     """Axis along y: the side as the 2-D circle problem in x, z (disc = a·r² − (f × d)²,
     a = dx² + dz², no cancellation), the caps as the planes y = ±h/2, both with the
@@ -318,7 +331,7 @@ def cylinder(c, r, height, o, d):  # pragma: no cover - compiled
     return best
 
 
-@jit
+@kernel
 def cone(apex, k, h, r, o, d):  # pragma: no cover - compiled
     """Axis along y, apex above a base disc of radius r (k = r/h): x² + z² = k²·y² for
     −h ≤ y ≤ 0 about the apex; the discriminant from cross terms of f and d (stable far
@@ -346,7 +359,7 @@ def cone(apex, k, h, r, o, d):  # pragma: no cover - compiled
     return min(best, positive(t, x * x + z * z <= rim * rim))
 
 
-@jit
+@kernel
 def ellipsoid(c, radii, o, d):  # pragma: no cover - compiled
     """The unit sphere after scaling by 1/radii: the scaled direction renormalised there
     (length s), the sphere's roots, t scaled back by 1/s."""
@@ -363,7 +376,7 @@ def ellipsoid(c, radii, o, d):  # pragma: no cover - compiled
     return nearest_positive(t0, t1) / s
 
 
-@jit
+@kernel
 def polygon(n, origin, ax0, ax1, verts, a, b, o, d):  # pragma: no cover - compiled
     """The plane through ``origin`` with normal n, then the even-odd rule in the plane of
     axes ax0, ax1: a crossing per edge (rows a..b−1 of ``verts``, closed) to the right of
@@ -387,12 +400,12 @@ def polygon(n, origin, ax0, ax1, verts, a, b, o, d):  # pragma: no cover - compi
 
 
 # ------------------------------------------------------------- the normals
-@jit
+@kernel
 def sphere_normal(c, p):  # pragma: no cover - compiled
     return unit(sub(p, c))
 
 
-@jit
+@kernel
 def box_normal(centre, half, p):  # pragma: no cover - compiled
     """The axis normal of the face nearest to p relative to the half-size, outward."""
     q0 = (p[0] - centre[0]) / half[0]
@@ -411,7 +424,7 @@ def box_normal(centre, half, p):  # pragma: no cover - compiled
     return (0.0, 0.0, s)
 
 
-@jit
+@kernel
 def cylinder_normal(c, r, height, p):  # pragma: no cover - compiled
     """Radial on the side, ±y on a cap: whichever surface p is nearer to."""
     q0, q1, q2 = sub(p, c)
@@ -423,7 +436,7 @@ def cylinder_normal(c, r, height, p):  # pragma: no cover - compiled
     return (q0 / rho, 0.0, q2 / rho)
 
 
-@jit
+@kernel
 def cone_normal(apex, k, h, cos, p):  # pragma: no cover - compiled
     """(x, k·ρ, z) normalised on the side ((0, 1, 0) at the apex), −y on the base:
     whichever surface p is nearer to."""
@@ -438,7 +451,7 @@ def cone_normal(apex, k, h, cos, p):  # pragma: no cover - compiled
     return unit((q0, k * rho, q2))
 
 
-@jit
+@kernel
 def ellipsoid_normal(c, radii, p):  # pragma: no cover - compiled
     """(p − c)/radii², normalised."""
     return unit(((p[0] - c[0]) / (radii[0] * radii[0]), (p[1] - c[1]) / (radii[1] * radii[1]),
@@ -446,12 +459,12 @@ def ellipsoid_normal(c, radii, p):  # pragma: no cover - compiled
 
 
 # -------------------------------------------------------------- dispatch
-@jit
+@kernel
 def _v3(P, k, i):  # pragma: no cover - compiled
     return (P[k, i], P[k, i + 1], P[k, i + 2])
 
 
-@jit
+@inline
 def base_hit(table, k, o, d):  # pragma: no cover - compiled
     """t of shape k's own primitive (its transform not applied) on the ray (o, d)."""
     P = table.params
@@ -478,7 +491,7 @@ def base_hit(table, k, o, d):  # pragma: no cover - compiled
     return INF
 
 
-@jit
+@kernel
 def _apply(M, x, v):  # pragma: no cover - compiled
     """The linear part of transform x (its inverse, as stored) applied to v."""
     return (v[0] * M[x, 0, 0] + v[1] * M[x, 0, 1] + v[2] * M[x, 0, 2],
@@ -486,7 +499,7 @@ def _apply(M, x, v):  # pragma: no cover - compiled
             v[0] * M[x, 2, 0] + v[1] * M[x, 2, 1] + v[2] * M[x, 2, 2])
 
 
-@jit
+@kernel
 def _apply_transpose(M, x, v):  # pragma: no cover - compiled
     """The transpose of transform x's stored inverse (the normal matrix) applied to v."""
     return (v[0] * M[x, 0, 0] + v[1] * M[x, 1, 0] + v[2] * M[x, 2, 0],
@@ -494,13 +507,13 @@ def _apply_transpose(M, x, v):  # pragma: no cover - compiled
             v[0] * M[x, 0, 2] + v[1] * M[x, 1, 2] + v[2] * M[x, 2, 2])
 
 
-@jit
+@kernel
 def _to_object(M, x, p):  # pragma: no cover - compiled
     """A point into transform x's object space: inverse · (p − translation)."""
     return _apply(M, x, (p[0] - M[x, 0, 3], p[1] - M[x, 1, 3], p[2] - M[x, 2, 3]))
 
 
-@jit
+@inline
 def hit(table, k, o, d):  # pragma: no cover - compiled
     """t > 0 of the nearest hit of shape k of ``table`` on the ray (o, d) (unit d), inf
     at a miss. A transformed shape is intersected in object space: the ray by the
@@ -515,7 +528,7 @@ def hit(table, k, o, d):  # pragma: no cover - compiled
     return t / scale
 
 
-@jit
+@kernel
 def base_normal(table, k, p):  # pragma: no cover - compiled
     """The unit outward normal of shape k's own primitive at a point p on it."""
     P = table.params
@@ -535,7 +548,7 @@ def base_normal(table, k, p):  # pragma: no cover - compiled
     return _v3(P, k, 0) if kind == POLYGON else _v3(P, k, 3)  # polygon, plane
 
 
-@jit
+@kernel
 def normal(table, k, p):  # pragma: no cover - compiled
     """The unit outward normal (n0, n1, n2) of shape k at the hit point p = o + t·d (as
     ``Scene.normals`` computes it); a transformed shape's by the inverse transpose."""
@@ -547,7 +560,7 @@ def normal(table, k, p):  # pragma: no cover - compiled
 
 
 # ------------------------------------------------------ over arrays of rays
-@jit
+@array_kernel
 def hits(table, k, o, d, out):  # pragma: no cover - compiled
     """t of shape k on rays (o[i or 0], d[i]) into out[i] (for tests and tools)."""
     per_ray = o.shape[0] == d.shape[0]
@@ -556,7 +569,7 @@ def hits(table, k, o, d, out):  # pragma: no cover - compiled
         out[i] = hit(table, k, (o[j, 0], o[j, 1], o[j, 2]), (d[i, 0], d[i, 1], d[i, 2]))
 
 
-@jit
+@array_kernel
 def normals(table, k, p, out):  # pragma: no cover - compiled
     """The normals of shape k at points p (N, 3) into out (N, 3) (for tests and tools)."""
     for i in range(p.shape[0]):
