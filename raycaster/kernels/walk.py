@@ -1,0 +1,491 @@
+"""The acceleration structures walked per ray, compiled: the nearest hit and the any-hit
+test of one ray through the flat arrays ``raycaster.accel`` builds (BVH and octree as
+trees of boxes, BSP as a kd-tree, the uniform grid), or over every shape where there
+is no structure.
+
+A structure only decides which shapes a ray meets, never the answer: every t comes
+from ``kernels.shapes.hit`` (``Shape.intersect`` bit for bit), the nearest is the
+smallest t with the lower primitive id at equal t, and pruning is conservative in the
+manner of ``raycaster.accel`` (boxes padded there; here every comparison against the
+best t so far carries the same relative slack, so rounding can only add tests). The
+answers are therefore brute force's, and ``Accel.nearest``/``Accel.occluded``'s.
+
+Per ray, front to back:
+
+* trees of boxes (BVH, octree): an ordered stack, children pushed far first, a node
+  skipped once its entry lies beyond the best t;
+* the kd-tree (BSP): the classic interval traversal against the splitting planes
+  (near child with [t0, ts], far child with [ts, t1] stacked);
+* the grid: 3D-DDA (Amanatides & Woo), the next boundary computed from the cell index.
+
+Shapes outside the structure (unbounded: planes) are tested on every ray first.
+
+Everything a walk reads is passed in: the ``Structure`` record (``structure``), the
+``ShapeTable`` of ``kernels.shapes`` and a ``workspace`` (the traversal stack, one per
+thread), so a tile kernel calls ``nearest``/``occluded`` per ray with its arguments.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..accel import _REL_SLACK, BSP, Grid, _BoxTree
+from .shapes import INF, array_kernel, hit, inline, kernel
+
+#: ``Structure.kind``: every shape on every ray, a tree of boxes, a kd-tree, a grid
+NONE, TREE, KD, GRID = range(4)
+
+
+class Structure(NamedTuple):
+    """One acceleration structure as flat arrays (one record type for every kind, so a
+    kernel compiles once for all of them); arrays a kind does not use are empty.
+
+    kind : ``NONE``, ``TREE``, ``KD`` or ``GRID``.
+    unbounded : (U,) int64 table rows tested on every ray (every shape for ``NONE``).
+    node_lo, node_hi : (M, 3) float64 node boxes (trees; node 0 the root).
+    children : (M, A) int64 child nodes, −1 none (A = 2 for the BVH and kd-tree, 8 for
+        the octree).
+    node_leaf : (M,) int64 the leaf of a node, −1 for an inner (or empty) node.
+    split_axis, split_pos : (M,) int64 and float64, a kd-tree node's plane.
+    leaf_start, leaf_items : a leaf's (or grid cell's) table rows are
+        leaf_items[leaf_start[j]:leaf_start[j + 1]].
+    grid_lo, grid_hi, grid_h : (3,) float64 the grid's bounds and cell size.
+    grid_res : (3,) int64 cells per axis; a cell's index is (i·res1 + j)·res2 + k.
+    stack_size : entries of the traversal stack a ray may need.
+    """
+
+    kind: int
+    unbounded: np.ndarray
+    node_lo: np.ndarray
+    node_hi: np.ndarray
+    children: np.ndarray
+    node_leaf: np.ndarray
+    split_axis: np.ndarray
+    split_pos: np.ndarray
+    leaf_start: np.ndarray
+    leaf_items: np.ndarray
+    grid_lo: np.ndarray
+    grid_hi: np.ndarray
+    grid_h: np.ndarray
+    grid_res: np.ndarray
+    stack_size: int
+
+
+def _f64(a, shape=(0,)):
+    return np.ascontiguousarray(np.empty(shape) if a is None else a, dtype=np.float64)
+
+
+def _i64(a, shape=(0,)):
+    return np.ascontiguousarray(np.empty(shape, np.int64) if a is None else a, dtype=np.int64)
+
+
+def structure(accel, count: int | None = None) -> Structure:
+    """The record of ``accel`` (an ``raycaster.accel.Accel``, as ``Scene.accelerator``
+    returns it) over the table its shapes were built from; for ``None`` (no structure),
+    brute force over ``count`` shapes."""
+    parts = dict(node_lo=None, node_hi=None, children=None, node_leaf=None, split_axis=None,
+                 split_pos=None, leaf_start=None, leaf_items=None, grid_lo=None, grid_hi=None,
+                 grid_h=None, grid_res=None)
+    kind, stack = NONE, 1
+    if accel is None:
+        if count is None:
+            raise ValueError("structure(None) needs the number of shapes")
+        unbounded = np.arange(count)
+    elif not accel.traversed or not len(accel.items):
+        unbounded = np.arange(len(accel.shapes)) if not accel.traversed else accel.unbounded
+    else:
+        unbounded = accel.unbounded
+        parts.update(leaf_start=accel.leaf_start, leaf_items=accel.leaf_items)
+        if isinstance(accel, Grid):
+            kind = GRID
+            parts.update(grid_lo=accel.lo, grid_hi=accel.hi, grid_h=accel.h, grid_res=accel.res)
+        elif isinstance(accel, _BoxTree):
+            kind = KD if isinstance(accel, BSP) else TREE
+            parts.update(node_lo=accel.node_lo, node_hi=accel.node_hi, children=accel.children,
+                         node_leaf=accel.node_leaf)
+            stack = accel.depth + 2 if kind == KD else accel.stack_depth
+            if kind == KD:
+                parts.update(split_axis=accel.split_axis, split_pos=accel.split_pos)
+        else:
+            raise TypeError(f"no compiled walk for {type(accel).__name__}")
+    p = parts
+    return Structure(
+        kind=kind, unbounded=_i64(unbounded),
+        node_lo=_f64(p["node_lo"], (0, 3)), node_hi=_f64(p["node_hi"], (0, 3)),
+        children=_i64(p["children"], (0, 2)), node_leaf=_i64(p["node_leaf"]),
+        split_axis=_i64(p["split_axis"]), split_pos=_f64(p["split_pos"]),
+        leaf_start=_i64(p["leaf_start"], (1,)) if p["leaf_start"] is None else _i64(p["leaf_start"]),
+        leaf_items=_i64(p["leaf_items"]),
+        grid_lo=_f64(p["grid_lo"], (3,)), grid_hi=_f64(p["grid_hi"], (3,)), grid_h=_f64(p["grid_h"], (3,)),
+        grid_res=_i64(p["grid_res"], (3,)), stack_size=int(stack))
+
+
+def workspace(s: Structure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A ray's traversal stack for ``s``: (nodes int64, entry t, exit t); one per thread,
+    reused for every ray."""
+    n = max(int(s.stack_size), 1)
+    return np.empty(n, np.int64), np.empty(n), np.empty(n)
+
+
+# ------------------------------------------------------------------ helpers
+@inline
+def slacked(limit, onorm):  # pragma: no cover - compiled
+    """``limit`` widened by the relative slack of every pruning comparison."""
+    return limit + _REL_SLACK * (limit + onorm) + 1e-300
+
+
+@inline
+def box_entry(lo, hi, j, o, inv):  # pragma: no cover - compiled
+    """Entry and exit t of the ray (o, 1/d) into box j of (lo, hi), the entry clipped to
+    0; an axis where 0·inf is NaN (the origin on a slab plane of a ray parallel to it)
+    imposes no limit."""
+    tn = 0.0
+    tf = INF
+    for a in range(3):
+        t0 = (lo[j, a] - o[a]) * inv[a]
+        t1 = (hi[j, a] - o[a]) * inv[a]
+        if t0 != t0 or t1 != t1:
+            continue
+        if t0 > t1:
+            t0, t1 = t1, t0
+        if t0 > tn:
+            tn = t0
+        if t1 < tf:
+            tf = t1
+    return tn, tf
+
+
+@kernel
+def test_rows(table, rows, a, b, o, d, tmax, skip, anyhit, best_t, best_k):  # pragma: no cover - compiled
+    """Test the shapes rows[a:b] on the ray. Nearest (``anyhit`` False): fold hits at
+    t <= tmax into (best_t, best_k), smaller t first, at equal t the lower id. Any-hit:
+    stop at a hit at t < tmax, a convex shape whose id is ``skip`` passed by (it cannot
+    shadow its own lit side). Returns (best_t, best_k, blocked)."""
+    ids = table.ids
+    for i in range(a, b):
+        k = rows[i]
+        if anyhit:
+            if table.convex[k] and ids[k] == skip:
+                continue
+            if hit(table, k, o, d) < tmax:
+                return best_t, k, True
+        else:
+            t = hit(table, k, o, d)
+            if t <= tmax and (t < best_t or (t == best_t and t < INF and ids[k] < ids[best_k])):
+                best_t = t
+                best_k = k
+    return best_t, best_k, False
+
+
+# -------------------------------------------------------------------- walks
+@inline
+def _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover - compiled
+    """Ordered stack traversal of a tree of boxes: of the children a ray enters before
+    the limit, the nearest is visited next and the others are stacked, nearest on top;
+    a stacked node whose entry now lies beyond the limit is passed by."""
+    stack_n, stack_t, _ = ws
+    lim = slacked(min(best_t, tmax), onorm)
+    tn, tf = box_entry(s.node_lo, s.node_hi, 0, o, inv)
+    if not (tn <= tf and tn <= lim):
+        return best_t, best_k, False
+    children = s.children
+    arity = children.shape[1]
+    node = 0
+    sp = 0
+    while True:
+        leaf = s.node_leaf[node]
+        if leaf >= 0:
+            best_t, best_k, blocked = test_rows(table, s.leaf_items, s.leaf_start[leaf], s.leaf_start[leaf + 1],
+                                                o, d, tmax, skip, anyhit, best_t, best_k)
+            if blocked:
+                return best_t, best_k, True
+            if not anyhit:
+                lim = slacked(min(best_t, tmax), onorm)
+            node = -1
+        elif arity == 2:
+            a = children[node, 0]
+            b = children[node, 1]
+            node = -1
+            ta = tb = INF
+            if a >= 0:
+                tn, tf = box_entry(s.node_lo, s.node_hi, a, o, inv)
+                if tn <= tf and tn <= lim:
+                    ta = tn
+            if b >= 0:
+                tn, tf = box_entry(s.node_lo, s.node_hi, b, o, inv)
+                if tn <= tf and tn <= lim:
+                    tb = tn
+            if ta < INF and tb < INF:  # both: the far one waits
+                if tb < ta:
+                    a, b, ta, tb = b, a, tb, ta
+                stack_n[sp] = b
+                stack_t[sp] = tb
+                sp += 1
+                node = a
+            elif ta < INF:
+                node = a
+            elif tb < INF:
+                node = b
+        else:
+            base = sp
+            for j in range(arity):
+                c = children[node, j]
+                if c < 0:
+                    continue
+                tn, tf = box_entry(s.node_lo, s.node_hi, c, o, inv)
+                if tn <= tf and tn <= lim:
+                    m = sp  # insert, keeping stack_t[base:] descending
+                    while m > base and stack_t[m - 1] < tn:
+                        stack_t[m] = stack_t[m - 1]
+                        stack_n[m] = stack_n[m - 1]
+                        m -= 1
+                    stack_t[m] = tn
+                    stack_n[m] = c
+                    sp += 1
+            node = -1
+        if node < 0:  # the next stacked node still worth entering
+            while sp > 0:
+                sp -= 1
+                if stack_t[sp] <= lim:
+                    node = stack_n[sp]
+                    break
+            if node < 0:
+                return best_t, best_k, False
+
+
+@inline
+def _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover - compiled
+    """The kd-tree walk: at an inner node the ray's interval [t0, t1] meets the plane at
+    ts; the near child alone if ts lies beyond t1 (or behind the origin), the far one
+    alone if before t0, else the near child with [t0, ts] and later the far one with
+    [ts, t1]. A ray parallel to a plane stays on its side (on it: the low side, which
+    holds every shape touching the plane too)."""
+    stack_n, stack_t0, stack_t1 = ws
+    lim = slacked(min(best_t, tmax), onorm)
+    tn, tf = box_entry(s.node_lo, s.node_hi, 0, o, inv)
+    if not (tn <= tf and tn <= lim):
+        return best_t, best_k, False
+    stack_n[0] = 0
+    stack_t0[0] = tn
+    stack_t1[0] = tf
+    sp = 1
+    children = s.children
+    while sp > 0:
+        sp -= 1
+        node = stack_n[sp]
+        t0 = stack_t0[sp]
+        t1 = stack_t1[sp]
+        if t0 > lim:
+            continue
+        while True:
+            leaf = s.node_leaf[node]
+            if leaf >= 0:
+                best_t, best_k, blocked = test_rows(table, s.leaf_items, s.leaf_start[leaf], s.leaf_start[leaf + 1],
+                                                    o, d, tmax, skip, anyhit, best_t, best_k)
+                if blocked:
+                    return best_t, best_k, True
+                if not anyhit:
+                    lim = slacked(min(best_t, tmax), onorm)
+                break
+            if children[node, 0] < 0:  # an empty leaf
+                break
+            a = s.split_axis[node]
+            p = s.split_pos[node]
+            oa = o[a]
+            ia = inv[a]
+            if abs(ia) == INF:
+                node = children[node, 0] if oa <= p else children[node, 1]
+                continue
+            below = oa < p or (oa == p and ia < 0)
+            near = children[node, 0] if below else children[node, 1]
+            far = children[node, 1] if below else children[node, 0]
+            ts = (p - oa) * ia
+            if ts > t1 or ts <= 0:
+                node = near
+            elif ts < t0:
+                node = far
+            else:
+                if ts <= lim:
+                    stack_n[sp] = far
+                    stack_t0[sp] = ts
+                    stack_t1[sp] = t1
+                    sp += 1
+                node = near
+                t1 = ts
+    return best_t, best_k, False
+
+
+@inline
+def _cell(x, lo, h, res):  # pragma: no cover - compiled
+    """The grid cell index along one axis of a coordinate x, clipped to the grid."""
+    return np.int64(min(max(np.floor((x - lo) / h), 0.0), res - 1.0))
+
+
+@inline
+def _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k):  # pragma: no cover - compiled
+    """3D-DDA from the cell where the ray enters the grid, until the entry of the next
+    cell lies beyond the limit or the ray leaves the grid."""
+    glo = s.grid_lo
+    h = s.grid_h
+    res = s.grid_res
+    tn = 0.0
+    tf = INF
+    for a in range(3):
+        t0 = (glo[a] - o[a]) * inv[a]
+        t1 = (s.grid_hi[a] - o[a]) * inv[a]
+        if t0 != t0 or t1 != t1:
+            continue
+        tn = max(tn, min(t0, t1))
+        tf = min(tf, max(t0, t1))
+    tend = min(tf, slacked(min(best_t, tmax), onorm))
+    if not tn <= tend:
+        return best_t, best_k, False
+    tcur = tn
+    c0 = _cell(o[0] + tcur * d[0], glo[0], h[0], res[0])
+    c1 = _cell(o[1] + tcur * d[1], glo[1], h[1], res[1])
+    c2 = _cell(o[2] + tcur * d[2], glo[2], h[2], res[2])
+    # the step along each axis, and which edge of the current cell the ray leaves by
+    s0 = 1 if d[0] > 0 else (-1 if d[0] < 0 else 0)
+    s1 = 1 if d[1] > 0 else (-1 if d[1] < 0 else 0)
+    s2 = 1 if d[2] > 0 else (-1 if d[2] < 0 else 0)
+    e0 = 1 if s0 > 0 else 0
+    e1 = 1 if s1 > 0 else 0
+    e2 = 1 if s2 > 0 else 0
+    lim = tend
+    while tcur <= lim:
+        flat = (c0 * res[1] + c1) * res[2] + c2
+        a = s.leaf_start[flat]
+        b = s.leaf_start[flat + 1]
+        if b > a:
+            best_t, best_k, blocked = test_rows(table, s.leaf_items, a, b, o, d, tmax, skip, anyhit, best_t, best_k)
+            if blocked:
+                return best_t, best_k, True
+            if not anyhit:
+                lim = min(slacked(min(best_t, tmax), onorm), tend)
+        nxt = INF
+        ax = -1
+        if s0 != 0:
+            t = (glo[0] + (c0 + e0) * h[0] - o[0]) * inv[0]
+            if t < nxt:
+                nxt = t
+                ax = 0
+        if s1 != 0:
+            t = (glo[1] + (c1 + e1) * h[1] - o[1]) * inv[1]
+            if t < nxt:
+                nxt = t
+                ax = 1
+        if s2 != 0:
+            t = (glo[2] + (c2 + e2) * h[2] - o[2]) * inv[2]
+            if t < nxt:
+                nxt = t
+                ax = 2
+        if ax < 0:
+            break
+        tcur = nxt
+        if ax == 0:
+            c0 += s0
+            if c0 < 0 or c0 >= res[0]:
+                break
+        elif ax == 1:
+            c1 += s1
+            if c1 < 0 or c1 >= res[1]:
+                break
+        else:
+            c2 += s2
+            if c2 < 0 or c2 >= res[2]:
+                break
+    return best_t, best_k, False
+
+
+@inline
+def walk(s, table, o, d, tmax, skip, anyhit, ws):  # pragma: no cover - compiled
+    """The shapes outside the structure, then the structure: (best t, table row, blocked)
+    (see ``nearest`` and ``occluded``)."""
+    best_t = INF
+    best_k = np.int64(-1)
+    blocked = False
+    if s.unbounded.shape[0]:
+        best_t, best_k, blocked = test_rows(table, s.unbounded, 0, s.unbounded.shape[0], o, d, tmax, skip, anyhit,
+                                            best_t, best_k)
+    if blocked or s.kind == NONE:
+        return best_t, best_k, blocked
+    inv = (1.0 / d[0], 1.0 / d[1], 1.0 / d[2])
+    onorm = max(max(abs(o[0]), abs(o[1])), abs(o[2]))
+    if s.kind == TREE:
+        return _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
+    if s.kind == KD:
+        return _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
+    return _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k)
+
+
+@kernel
+def nearest(s, table, o, d, tmax, ws):  # pragma: no cover - compiled
+    """The nearest hit 0 < t <= tmax of the ray (o, d) (3-tuples, unit d) over the shapes
+    of ``table`` through structure ``s``: (t, table row), (inf, −1) at a miss; at equal
+    t the lower primitive id. ``ws`` from ``workspace(s)``."""
+    t, k, _ = walk(s, table, o, d, tmax, np.int64(-2), False, ws)
+    return t, k
+
+
+@kernel
+def occluded(s, table, o, d, tmax, from_prim, ws):  # pragma: no cover - compiled
+    """Whether some shape lies at 0 < t < tmax on the ray (o, d) (the shadow ray towards
+    a light at distance tmax): ``Scene.occluded``'s rule, a convex shape whose primitive
+    id is ``from_prim`` (the one the ray leaves from, on its lit side; −1 for none)
+    skipped. ``ws`` from ``workspace(s)``."""
+    return walk(s, table, o, d, tmax, np.int64(from_prim), True, ws)[2]
+
+
+# ------------------------------------------------------ over arrays of rays
+@array_kernel
+def nearest_rays(s, table, o, d, tmax, t_out, k_out, ws):  # pragma: no cover - compiled
+    """``nearest`` of rays (o[i] or o[0], d[i], tmax[i]) into t_out[i], k_out[i]."""
+    per_ray = o.shape[0] == d.shape[0]
+    for i in range(d.shape[0]):
+        j = i if per_ray else 0
+        t, k = nearest(s, table, (o[j, 0], o[j, 1], o[j, 2]), (d[i, 0], d[i, 1], d[i, 2]), tmax[i], ws)
+        t_out[i] = t
+        k_out[i] = k
+
+
+@array_kernel
+def occluded_rays(s, table, o, d, tmax, from_prim, out, ws):  # pragma: no cover - compiled
+    """``occluded`` of rays (o[i] or o[0], d[i], tmax[i], from_prim[i]) into out[i]."""
+    per_ray = o.shape[0] == d.shape[0]
+    for i in range(d.shape[0]):
+        j = i if per_ray else 0
+        out[i] = occluded(s, table, (o[j, 0], o[j, 1], o[j, 2]), (d[i, 0], d[i, 1], d[i, 2]), tmax[i],
+                          from_prim[i], ws)
+
+
+def _ray_arrays(o, d):
+    d = np.ascontiguousarray(d, dtype=np.float64).reshape(-1, 3)
+    o = np.ascontiguousarray(o, dtype=np.float64).reshape(-1, 3)
+    if len(o) not in (1, len(d)):
+        raise ValueError(f"ray origins must be (3,) or ({len(d)}, 3), got {len(o)} rows")
+    return o, d
+
+
+def trace_nearest(s: Structure, table, o, d, tmax=np.inf) -> tuple[np.ndarray, np.ndarray]:
+    """``nearest`` over arrays: o (3,) or (N, 3), d (N, 3) unit float64, tmax scalar or
+    (N,); returns (t (N,) float64, table row (N,) int64)."""
+    o, d = _ray_arrays(o, d)
+    n = len(d)
+    tmax = np.ascontiguousarray(np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)))
+    t = np.empty(n)
+    k = np.empty(n, np.int64)
+    nearest_rays(s, table, o, d, tmax, t, k, workspace(s))
+    return t, k
+
+
+def trace_occluded(s: Structure, table, o, d, tmax, from_prim=None) -> np.ndarray:
+    """``occluded`` over arrays (``Accel.occluded``'s arguments); returns (N,) bool."""
+    o, d = _ray_arrays(o, d)
+    n = len(d)
+    tmax = np.ascontiguousarray(np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)))
+    skip = np.full(n, -1, np.int64) if from_prim is None else np.ascontiguousarray(
+        np.broadcast_to(np.asarray(from_prim, dtype=np.int64), (n,)))
+    out = np.empty(n, np.bool_)
+    occluded_rays(s, table, o, d, tmax, skip, out, workspace(s))
+    return out

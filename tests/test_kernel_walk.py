@@ -1,0 +1,291 @@
+"""The compiled per-ray walks (raycaster.kernels.walk) against brute force and against
+today's ``Accel.nearest``/``Accel.occluded``: identical t, shapes and blocked flags on
+random scenes, lattice scenes with rays along cell and split planes, origins inside
+shapes, ties, and through ``Scene``'s own structures.
+
+The brute-force answers are computed here from the numpy shapes (``Shape.intersect``),
+never from the kernels."""
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from numba import njit
+
+from raycaster.accel import build
+from raycaster.kernels import shapes as K
+from raycaster.kernels import walk as W
+from raycaster.scene import Scene
+from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
+
+STRUCTURES = ("none", "bvh", "grid", "octree", "bsp")
+
+
+def _brute_nearest(shapes, ids, o, d):
+    """Every shape on every ray; the smallest t, at equal t the lowest id."""
+    n = len(d)
+    if not shapes:
+        return np.full(n, np.inf), np.full(n, -1)
+    T = np.array([s.intersect(o, d) for s in shapes])
+    ids = np.asarray(ids)
+    best = T.min(axis=0)
+    cand = np.where((T == best[None]) & np.isfinite(best)[None], ids[:, None], np.iinfo(np.int64).max)
+    return best, np.where(np.isfinite(best), np.argmin(cand, axis=0), -1)
+
+
+def _brute_occluded(shapes, ids, o, d, tmax, from_prim):
+    blocked = np.zeros(len(d), dtype=bool)
+    for s, pid in zip(shapes, ids, strict=True):
+        hit = s.intersect(o, d) < tmax
+        if s.convex:
+            hit &= from_prim != pid
+        blocked |= hit
+    return blocked
+
+
+def _rays(rng, n, spread):
+    o = rng.uniform(-1, 1, (n, 3)) * spread
+    d = rng.normal(size=(n, 3))
+    return o, d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
+    """Every structure's compiled walk gives brute force's and Accel's nearest hits and
+    any-hit flags (tmax around the hits, from_prim mixed)."""
+    ids = np.arange(len(shapes)) if ids is None else np.asarray(ids)
+    rng = np.random.default_rng(0) if rng is None else rng
+    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
+    finite = ref_t[np.isfinite(ref_t)]
+    scale = float(finite.max()) if len(finite) else 1.0
+    tmax = np.where(rng.random(len(d)) < 0.5, ref_t * rng.uniform(0.5, 1.5, len(d)), rng.uniform(0, 2 * scale, len(d)))
+    tmax = np.where(np.isfinite(tmax), tmax, np.inf)
+    from_prim = np.where(rng.random(len(d)) < 0.5, ids[np.maximum(ref_k, 0)], -1)
+    ref_b = _brute_occluded(shapes, ids, o, d, tmax, from_prim)
+    table = K.shape_table(shapes, ids)
+    for kind in kinds:
+        a = build(shapes, kind, ids)
+        s = W.structure(a)
+        t, k = W.trace_nearest(s, table, o, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape")
+        np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
+        at, ak = a.nearest(o, d)
+        np.testing.assert_array_equal(k, ak, err_msg=f"{kind}: shape against Accel")
+        np.testing.assert_array_equal(t, at, err_msg=f"{kind}: t against Accel")
+        b = W.trace_occluded(s, table, o, d, tmax, from_prim)
+        np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: occluded")
+        np.testing.assert_array_equal(b, a.occluded(o, d, tmax, from_prim), err_msg=f"{kind}: occluded, Accel")
+    return ref_t, ref_k
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_random_spheres(seed):
+    rng = np.random.default_rng(seed)
+    shapes = [Sphere(rng.uniform(-10, 10, 3), rng.uniform(0.1, 1.5)) for _ in range(400)]
+    o, d = _rays(rng, 3000, 12.0)
+    ref_t, _ = _check(shapes, o, d, rng=rng)
+    assert 0.2 < np.isfinite(ref_t).mean() < 1
+
+
+def test_mixed_shapes_planes_and_shuffled_ids():
+    rng = np.random.default_rng(3)
+    shapes = []
+    for c in rng.uniform(-6, 6, (160, 3)):
+        r = rng.uniform(0.2, 1.0)
+        shapes.append([Sphere(c, r), Box(c - r, c + 0.7 * r), Cylinder(c, r, 2 * r), Cone(c, r, 1.5 * r),
+                       Ellipsoid(c, (r, 0.5 * r, 0.8 * r)),
+                       Triangle(c, c + (r, 0, 0), c + (0, r, r)),
+                       Polygon([c + (0, 0, 0), c + (r, 0, 0), c + (0.3 * r, 0.3 * r, 0), c + (0, r, 0)]),
+                       Transformed(Sphere((0, 0, 0), r), [[1.5, 0.2, 0, c[0]], [0, 1, 0, c[1]], [0, 0.3, 0.5, c[2]],
+                                                          [0, 0, 0, 1]])][len(shapes) % 8])
+    shapes += [Plane((0, -7, 0), (0, 1, 0)), Plane((0, 0, 9), (0.1, 0, -1))]
+    ids = rng.permutation(len(shapes))
+    o, d = _rays(rng, 3000, 8.0)
+    _check(shapes, o, d, ids=ids, rng=rng)
+
+
+def test_equal_t_goes_to_the_lower_id():
+    # coincident spheres and boxes: every hit is a tie, the lower id wins
+    shapes = [Sphere((x, 0, 0), 0.4) for x in range(-5, 6)] * 3 + [Box((x - .3, 1, -.3), (x + .3, 1.6, .3))
+                                                                    for x in range(-5, 6)] * 2
+    ids = np.random.default_rng(4).permutation(len(shapes))
+    rng = np.random.default_rng(5)
+    o = np.column_stack([rng.uniform(-6, 6, 2000), rng.uniform(-1, 2, 2000), np.full(2000, 5.0)])
+    d = np.tile([0.0, 0.0, -1.0], (2000, 1)) + rng.normal(scale=0.05, size=(2000, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    ref_t, ref_k = _check(shapes, o, d, ids=ids, rng=rng)
+    assert np.isfinite(ref_t).mean() > 0.2
+    assert len(set(ref_k[ref_k >= 0] % 11)) == 11  # every coincident stack was hit (and tied)
+
+
+def test_rays_starting_inside_shapes():
+    rng = np.random.default_rng(6)
+    centres = rng.uniform(-5, 5, (200, 3))
+    shapes = [Sphere(c, rng.uniform(0.3, 1.0)) for c in centres[:100]] + [Box(c - 0.5, c + 0.5) for c in centres[100:]]
+    o = centres[rng.integers(0, 200, 3000)] + rng.normal(scale=0.1, size=(3000, 3))
+    _, d = _rays(rng, 3000, 1.0)
+    ref_t, _ = _check(shapes, o, d, rng=rng)
+    assert np.all(np.isfinite(ref_t))
+
+
+def test_rays_along_cell_and_split_planes():
+    shapes = []
+    for x in range(-4, 5):
+        for y in range(-4, 5):
+            for z in (-2, 0, 2):
+                shapes.append(Sphere((x, y, z), 0.5) if (x + y + z) % 2 else
+                              Box((x - 0.5, y - 0.5, z - 0.5), (x + 0.5, y + 0.5, z + 0.5)))
+    planes = set(np.arange(-4.5, 5.0, 0.5).tolist())
+    for kind in ("grid", "octree", "bsp"):
+        a = build(shapes, kind)
+        if kind == "grid":
+            for axis in range(3):
+                planes.update((a.lo[axis] + np.arange(a.res[axis] + 1) * a.h[axis]).tolist())
+        else:
+            planes.update(np.unique(np.concatenate([a.node_lo, a.node_hi])).tolist())
+    p = np.array(sorted(planes))
+    rng = np.random.default_rng(11)
+    n = 5000
+    axis = rng.integers(0, 3, n)
+    d = np.zeros((n, 3))
+    d[np.arange(n), axis] = rng.choice([-1.0, 1.0], n)
+    o = rng.choice(p, size=(n, 3))
+    o[np.arange(n), axis] = rng.uniform(-7, 7, n)
+    m = 2000  # and diagonals through lattice corners, some with −0.0 components
+    od = rng.choice(p, size=(m, 3))
+    dd = rng.choice([-1.0, -0.0, 0.0, 1.0], size=(m, 3))
+    dd[np.all(dd == 0, axis=1), 0] = 1.0
+    dd /= np.linalg.norm(dd, axis=1)[:, None]
+    ref_t, _ = _check(shapes, np.concatenate([o, od]), np.concatenate([d, dd]), rng=rng)
+    assert np.isfinite(ref_t).mean() > 0.3
+
+
+_coord = st.integers(-4, 4).map(lambda v: v * 0.5)
+_shape = st.one_of(
+    st.builds(lambda c, r: Sphere(c, r), st.tuples(_coord, _coord, _coord), st.sampled_from([0.25, 0.5, 1.0])),
+    st.builds(lambda c, e: Box(c, (c[0] + e, c[1] + e, c[2] + 0.5)), st.tuples(_coord, _coord, _coord),
+              st.sampled_from([0.5, 1.0, 3.0])),
+)
+_ray = st.tuples(st.tuples(_coord, _coord, _coord), st.tuples(*[st.sampled_from([-1.0, -0.5, 0.0, 0.5, 1.0])] * 3))
+
+
+@given(st.lists(_shape, min_size=1, max_size=40), st.lists(_ray, min_size=1, max_size=40))
+def test_lattice_scenes_property(shapes, rays):
+    o = np.array([r[0] for r in rays])
+    d = np.array([r[1] for r in rays])
+    d[np.all(d == 0, axis=1), 2] = 1.0
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    ids = np.arange(len(shapes))
+    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
+    tmax = np.where(np.isfinite(ref_t), ref_t, 5.0) * 0.75 + 0.1
+    ref_b = _brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
+    table = K.shape_table(shapes)
+    for kind in STRUCTURES:
+        s = W.structure(build(shapes, kind))
+        t, k = W.trace_nearest(s, table, o, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=kind)
+        np.testing.assert_array_equal(t, ref_t, err_msg=kind)
+        np.testing.assert_array_equal(W.trace_occluded(s, table, o, d, tmax), ref_b, err_msg=kind)
+
+
+def test_tmax_bounds_the_nearest_hit():
+    rng = np.random.default_rng(7)
+    shapes = [Sphere(rng.uniform(-5, 5, 3), 0.5) for _ in range(150)] + [Plane((0, -6, 0), (0, 1, 0))]
+    o, d = _rays(rng, 2000, 6.0)
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    table = K.shape_table(shapes)
+    for kind in STRUCTURES:
+        s = W.structure(build(shapes, kind))
+        t, k = W.trace_nearest(s, table, o, d, np.where(np.isfinite(ref_t), ref_t, 1.0))  # inclusive
+        np.testing.assert_array_equal(t[np.isfinite(ref_t)], ref_t[np.isfinite(ref_t)], err_msg=kind)
+        t, k = W.trace_nearest(s, table, o, d, np.nextafter(ref_t, 0))  # just short of every hit
+        assert np.all(np.isinf(t)) and np.all(k == -1), kind
+
+
+def test_empty_unbounded_only_and_no_structure():
+    rng = np.random.default_rng(12)
+    o, d = _rays(rng, 300, 3.0)
+    empty = K.shape_table([])
+    for kind in STRUCTURES:
+        t, k = W.trace_nearest(W.structure(build([], kind)), empty, o, d)
+        assert np.all(np.isinf(t)) and np.all(k == -1)
+    _check([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d, rng=rng)
+    shapes = [Sphere(rng.uniform(-2, 2, 3), 0.5) for _ in range(20)]
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(20), o, d)
+    t, k = W.trace_nearest(W.structure(None, 20), K.shape_table(shapes), o, d)
+    np.testing.assert_array_equal(t, ref_t)
+    np.testing.assert_array_equal(k, ref_k)
+    with pytest.raises(ValueError, match="number of shapes"):
+        W.structure(None)
+
+
+def test_one_origin_for_all_rays():
+    rng = np.random.default_rng(13)
+    shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(200)]
+    _, d = _rays(rng, 3000, 1.0)
+    eye = np.array([0.0, 0.0, 12.0])
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(200), eye, d)
+    table = K.shape_table(shapes)
+    for kind in STRUCTURES:
+        t, k = W.trace_nearest(W.structure(build(shapes, kind)), table, eye, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=kind)
+        np.testing.assert_array_equal(t, ref_t, err_msg=kind)
+
+
+def test_through_the_scenes_structures():
+    # Scene.accelerator's structure over Scene.shapes, with the scene's ids (a mesh
+    # among the primitives takes an id): the walk's hits are Scene.intersect's
+    from raycaster.meshes import Mesh
+
+    rng = np.random.default_rng(14)
+    prims = [Sphere(rng.uniform(-4, 4, 3), 0.6) for _ in range(60)]
+    prims.insert(7, Mesh(np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])))
+    prims.append(Plane((0, -5, 0), (0, 1, 0)))
+    scene = Scene(prims)
+    table = K.scene_table(scene)
+    o, d = _rays(rng, 2000, 5.0)
+    for kind in ("bvh", "grid", "octree", "bsp", "none"):
+        s = W.structure(scene.accelerator(kind), len(scene.shapes))
+        t, k = W.trace_nearest(s, table, o, d)
+        hits = scene.intersect(o, d, accel=kind)
+        shape_hit = (hits.prim >= 0) & (hits.face < 0)
+        np.testing.assert_array_equal(t[shape_hit], hits.t[shape_hit], err_msg=kind)
+        np.testing.assert_array_equal(table.ids[k[shape_hit]], hits.prim[shape_hit], err_msg=kind)
+
+
+@njit(nogil=True)
+def _pixels(s, table, eye, d, light, ws):
+    """A tile kernel's use: per ray the nearest hit, then a shadow ray from it."""
+    lit = np.zeros(d.shape[0], np.bool_)
+    for i in range(d.shape[0]):
+        o = (eye[0], eye[1], eye[2])
+        di = (d[i, 0], d[i, 1], d[i, 2])
+        t, k = W.nearest(s, table, o, di, np.inf, ws)
+        if k < 0:
+            continue
+        p = (o[0] + t * di[0], o[1] + t * di[1], o[2] + t * di[2])
+        n = K.normal(table, k, p)
+        v = (light[0] - p[0], light[1] - p[1], light[2] - p[2])
+        dist = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        L = (v[0] / dist, v[1] / dist, v[2] / dist)
+        if n[0] * L[0] + n[1] * L[1] + n[2] * L[2] <= 0:
+            continue
+        off = 1e-9
+        so = (p[0] + off * n[0], p[1] + off * n[1], p[2] + off * n[2])
+        lit[i] = not W.occluded(s, table, so, L, dist, table.ids[k], ws)
+    return lit
+
+
+def test_a_compiled_caller_walks_with_the_records_as_arguments():
+    rng = np.random.default_rng(15)
+    shapes = [Sphere(rng.uniform(-4, 4, 3), 0.5) for _ in range(80)]
+    table = K.shape_table(shapes)
+    eye = np.array([0.0, 0.0, 10.0])
+    light = np.array([3.0, 8.0, 6.0])
+    _, d = _rays(rng, 1500, 1.0)
+    d[:, 2] = -np.abs(d[:, 2])
+    results = []
+    for kind in STRUCTURES:
+        s = W.structure(build(shapes, kind))
+        results.append(_pixels(s, table, eye, d, light, W.workspace(s)))
+    for r in results[1:]:
+        np.testing.assert_array_equal(r, results[0])
+    assert 0 < results[0].sum() < len(d)
