@@ -54,17 +54,6 @@ CHOICES = ("auto",) + KINDS
 AUTO_MIN_SHAPES = 6
 #: ``auto``'s structure above it (the fastest on the bench's scenes)
 AUTO_KIND = "bvh"
-#: from this many bounded shapes on, primary rays go through the structure too; below,
-#: the screen-space culling of View.candidates is faster (BVH against culling, 640×480,
-#: 128² tiles, min of 3: 300 spheres 0.13 s / 0.033 s, 1,000 0.28 / 0.11, 3,000
-#: 0.41 / 0.27, 10,000 0.53 / 0.85)
-PRIMARY_MIN_SHAPES = 5000
-#: ...and so do primary rays of sparse samples, fewer than one per this many pixels of
-#: their bounding box (coarse passes), and single rays (picking): 1,000 spheres at
-#: 1280×720, 16 scattered samples 0.35 ms through the BVH against 7.9 ms by culling,
-#: 256 samples 2.6 / 10 ms; a single ray 0.09 / 0.03 ms
-SPARSE_PIXELS = 4
-
 _REL_SLACK = 1e-9  # relative slack on pruning comparisons and padding of item boxes
 
 

@@ -2,18 +2,19 @@
 colours, and the one-shot ``render`` over tiles on a thread pool.
 
 ``View`` holds everything that depends on the scene, the camera, the image size and
-the options but not on the pixels (the eye in centred coordinates, each shape's
-screen-space rectangle, the lights resolved for this camera); ``View.trace`` does one
-batch of samples. The progressive renderer uses the same ``View.trace``, so its
-finished image is the one-shot image bit for bit.
+the options but not on the pixels (the eye in centred coordinates, the lights resolved
+for this camera); ``View.trace`` does one batch of samples. The progressive renderer
+uses the same ``View.trace``, so its finished image is the one-shot image bit for bit.
 
 A scene of meshes only is traced by one compiled kernel per tile
 (``raycaster.kernels.mesh``: rays, Embree in packets, surface, every mode and light,
-shadow rays); a scene with analytic shapes by the numpy path below, whose meshes go
-through Embree in the same packets.
+shadow rays); a scene with analytic shapes by the numpy path below: its primary and
+shadow rays through ``Scene.intersect`` and ``Scene.occluded``, which trace the shapes
+with the compiled walks of ``raycaster.kernels.walk`` and the meshes through Embree.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -21,9 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .accel import PRIMARY_MIN_SHAPES, SPARSE_PIXELS
 from .accel import check_kind as check_accel
-from .accel import resolve_kind as resolve_accel
 from .camera import Camera
 from .limits import image_size
 from .samples import Samples
@@ -58,10 +57,9 @@ class View:
     mode : display mode (``shaded``, ``flat``, ``normals``, ``depth``, ``ids``).
     shadows : cast shadow rays in ``shaded`` mode.
     smooth : interpolated vertex normals on meshes (else face normals).
-    accel : the acceleration structure for rays over the analytic shapes
-        (raycaster.accel.CHOICES; every choice gives the same image): shadow rays, and
-        primary rays from ``accel.PRIMARY_MIN_SHAPES`` bounded shapes on; below that
-        primary rays keep the screen-space culling of ``candidates``, faster there.
+    accel : the acceleration structure the compiled walk traces primary and shadow
+        rays over the analytic shapes through (raycaster.accel.CHOICES; every choice
+        gives the same image).
     """
 
     def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
@@ -77,16 +75,14 @@ class View:
         self.shadows = bool(shadows)
         self.smooth = bool(smooth)
         self.accel = check_accel(accel)
-        self._has_structure = resolve_accel(self.accel, scene.bounded_shape_count) != "none"
-        self._primary_accel = self._has_structure and scene.bounded_shape_count >= PRIMARY_MIN_SHAPES
         self.eye = camera.eye - scene.centre  # float64, centred
-        self.rects = self._shape_rects()
         self.lights = self._resolve_lights()
         self.background_rgb = to_u8(srgb_encode(scene.background) if mode == "shaded" else scene.background)
         self._fast = _mesh_view(self)
 
     # ------------------------------------------------------------- set-up
-    def _shape_rects(self) -> np.ndarray:
+    @functools.cached_property
+    def rects(self) -> np.ndarray:
         """(S, 4) [x0, x1, y0, y1] image-position rectangles that contain each shape's
         projection (conservative: from the projected corners of its bounding box, with
         a pixel of margin); the whole image for a shape that straddles the eye's plane
@@ -141,8 +137,10 @@ class View:
 
     # ------------------------------------------------------------- tracing
     def candidates(self, x: np.ndarray, y: np.ndarray, bbox=None):
-        """The (shape index, sample rows or None) pairs worth testing for samples at
-        image positions x, y: only shapes whose screen rectangle meets the samples'."""
+        """The (shape index, sample rows or None) pairs that screen-space culling would
+        test for samples at image positions x, y: only shapes whose screen rectangle
+        meets the samples'. Tracing does not cull (the compiled walk finds the shapes
+        per ray); the bench counts the work culling alone would skip."""
         r = self.rects
         if len(r) == 0:
             return []
@@ -160,21 +158,10 @@ class View:
                 out.append((int(k), np.nonzero(inside)[0]))
         return out
 
-    def _primary_through_structure(self, x, y, bbox) -> bool:
-        """Whether these samples' rays go through the structure rather than culling: on
-        big scenes, for a single ray (a pick) and for sparse samples (fewer than one per
-        ``SPARSE_PIXELS`` pixels of their bounding box, as in coarse passes), where the
-        screen rectangles of many shapes meet the box but few of its samples."""
-        if not self._has_structure:
-            return False
-        if self._primary_accel or len(x) == 1:
-            return True
-        x0, x1, y0, y1 = (x.min(), x.max(), y.min(), y.max()) if bbox is None else bbox
-        return len(x) * SPARSE_PIXELS < (x1 - x0 + 1.0) * (y1 - y0 + 1.0)
-
     def trace(self, x: np.ndarray, y: np.ndarray, bbox=None) -> Samples:
         """Trace samples at image positions (x, y) in pixel units (pixel centres at
-        i + 0.5, j + 0.5). ``bbox`` (x0, x1, y0, y1) may be given when known."""
+        i + 0.5, j + 0.5). ``bbox``, the samples' (x0, x1, y0, y1), is accepted from
+        callers that know it and not needed: the walk finds the shapes per ray."""
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
         if self._fast is not None:
@@ -183,10 +170,7 @@ class View:
         scene = self.scene
         d = self.camera.directions(self.width, self.height, x, y)
         o = self.eye
-        if n and self._primary_through_structure(x, y, bbox):
-            hits = scene.intersect(o, d, accel=self.accel)
-        else:
-            hits = scene.intersect(o, d, self.candidates(x, y, bbox) if n else [])
+        hits = scene.intersect(o, d, accel=self.accel)
         rows = np.nonzero(hits.prim >= 0)[0]
         normals = np.zeros((n, 3), dtype=np.float32)
         value = None
@@ -301,7 +285,7 @@ def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "s
         xs = np.arange(x0, x0 + w, dtype=np.float64) + 0.5
         ys = np.arange(y0, y0 + h, dtype=np.float64) + 0.5
         X, Y = np.meshgrid(xs, ys)
-        s = view.trace(X.ravel(), Y.ravel(), (xs[0], xs[-1], ys[0], ys[-1]))
+        s = view.trace(X.ravel(), Y.ravel())
         t[y0:y0 + h, x0:x0 + w] = s.t.reshape(h, w)
         ids[y0:y0 + h, x0:x0 + w] = s.ids.reshape(h, w)
         normals[y0:y0 + h, x0:x0 + w] = s.normals.reshape(h, w, 3)

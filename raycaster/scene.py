@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
+from .kernels import walk
+from .kernels.shapes import ShapeTable, scene_table
 from .meshes import EmbreeMeshes, Mesh
 from .shapes import Shape
 
@@ -194,6 +196,8 @@ class Scene:
         self._embree: EmbreeMeshes | None = None
         self._embree_lock = threading.Lock()
         self._accels: dict = {}  # acceleration structures over the shapes, built on first use
+        self._walks: dict = {}  # their records for the compiled walks (kernels.walk), likewise
+        self._table: ShapeTable | None = None  # the shapes as the kernels read them
         self.bounded_shape_count = int(sum(1 for s in self.shapes if s.bounded))
 
         # Per-material tables for shading (index by prim_material[prim]).
@@ -234,6 +238,25 @@ class Scene:
                 if kind not in self._accels:
                     self._accels[kind] = accel.build(self.shapes, kind, self.shape_ids)
         return self._accels[kind]
+
+    def compiled_walk(self, kind: str = "auto") -> tuple[walk.Structure, ShapeTable]:
+        """(structure, table) the compiled walks of ``kernels.walk`` trace the analytic
+        shapes through: the record of ``accelerator(kind)`` (brute force where that is
+        None) and the shapes' ``kernels.shapes.ShapeTable``, each built once on first
+        use."""
+        from .accel import resolve_kind
+
+        kind = resolve_kind(kind, self.bounded_shape_count)
+        found = self._walks.get(kind)
+        if found is None:
+            structure = self.accelerator(kind)  # takes the lock itself
+            with self._embree_lock:
+                found = self._walks.get(kind)
+                if found is None:
+                    if self._table is None:
+                        self._table = scene_table(self)
+                    found = self._walks[kind] = (walk.structure(structure, len(self.shapes)), self._table)
+        return found
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """World-space bounds of the finite primitives ([-1, 1]^3 with none)."""
@@ -282,43 +305,22 @@ class Scene:
         return "\n".join(lines)
 
     # ------------------------------------------------------------ intersection
-    def intersect(self, o: np.ndarray, d: np.ndarray, candidates=None, accel: str = "auto") -> Hits:
+    def intersect(self, o: np.ndarray, d: np.ndarray, accel: str = "auto") -> Hits:
         """Nearest hit (t > 0) of rays in centred coordinates over every primitive.
 
-        ``o`` is (3,) or (N, 3) float64, ``d`` (N, 3) float64 unit. ``candidates``
-        limits the analytic shapes tried: an iterable of (shape index, ray indices or
-        None for all rays); None tries every shape on every ray, through the
-        acceleration structure ``accel`` (raycaster.accel.CHOICES) where it resolves to
-        one (same answer). At equal t the lower primitive id wins.
+        ``o`` is (3,) or (N, 3) float64, ``d`` (N, 3) float64 unit. The analytic shapes
+        are traced by the compiled walk through the acceleration structure ``accel``
+        (raycaster.accel.CHOICES; every choice gives the same answer), the meshes by
+        Embree. At equal t the lower primitive id wins.
         """
         n = len(d)
         t = np.full(n, np.inf)
         prim = np.full(n, -1, dtype=np.int32)
-        structure = self.accelerator(accel) if candidates is None else None
-        if structure is not None:
-            t, k = structure.nearest(o, d)
-            prim[k >= 0] = self.shape_ids[k[k >= 0]]
-            candidates = ()
-        elif candidates is None:
-            candidates = ((k, None) for k in range(len(self.shapes)))
-        per_ray_o = o.ndim == 2
-        for k, rows in candidates:
-            shape = self.shapes[k]
-            pid = self.shape_ids[k]
-            if rows is None:
-                tk = shape.intersect(o, d)
-                better = (tk < t) | ((tk == t) & (pid < prim) & np.isfinite(tk))
-                t[better] = tk[better]
-                prim[better] = pid
-            else:
-                if len(rows) == 0:
-                    continue
-                tk = shape.intersect(o[rows] if per_ray_o else o, d[rows])
-                cur_t = t[rows]
-                better = (tk < cur_t) | ((tk == cur_t) & (pid < prim[rows]) & np.isfinite(tk))
-                sel = rows[better]
-                t[sel] = tk[better]
-                prim[sel] = pid
+        if n and self.shapes:
+            structure, table = self.compiled_walk(accel)
+            t, k = walk.trace_nearest(structure, table, o, d)
+            hit = k >= 0
+            prim[hit] = table.ids[k[hit]]
         face = np.full(n, -1, dtype=np.int64)
         u = np.zeros(n, dtype=np.float32)
         v = np.zeros(n, dtype=np.float32)
@@ -397,24 +399,16 @@ class Scene:
 
         ``from_prim`` is the primitive each ray leaves from: a convex analytic shape
         never shadows its own lit side, so it is skipped for its own rays. ``accel``
-        (raycaster.accel.CHOICES) picks the structure the shapes are found through.
+        (raycaster.accel.CHOICES) picks the structure the compiled walk finds the
+        analytic shapes through.
         """
         n = len(d)
         blocked = np.zeros(n, dtype=bool)
         if n == 0:
             return blocked
-        structure = self.accelerator(accel)
-        if structure is not None:
-            blocked = structure.occluded(o, d, tmax, from_prim)
-        for k, shape in enumerate(self.shapes if structure is None else ()):
-            pid = self.shape_ids[k]
-            rows = np.nonzero(~blocked)[0]
-            if shape.convex:
-                rows = rows[from_prim[rows] != pid]
-            if len(rows) == 0:
-                continue
-            tk = shape.intersect(o[rows], d[rows])
-            blocked[rows[tk < tmax[rows]]] = True
+        if self.shapes:
+            structure, table = self.compiled_walk(accel)
+            blocked = walk.trace_occluded(structure, table, o, d, tmax, from_prim)
         emb = self.embree
         if emb is not None:
             rows = np.nonzero(~blocked)[0]

@@ -333,23 +333,15 @@ def test_thousand_spheres_render_identically_with_every_choice():
         np.testing.assert_array_equal(ri.rgb, ref_ids.rgb, err_msg=kind)
 
 
-def test_primary_rays_through_a_structure_render_identically(monkeypatch):
-    # Above PRIMARY_MIN_SHAPES primary rays leave screen-space culling for the
-    # structure; lower the threshold to check that path on a small scene.
-    import importlib
-
-    render_module = importlib.import_module("raycaster.render")  # (raycaster.render is also a function)
-
+def test_primary_rays_through_a_structure_render_identically():
+    # Primary rays go through the structure on a scene of a few hundred shapes too.
     rng = np.random.default_rng(16)
     prims = [Sphere(rng.uniform(-6, 6, 3), rng.uniform(0.2, 0.8)) for _ in range(300)]
     prims += [Box((-2, -2, -2), (-1, 1, 0)), Plane((0, -7, 0), (0, 1, 0))]
     scene = Scene(prims)
     cam = scene.default_camera(160, 120)
     ref = render(scene, cam, 160, 120, "shaded", accel="none")
-    monkeypatch.setattr(render_module, "PRIMARY_MIN_SHAPES", 1)
     for kind in STRUCTURES:
-        view = render_module.View(scene, cam, 160, 120, "shaded", accel=kind)
-        assert view._primary_accel
         r = render(scene, cam, 160, 120, "shaded", accel=kind)
         np.testing.assert_array_equal(r.ids, ref.ids, err_msg=kind)
         np.testing.assert_array_equal(r.t, ref.t, err_msg=kind)
@@ -371,7 +363,6 @@ def test_sparse_samples_and_picks_match_brute_force():
     assert (ref.prim >= 0).mean() > 0.3
     for kind in ("auto",) + STRUCTURES:
         view = View(scene, cam, W, H, "ids", accel=kind)
-        assert view._primary_through_structure(x, y, None)
         s = view.trace(x, y)
         np.testing.assert_array_equal(s.ids, ref.prim, err_msg=kind)
         np.testing.assert_array_equal(s.t, ref.t, err_msg=kind)
