@@ -10,42 +10,17 @@ an option's value is the command or the file. A word that is neither is a one-li
 error, exit status 2.
 
 Ctrl-C at any moment ends the script with exit status 130 and the one line
-``raycast: interrupted``, never a traceback. The handler is installed before anything
-slow is imported (numpy and numba take most of a second) and ends the process at once:
-temporary files being written are removed first (an output file is replaced only when
-complete, so the old one stays intact), and worker threads and the viewer's window end
-with the process. It does not unwind by an exception because libraries swallow one:
-trimesh catches ``BaseException`` around its optional imports and in its loaders, where
-a KeyboardInterrupt would be lost and the command would run on.
+``raycast: interrupted``, never a traceback (``raycaster.interrupts``): the handler is
+installed before anything slow is imported (numpy and numba take most of a second).
 """
 from __future__ import annotations
 
-# Nothing above the handler may be slow to import: it must be in place before numpy.
+# Nothing above the handler may be slow to import: it must be in place before numpy
+# (``import raycaster`` loads its submodules lazily).
 import os
-import signal
 import sys
 
-INTERRUPTED = "raycast: interrupted"
-INTERRUPT_STATUS = 130
-
-
-def exit_interrupted(signum=None, frame=None) -> None:
-    """End the process after Ctrl-C (also the SIGINT handler): temporaries of files
-    being written removed, the one line, exit status 130, without waiting for threads."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C cannot cut this short
-    images = sys.modules.get("raycaster.images")
-    remove = getattr(images, "remove_temporaries", None)
-    if remove is not None:
-        remove()
-    try:
-        sys.stdout.flush()
-    except (OSError, ValueError):
-        pass
-    try:
-        os.write(2, (INTERRUPTED + "\n").encode())
-    except OSError:
-        pass
-    os._exit(INTERRUPT_STATUS)
+from raycaster.interrupts import INTERRUPT_STATUS, INTERRUPTED, exit_interrupted, install
 
 
 def _started_as_script() -> bool:
@@ -58,8 +33,8 @@ def _started_as_script() -> bool:
     return os.path.basename(getattr(top, "__file__", None) or "").startswith("raycast")
 
 
-if _started_as_script() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-    signal.signal(signal.SIGINT, exit_interrupted)
+if _started_as_script():
+    install()
 
 # isort: split
 import argparse  # noqa: E402

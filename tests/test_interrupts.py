@@ -36,7 +36,7 @@ PROBE = textwrap.dedent("""
     import os, sys, time
 
     import app.cli as cli  # installs the handler: this file's name starts with "raycast"
-    import raycaster.images
+    import raycaster.images, raycaster.render, raycaster.scenefile  # the package loads them lazily
 
     images, render_mod, scenefile = (sys.modules[f"raycaster.{m}"] for m in ("images", "render", "scenefile"))
 

@@ -113,8 +113,21 @@ def run_python(code: str) -> subprocess.CompletedProcess:
 
 def test_import_raycaster_does_not_load_the_tools():
     code = ("import sys, raycaster, raycaster.cli\n"
+            "[getattr(raycaster, name) for name in raycaster.__all__]\n"
             "raycaster.cli.build_parser()\n"
             "print(sorted(m for m in sys.modules if m == 'raycaster.tools' or m.startswith('raycaster.tools.')))\n")
     r = run_python(code)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+def test_import_raycaster_is_lazy_and_its_names_stay_what_they_are():
+    code = ("import sys, raycaster\n"
+            "print('numpy' in sys.modules)\n"
+            "from raycaster.render import View\n"  # the submodule shares the function's name
+            "import raycaster.progressive\n"
+            "print(raycaster.render.__module__, raycaster.render.__name__, raycaster.View is View)\n"
+            "print(sorted(raycaster.__all__) == sorted(n for n in dir(raycaster) if n in raycaster.__all__))\n")
+    r = run_python(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split("\n")[:3] == ["False", "raycaster.render render True", "True"]
