@@ -1,6 +1,8 @@
 """`raycast bench`: the quick run's sections, files and same-ray checks, and the
 helpers it measures with (against answers computed here)."""
 import csv
+import re
+import shutil
 
 import numpy as np
 import pytest
@@ -69,6 +71,22 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
         assert any(name.startswith("Mitsuba 3") for name in stages)
     assert any(ln.startswith("robust mode costs ") for ln in lines)
     assert "fused" not in text and "fastpath" not in text
+    # POV-Ray where it is installed (its table, the targets it can judge in a quick run), else one skip line
+    pov_at = lines.index("## POV-Ray on the spheres scene")
+    if shutil.which("povray") is None:
+        assert lines[pov_at + 1].startswith("skipped: POV-Ray is not installed")
+    else:
+        assert lines[pov_at + 1].startswith("POV-Ray and raycast on N spheres")
+        with open(out / "povray.csv") as fh:
+            pov_rows = list(csv.DictReader(fh))
+        assert [int(r["spheres"]) for r in pov_rows] == [1, 100]
+        assert all(float(r["POV trace"]) > 0 and float(r["our render"]) > 0 for r in pov_rows)
+        for target in ("x POV-Ray's trace time, 100 spheres", "x POV-Ray's, 100 spheres"):
+            line = next(ln for ln in lines if ln.startswith("target:") and target in ln)
+            assert line.endswith("met") or line.endswith("MISSED"), line
+        assert any(ln.startswith("target: raycast render of 100,000 spheres") and "not measured" in ln
+                   for ln in lines)
+        assert (out / "povray" / "spheres_100.pov").stat().st_size > 0
     for name in ("convergence", "analytic_vs_mesh", "antialiasing", "scaling_meshes", "scaling_largest",
                  "scaling_images", "scaling_spheres", "work_skipped"):
         assert (out / f"{name}.csv").stat().st_size > 0
@@ -152,3 +170,58 @@ def test_mitsuba_variants_trace_the_same_rays():
     assert hits and all(np.array_equal(h, next(iter(hits.values()))) for h in hits.values())
     go, ran, why = peers.mitsuba_tracer(mi, scene, eye32, d, ("no_such_variant",))
     assert go is None and ran is None and "no_such_variant not in this build" in why
+
+
+def test_spheres_scene_in_both_formats(tmp_path):
+    from raycaster.scenefile import load_scene
+    from raycaster.tools.bench import povray
+
+    scn, pov = povray.write_scenes(37, str(tmp_path), 320, 180)
+    scene = load_scene(scn)
+    # 37 spheres and the ground plane, each sphere resting on it; one white point light, shadows
+    assert scene.primitive_count == 38
+    assert scene.prim_kind.count("sphere") == 37 and scene.prim_kind.count("plane") == 1
+    assert len(scene.lights) == 1 and scene.lights[0].kind == "point" and scene.lights[0].casts_shadows
+    desc = povray.spheres_scene(37)
+    assert np.allclose(scene.lights[0].position, desc.light)
+    assert np.allclose(desc.centres[:, 1], desc.radii)
+    lo, hi = scene.bounds()
+    assert lo[1] == pytest.approx(0, abs=1e-5) and hi[1] == pytest.approx(2 * desc.radii.max(), abs=1e-5)
+    assert np.isclose(scene.camera.half_angle, povray.HALF_ANGLE, atol=1e-6)
+    # the same spheres, camera and light in POV-Ray's language, z negated (its axes are left-handed)
+    text = open(pov).read()
+    spheres = re.findall(r"^sphere \{ <([^>]*)>, ([^ ]*) texture \{ T(\d) \} \}$", text, re.M)
+    assert len(spheres) == 37
+    c = np.array([[float(x) for x in p.split(",")] for p, _, _ in spheres])
+    assert np.allclose(c * [1, 1, -1], desc.centres, atol=1e-6)
+    assert np.allclose([float(r) for _, r, _ in spheres], desc.radii, atol=1e-6)
+    assert [int(k) for _, _, k in spheres] == desc.colours.tolist()
+    assert len(re.findall(r"^plane \{ y, 0 ", text, re.M)) == 1 and text.count("light_source {") == 1
+    assert "angle 60 " in text and "right x*320/180 up y" in text
+
+
+def test_povray_statistics_are_read():
+    from raycaster.tools.bench import povray
+
+    text = """Parser Time
+  Parse Time:       0 hours  0 minutes  0 seconds (0.421 seconds)
+              using 1 thread(s) with 0.420 CPU-seconds total
+  Bounding Time:    0 hours  0 minutes  0 seconds (0.180 seconds)
+              using 1 thread(s) with 0.180 CPU-seconds total
+Render Time:
+  Photon Time:      No photons
+  Radiosity Time:   No radiosity
+  Trace Time:       0 hours  0 minutes  1 seconds (1.482 seconds)
+              using 2 thread(s) with 2.900 CPU-seconds total
+"""
+    assert povray.povray_stats(text) == {"parse": 0.421, "bounding": 0.18, "trace": 1.482}
+    with pytest.raises(ValueError, match="Trace Time"):
+        povray.povray_stats(text.split("Render Time")[0])
+
+
+def test_povray_section_skips_without_povray(monkeypatch):
+    from raycaster.tools.bench import povray
+
+    monkeypatch.setattr(povray.shutil, "which", lambda name: None)
+    with pytest.raises(bench.Skipped, match="POV-Ray is not installed"):
+        povray.section_povray(bench.Config.make(True), {})

@@ -11,7 +11,8 @@ targets), 2 ``analytic`` against tessellated shapes, 3 ``antialiasing``, 4 ``pee
 on the same rays and mesh (the headlight and a point light with shadows on and off,
 the speed targets, and the tile kernel's ``stages``), 5 ``scaling`` (the largest mesh
 at the target size, its memory), 6 ``work`` skipped, then the
-acceleration structures of the analytic shapes (``accel``) and, with
+acceleration structures of the analytic shapes (``accel``), POV-Ray on a scene of
+spheres written in both formats (``povray``, where it is installed) and, with
 ``--stability``, the table of the accuracy and stability checks
 (``raycaster.tools.stability``; the COS 426 example scenes join it where ``--cos426``
 names their folder). A section whose module or peer is not installed says "skipped"
@@ -41,6 +42,7 @@ from .convergence import section_convergence
 from .machine import machine_lines
 from .peers import section_peers
 from .plots import write_plots
+from .povray import section_povray
 from .scaling import section_scaling
 from .scenes import bumpy_sphere, image_error, mesh_camera, mesh_scene_of
 from .timing import median_time, ratio, rounds
@@ -59,6 +61,7 @@ SECTIONS = [
     ("5. scaling", section_scaling),
     ("6. work skipped", section_work),
     ("acceleration structures", section_accel),
+    ("POV-Ray on the spheres scene", section_povray),
 ]
 
 
@@ -80,7 +83,7 @@ def run(quick: bool = False, out: str | None = None, stability: bool = False, co
         print(line)
     t_start = time.perf_counter()
     v, f = bumpy_sphere(cfg.peer_triangles)
-    ctx = {"plots": {}, "peer_scene": mesh_scene_of(v, f, f"bumpy sphere {len(f)}")}
+    ctx = {"plots": {}, "out": out, "peer_scene": mesh_scene_of(v, f, f"bumpy sphere {len(f)}")}
     # Load the compiled kernels and Embree's device before anything is timed or weighed.
     tiny = mesh_scene_of(*bumpy_sphere(64), "warm-up")
     render(tiny, mesh_camera(tiny), 16, 9)
