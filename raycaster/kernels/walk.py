@@ -35,6 +35,8 @@ from .shapes import INF, array_kernel, hit, inline, kernel
 
 #: ``Structure.kind``: every shape on every ray, a tree of boxes, a kd-tree, a grid
 NONE, TREE, KD, GRID = range(4)
+#: the ``skip`` of a nearest-hit walk (an any-hit walk skips a primitive id, or −1)
+NEAREST = -2
 
 
 class Structure(NamedTuple):
@@ -157,11 +159,16 @@ def box_entry(lo, hi, j, o, inv):  # pragma: no cover - compiled
 
 
 @kernel
-def test_rows(table, rows, a, b, o, d, tmax, skip, anyhit, best_t, best_k):  # pragma: no cover - compiled
-    """Test the shapes rows[a:b] on the ray. Nearest (``anyhit`` False): fold hits at
-    t <= tmax into (best_t, best_k), smaller t first, at equal t the lower id. Any-hit:
-    stop at a hit at t < tmax, a convex shape whose id is ``skip`` passed by (it cannot
-    shadow its own lit side). Returns (best_t, best_k, blocked)."""
+def test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: no cover - compiled
+    """Test the shapes rows[a:b] on the ray. Nearest (``skip`` is ``NEAREST``): fold hits
+    at t <= tmax into (best_t, best_k), smaller t first, at equal t the lower id.
+    Any-hit: stop at a hit at t < tmax, a convex shape whose id is ``skip`` passed by (it
+    cannot shadow its own lit side). Returns (best_t, best_k, blocked).
+
+    The kind of test comes from ``skip``, a number, rather than from a flag: numba
+    compiles a function once per literal argument, and this one holds every shape's
+    test."""
+    anyhit = skip != NEAREST
     ids = table.ids
     for i in range(a, b):
         k = rows[i]
@@ -197,7 +204,7 @@ def _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  
         leaf = s.node_leaf[node]
         if leaf >= 0:
             best_t, best_k, blocked = test_rows(table, s.leaf_items, s.leaf_start[leaf], s.leaf_start[leaf + 1],
-                                                o, d, tmax, skip, anyhit, best_t, best_k)
+                                                o, d, tmax, skip, best_t, best_k)
             if blocked:
                 return best_t, best_k, True
             if not anyhit:
@@ -282,7 +289,7 @@ def _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  # 
             leaf = s.node_leaf[node]
             if leaf >= 0:
                 best_t, best_k, blocked = test_rows(table, s.leaf_items, s.leaf_start[leaf], s.leaf_start[leaf + 1],
-                                                    o, d, tmax, skip, anyhit, best_t, best_k)
+                                                    o, d, tmax, skip, best_t, best_k)
                 if blocked:
                     return best_t, best_k, True
                 if not anyhit:
@@ -358,7 +365,7 @@ def _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k):  # pr
         a = s.leaf_start[flat]
         b = s.leaf_start[flat + 1]
         if b > a:
-            best_t, best_k, blocked = test_rows(table, s.leaf_items, a, b, o, d, tmax, skip, anyhit, best_t, best_k)
+            best_t, best_k, blocked = test_rows(table, s.leaf_items, a, b, o, d, tmax, skip, best_t, best_k)
             if blocked:
                 return best_t, best_k, True
             if not anyhit:
@@ -398,16 +405,18 @@ def _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k):  # pr
     return best_t, best_k, False
 
 
-@inline
-def walk(s, table, o, d, tmax, skip, anyhit, ws):  # pragma: no cover - compiled
+@kernel
+def walk(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     """The shapes outside the structure, then the structure: (best t, table row, blocked)
-    (see ``nearest`` and ``occluded``)."""
+    (see ``nearest`` and ``occluded``; ``skip`` as in ``test_rows``). Compiled once for
+    both (a separate function, not inlined into each: that doubled the compile time)."""
+    anyhit = skip != NEAREST
     best_t = INF
     best_k = np.int64(-1)
     blocked = False
     if s.unbounded.shape[0]:
-        best_t, best_k, blocked = test_rows(table, s.unbounded, 0, s.unbounded.shape[0], o, d, tmax, skip, anyhit,
-                                            best_t, best_k)
+        best_t, best_k, blocked = test_rows(table, s.unbounded, np.int64(0), np.int64(s.unbounded.shape[0]), o, d,
+                                            tmax, skip, best_t, best_k)
     if blocked or s.kind == NONE:
         return best_t, best_k, blocked
     inv = (1.0 / d[0], 1.0 / d[1], 1.0 / d[2])
@@ -424,7 +433,7 @@ def nearest(s, table, o, d, tmax, ws):  # pragma: no cover - compiled
     """The nearest hit 0 < t <= tmax of the ray (o, d) (3-tuples, unit d) over the shapes
     of ``table`` through structure ``s``: (t, table row), (inf, −1) at a miss; at equal
     t the lower primitive id. ``ws`` from ``workspace(s)``."""
-    t, k, _ = walk(s, table, o, d, tmax, np.int64(-2), False, ws)
+    t, k, _ = walk(s, table, o, d, tmax, np.int64(NEAREST), ws)
     return t, k
 
 
@@ -434,7 +443,7 @@ def occluded(s, table, o, d, tmax, from_prim, ws):  # pragma: no cover - compile
     a light at distance tmax): ``Scene.occluded``'s rule, a convex shape whose primitive
     id is ``from_prim`` (the one the ray leaves from, on its lit side; −1 for none)
     skipped. ``ws`` from ``workspace(s)``."""
-    return walk(s, table, o, d, tmax, np.int64(from_prim), True, ws)[2]
+    return walk(s, table, o, d, tmax, np.int64(max(from_prim, -1)), ws)[2]
 
 
 # ------------------------------------------------------ over arrays of rays
@@ -467,12 +476,19 @@ def _ray_arrays(o, d):
     return o, d
 
 
+def _per_ray(value, n, dtype):
+    """``value`` (a scalar or (n,)) as a fresh writable (n,) array: the loops are compiled
+    for writable arrays only (a read-only one, as ``broadcast_to`` gives, would compile
+    them a second time)."""
+    return np.array(np.broadcast_to(np.asarray(value, dtype=dtype), (n,)), dtype=dtype, order="C")
+
+
 def trace_nearest(s: Structure, table, o, d, tmax=np.inf) -> tuple[np.ndarray, np.ndarray]:
     """``nearest`` over arrays: o (3,) or (N, 3), d (N, 3) unit float64, tmax scalar or
     (N,); returns (t (N,) float64, table row (N,) int64)."""
     o, d = _ray_arrays(o, d)
     n = len(d)
-    tmax = np.ascontiguousarray(np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)))
+    tmax = _per_ray(tmax, n, np.float64)
     t = np.empty(n)
     k = np.empty(n, np.int64)
     nearest_rays(s, table, o, d, tmax, t, k, workspace(s))
@@ -483,9 +499,8 @@ def trace_occluded(s: Structure, table, o, d, tmax, from_prim=None) -> np.ndarra
     """``occluded`` over arrays (``Accel.occluded``'s arguments); returns (N,) bool."""
     o, d = _ray_arrays(o, d)
     n = len(d)
-    tmax = np.ascontiguousarray(np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)))
-    skip = np.full(n, -1, np.int64) if from_prim is None else np.ascontiguousarray(
-        np.broadcast_to(np.asarray(from_prim, dtype=np.int64), (n,)))
+    tmax = _per_ray(tmax, n, np.float64)
+    skip = _per_ray(-1 if from_prim is None else from_prim, n, np.int64)
     out = np.empty(n, np.bool_)
     occluded_rays(s, table, o, d, tmax, skip, out, workspace(s))
     return out
