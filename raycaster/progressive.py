@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
+from .kernels.jit import jit
 from .render import View, depth_range, worker_count
 from .scene import Scene
 from .shading import check_mode, depth_grey, srgb_encode, to_u8
@@ -158,7 +159,98 @@ class _Task:
     gen: _Generation
     pass_index: int
     rect: tuple[int, int, int, int] | None = None   # exact pass: the tile
+    lats: np.ndarray | None = None                  # exact pass: its lattices (``_lattices``)
+    clip: np.ndarray | None = None                  # and the region each one shows in
     chunk: slice | None = None                      # anti-aliasing pass: edge pixels
+
+
+def _regions(empty: np.ndarray, rect, width: int, height: int) -> list[tuple[int, int, int, int]]:
+    """The (x0, y0, x1, y1) rectangles that cover the non-empty 64×64 tiles of ``rect``
+    (a rectangle of whole tiles, cut by the image's edge): the whole rectangle, or per
+    row of tiles its runs of non-empty tiles (rows with the same runs merged)."""
+    x, y, w, h = rect
+    tx0, ty0 = x // TILE, y // TILE
+    full = ~empty[ty0:-(-(y + h) // TILE), tx0:-(-(x + w) // TILE)]
+    if full.all():
+        return [(x, y, x + w, y + h)]
+    out: list[list[int]] = []
+    last = None
+    for r, row in enumerate(full):
+        edges = np.flatnonzero(np.diff(np.r_[0, row.astype(np.int8), 0]))
+        runs = tuple(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+        ya, yb = (ty0 + r) * TILE, min((ty0 + r + 1) * TILE, height)
+        if runs and runs == last:
+            for box in out[-len(runs):]:
+                box[3] = yb
+        else:
+            out.extend([(tx0 + a) * TILE, ya, min((tx0 + b) * TILE, width), yb] for a, b in runs)
+        last = runs
+    return [tuple(box) for box in out]
+
+
+def _lattices(regions, step: int, first: bool) -> np.ndarray:
+    """(R, 10) int64 rows (x0, y0, dx, dy, nx, ny, rx0, ry0, rx1, ry1): the pixels (x0 +
+    i·dx, y0 + j·dy), i < nx, j < ny, that a pass of block side ``step`` traces in the
+    region [rx0, rx1) × [ry0, ry1) (corners on the 2·step lattice): its lattice (step·m,
+    step·n) in the first pass, else the points of that lattice not on the coarser one:
+    the odd rows (every column), then the even rows' odd columns."""
+    rows = []
+    s = step
+    for x0, y0, x1, y1 in regions:
+        if first:
+            parts = [(x0, y0, s, s)]
+        else:
+            parts = [(x0, y0 + s, s, 2 * s), (x0 + s, y0, 2 * s, 2 * s)]
+        for ox, oy, dx, dy in parts:
+            nx, ny = len(range(ox, x1, dx)), len(range(oy, y1, dy))
+            if nx and ny:
+                rows.append((ox, oy, dx, dy, nx, ny, x0, y0, x1, y1))
+    return np.array(rows, np.int64).reshape(-1, 10)
+
+
+def _positions(lats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The image positions (pixel centres) of the lattices ``lats``, one after another,
+    each row-major."""
+    xs, ys = [], []
+    for x0, y0, dx, dy, nx, ny in lats[:, :6].tolist():
+        xs.append(np.tile(x0 + dx * np.arange(nx) + 0.5, ny))
+        ys.append(np.repeat(y0 + dy * np.arange(ny) + 0.5, nx))
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+@jit
+def _scatter(lats, step, src_t, src_ids, src_n, src_rgb, t, ids, normals, rgb):  # pragma: no cover - compiled
+    """Write the samples of the lattices ``lats`` (``_lattices``; the samples one
+    lattice after another, each row-major) into the framebuffers. With ``step`` > 1 the
+    colour of a sample fills the pixels of its region whose nearest lattice (step·m,
+    step·n) point it is (a tie goes to the later point; the last point of a row or
+    column also takes the pixels up to the region's edge)."""
+    half = step // 2
+    k = 0
+    for r in range(lats.shape[0]):
+        x0, y0, dx, dy, nx, ny = lats[r, 0], lats[r, 1], lats[r, 2], lats[r, 3], lats[r, 4], lats[r, 5]
+        rx0, ry0, rx1, ry1 = lats[r, 6], lats[r, 7], lats[r, 8], lats[r, 9]
+        for j in range(ny):
+            py = y0 + j * dy
+            ya = max(py - half, ry0)
+            yb = ry1 if py + step >= ry1 else py + step - half
+            for i in range(nx):
+                px = x0 + i * dx
+                t[py, px] = src_t[k]
+                ids[py, px] = src_ids[k]
+                for c in range(3):
+                    normals[py, px, c] = src_n[k, c]
+                if step == 1:
+                    for c in range(3):
+                        rgb[py, px, c] = src_rgb[k, c]
+                else:
+                    xa = max(px - half, rx0)
+                    xb = rx1 if px + step >= rx1 else px + step - half
+                    for yy in range(ya, yb):
+                        for xx in range(xa, xb):
+                            for c in range(3):
+                                rgb[yy, xx, c] = src_rgb[k, c]
+                k += 1
 
 
 def _empty_tiles(view: View) -> np.ndarray:
@@ -495,53 +587,37 @@ class ProgressiveRenderer:
                         empty_rects.append(rect)
                 else:
                     tasks.append(rect)
-        return [_Task(g, p, rect=r) for r in _centre_order(tasks, W, H)], empty_rects
+        out = []
+        for r in _centre_order(tasks, W, H):
+            lats = _lattices(_regions(g.empty, r, W, H), h, p == 0)
+            if len(lats):
+                out.append(_Task(g, p, rect=r, lats=np.ascontiguousarray(lats[:, :6]), clip=lats))
+        return out, empty_rects
 
     def _exact_task(self, task: _Task) -> bool:
         """Trace one tile of an exact pass and write it; True if it closed the pass."""
         g = task.gen
-        x0, y0, w, h = task.rect
         step = g.steps[task.pass_index]
-        # The tile's lattice: columns x0, x0 + step, ... and rows y0, y0 + step, ...
-        xs = np.arange(x0, x0 + w, step)
-        ys = np.arange(y0, y0 + h, step)
-        per_tile = TILE // step  # lattice points per tile along an axis
-        empty = g.empty[y0 // TILE:-(-(y0 + h) // TILE), x0 // TILE:-(-(x0 + w) // TILE)]
-        empty = empty.repeat(per_tile, 0).repeat(per_tile, 1)
-        new = ~empty[:len(ys), :len(xs)]
-        if task.pass_index > 0:  # the coarser lattice (even lattice indices) was traced before
-            new &= (np.arange(len(ys)) % 2 == 1)[:, None] | (np.arange(len(xs)) % 2 == 1)[None, :]
-        x = np.broadcast_to(xs + 0.5, new.shape)[new]
-        y = np.broadcast_to((ys + 0.5)[:, None], new.shape)[new]
-        n = len(x)
+        fast = g.view._fast  # meshes only: the compiled kernel takes the lattices as they are
         t0 = time.perf_counter()
-        s = g.view.trace(x, y) if n else None
+        s = fast.trace_lattices(task.lats) if fast is not None else g.view.trace(*_positions(task.lats))
         busy = time.perf_counter() - t0
-        lattice = (slice(y0, y0 + h, step), slice(x0, x0 + w, step))
+        n = len(s.t)
         with self._lock:
             if not self._current(g):
                 return False
             if task.pass_index == 0:
                 g.coarse_busy += busy
-            if n:  # row-major order of ``new``, as the samples were made
-                g.t[lattice][new] = s.t
-                g.ids[lattice][new] = s.ids
-                g.normals[lattice][new] = s.normals
-                if s.rgb is None:  # depth: grey by the nearest and farthest hit so far
-                    hit = np.isfinite(s.t)
-                    if hit.any():
-                        g.depth_lo = min(g.depth_lo, float(s.t[hit].min()))
-                        g.depth_hi = max(g.depth_hi, float(s.t[hit].max()))
-                    colours = depth_grey(s.t, g.depth_lo, g.depth_hi)[:, None]
-                else:
-                    colours = s.rgb
-                if step == 1:
-                    g.rgb[lattice][new] = colours
-                else:  # every pixel of the tile shows its nearest lattice sample
-                    grid = g.rgb[lattice].copy()
-                    grid[new] = colours
-                    g.rgb[y0:y0 + h, x0:x0 + w] = _spread(grid, h, w, step)
-                self._dirty.append(task.rect)
+            if s.rgb is None:  # depth: grey by the nearest and farthest hit so far
+                hit = np.isfinite(s.t)
+                if hit.any():
+                    g.depth_lo = min(g.depth_lo, float(s.t[hit].min()))
+                    g.depth_hi = max(g.depth_hi, float(s.t[hit].max()))
+                colours = np.repeat(depth_grey(s.t, g.depth_lo, g.depth_hi)[:, None], 3, axis=1)
+            else:
+                colours = s.rgb
+            _scatter(task.clip, step, s.t, s.ids, s.normals, colours, g.t, g.ids, g.normals, g.rgb)
+            self._dirty.append(task.rect)
             g.rays += n
             g.resolved += n
             g.pending -= 1

@@ -13,10 +13,13 @@ from conftest import ASSETS
 
 import raycaster
 from raycaster import Camera, Light, Material, Mesh, ProgressiveRenderer, Scene, render
+from raycaster.kernels.mesh import MeshView
 from raycaster.progressive import MARGIN, TILE
+from raycaster.progressive import _positions as lattice_positions
 from raycaster.render import View, worker_count
 from raycaster.shading import srgb_encode, to_u8
 from raycaster.shapes import Plane, Sphere
+from raycaster.tools.bench.scenes import bumpy_sphere
 
 SHOWCASE = os.path.join(ASSETS, "showcase.scn")
 
@@ -49,6 +52,21 @@ def island():
     return Scene(prims, mats, background=(0.2, 0.25, 0.3), ambient=(0.1, 0.1, 0.1))
 
 
+@pytest.fixture(scope="module")
+def mesh_island():
+    """The island with a mesh in place of its sphere: meshes only (the compiled kernel)."""
+    mats = [Material(kd=(0.9, 0.2, 0.1)), Material(kd=(0.1, 0.6, 0.9), ks=(0.5, 0.5, 0.5), n=30)]
+    prims = [cube((-1.0, -0.5, -0.5), (0.0, 0.5, 0.5), 0), sphere_mesh((0.6, 0.2, 0.3), 0.45, 1)]
+    return Scene(prims, mats, background=(0.2, 0.25, 0.3), ambient=(0.1, 0.1, 0.1))
+
+
+def sphere_mesh(centre, radius, material=-1, triangles=2000) -> Mesh:
+    """A latitude-longitude sphere of about ``triangles`` triangles."""
+    v, f = bumpy_sphere(triangles)
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return Mesh(np.asarray(centre) + radius * v, f, material=material, name="sphere")
+
+
 def cameras(scene: Scene):
     """Three views: the scene's own (or a fitted one), an oblique one with a narrower
     field, and one with the eye inside the scene's bounds."""
@@ -68,12 +86,14 @@ def assert_same(pr: ProgressiveRenderer, ref) -> None:
 
 
 class TraceRecorder:
-    """Wraps View.trace to record every image position traced."""
+    """Wraps View.trace and the mesh kernel's lattice entry (the exact passes of a scene
+    of meshes only) to record every image position traced."""
 
     def __init__(self, monkeypatch, delay=None):
         self.calls = []
         self.delay = delay
         orig = View.trace
+        orig_lattices = MeshView.trace_lattices
 
         def trace(view, x, y, bbox=None):
             self.calls.append((np.array(x, float).ravel(), np.array(y, float).ravel()))
@@ -81,7 +101,14 @@ class TraceRecorder:
                 time.sleep(self.delay())
             return orig(view, x, y, bbox)
 
+        def trace_lattices(mesh_view, lats):
+            self.calls.append(lattice_positions(lats))
+            if self.delay is not None:
+                time.sleep(self.delay())
+            return orig_lattices(mesh_view, lats)
+
         monkeypatch.setattr(View, "trace", trace)
+        monkeypatch.setattr(MeshView, "trace_lattices", trace_lattices)
 
     def positions(self):
         if not self.calls:
@@ -221,11 +248,19 @@ def test_a_slow_first_pass_makes_the_next_one_coarser(island, monkeypatch):
 
 
 # ------------------------------------------------------------------ ray counts
-def test_every_pixel_is_traced_exactly_once(showcase, monkeypatch):
+@pytest.mark.parametrize("which", ["showcase", "knot"])
+def test_every_pixel_is_traced_exactly_once(which, request, monkeypatch):
+    """Through View.trace (analytic shapes) and through the mesh kernel's lattices
+    (meshes only)."""
+    scene = request.getfixturevalue(which)
     W, H = 203, 131  # odd, not a multiple of any tile or block
+    cam = scene.camera or scene.default_camera(W, H)
+    cam = cam.replace(half_angle=0.5 * cam.half_angle)  # the scene's box covers every tile
+    ref = render(scene, cam, W, H, "normals")
     rec = TraceRecorder(monkeypatch)
-    with ProgressiveRenderer(showcase, showcase.camera, W, H, "normals") as pr:
+    with ProgressiveRenderer(scene, cam, W, H, "normals") as pr:
         assert pr.wait(60)
+        assert_same(pr, ref)
         x, y = rec.positions()
         assert pr.stats.rays == W * H
     assert len(x) == W * H
@@ -235,7 +270,9 @@ def test_every_pixel_is_traced_exactly_once(showcase, monkeypatch):
     np.testing.assert_array_equal(np.sort(flat), np.arange(W * H))
 
 
-def test_empty_tiles_cast_no_ray(island, monkeypatch):
+@pytest.mark.parametrize("which", ["island", "mesh_island"])
+def test_empty_tiles_cast_no_ray(which, request, monkeypatch):
+    island = request.getfixturevalue(which)
     W, H = 320, 200
     cam = Camera(island.centre + np.array([2.5, 1.0, 5.0]), (-0.1, -0.1, -1.0), (0, 1, 0), 0.5)
     ref = render(island, cam, W, H, "flat")
@@ -295,18 +332,21 @@ def test_nothing_in_view_casts_no_ray(island, monkeypatch):
 
 
 # ------------------------------------------------------------------ generations
-def two_sphere_scene():
-    """A green sphere (flat: (0, 255, 0)) and, far behind the eye of camera B, a red one."""
+def two_sphere_scene(meshes=False):
+    """A green sphere (flat: (0, 255, 0)) and, far behind the eye of camera B, a red one
+    (analytic spheres, or meshes: the compiled kernel's path)."""
     mats = [Material(kd=(0.0, 1.0, 0.0)), Material(kd=(1.0, 0.0, 0.0))]
-    return Scene([Sphere((0, 0, 0), 10.0, 0), Sphere((0, 0, 40), 3.0, 1)], mats)
+    kind = sphere_mesh if meshes else Sphere
+    return Scene([kind((0, 0, 0), 10.0, 0), kind((0, 0, 40), 3.0, 1)], mats)
 
 
-def test_restart_mid_pass_never_leaks_an_old_generation(monkeypatch):
+@pytest.mark.parametrize("meshes", [False, True])
+def test_restart_mid_pass_never_leaks_an_old_generation(meshes, monkeypatch):
     """Generation A (normals mode) never produces pure green; generation B (flat, the
     eye facing the green sphere from close by) is pure green in every pixel of every
     pass. After restart(B): every rectangle poll() reports is green, and a pixel that
     changed since the restart is green."""
-    scene = two_sphere_scene()
+    scene = two_sphere_scene(meshes)
     W, H = 200, 72  # two tiles in the last pass: both workers write
     cam_a = Camera((0, 0, 60), (0, 0, -1), (0, 1, 0), 0.3)
     cam_b = Camera((0, 0, -13), (0, 0, 1), (0, 1, 0), 0.3)

@@ -20,10 +20,13 @@ its first copy, so the lowest mesh id wins as the scene format says for equal t 
 ``first_copy`` table of ``EmbreeMeshes``).
 
 Every primary ray goes through the same query width: ``render`` hands the kernel
-rectangles, which it traces in 4×2-pixel packets; ``View.trace`` (the progressive
-passes, anti-aliasing samples, picks) gives image positions, traced 8 consecutive
-samples to a packet. Embree's answer for a ray does not depend on the other rays of
-its packet (tests/test_embree.py), so both give the same pixels.
+rectangles, which it traces in 4×2-pixel packets; the progressive passes hand it
+strided lattices of pixels (every s-th column of every s-th row, say), traced in
+packets of 4×2 lattice points, so that a packet's rays stay close together;
+``View.trace`` (anti-aliasing samples, picks, the progressive passes of other scenes)
+gives image positions, traced 8 consecutive samples to a packet. Embree's answer for a
+ray does not depend on the other rays of its packet (tests/test_embree.py), so all
+give the same pixels.
 
 Compiled lazily, in variants by what a view needs: a mode without lighting passes no
 lights, and a view whose lights cast no shadow ray passes no occluded function, so
@@ -32,6 +35,7 @@ numba drops that code (a headlight scene never compiles the shadow rays).
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -56,6 +60,7 @@ SHADOW_TFAR_MAX = float(np.float32(3.0e38))
 BLOCK_W, BLOCK_H = 4, WIDTH // 4
 _INVALID = E.INVALID_GEOMETRY_ID
 _NO_SAMPLES = np.empty(0, np.float64)  # trace_rect's x, y
+_NO_LATTICE = (0, 0, 0, 0, 0, 0, 0, 0)  # trace_samples' lattice
 _PW = WIDTH
 
 
@@ -189,12 +194,14 @@ def _light_lanes(j, lights, face, ws, occl):  # pragma: no cover - compiled
 
 
 @kernel
-def _packet(isect, occl, scene, sx, sy, rx0, ry0, rw, rh, rwidth, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+def _packet(isect, occl, scene, sx, sy, lat, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
     """Trace and colour samples, WIDTH to a packet: with ``sx`` (not empty), the image
-    positions sx[i], sy[i] into row i of the outputs; else the pixels of the rectangle
-    [rx0, rx0 + rw) × [ry0, ry0 + rh) of an image ``rwidth`` pixels wide into row-major
-    outputs (pixel (i, j) at row j·rwidth + i), in packets of BLOCK_W × BLOCK_H pixels.
+    positions sx[i], sy[i] into row i of the outputs; else the lattice ``lat`` = (x0,
+    y0, dx, dy, nx, ny, dst0, stride): the pixels (x0 + i·dx, y0 + j·dy) for i < nx,
+    j < ny, pixel (i, j) into row dst0 + j·stride + i of the outputs, in packets of
+    BLOCK_W × BLOCK_H lattice points (a rectangle of an image W pixels wide into
+    row-major framebuffers: dx = dy = 1, dst0 = y0·W + x0, stride = W).
 
     One call runs every packet (the packet's code is this function's body, not a
     function called per packet: a call would copy its dozens of array arguments each
@@ -206,6 +213,7 @@ def _packet(isect, occl, scene, sx, sy, rx0, ry0, rw, rh, rwidth, cam, a_tab, ey
     ru = ray
     rf = ray.view(np.float32)
     count = sx.shape[0]
+    rx0, ry0, rdx, rdy, rw, rh, rdst, rstride = lat
     nbx = (rw + BLOCK_W - 1) // BLOCK_W
     packets = (count + _PW - 1) // _PW if count else nbx * ((rh + BLOCK_H - 1) // BLOCK_H)
     for q in range(packets):
@@ -217,17 +225,17 @@ def _packet(isect, occl, scene, sx, sy, rx0, ry0, rw, rh, rwidth, cam, a_tab, ey
                 py[k] = sy[start + k]
                 dst[k] = start + k
         else:
-            bx = rx0 + (q % nbx) * BLOCK_W
-            by = ry0 + (q // nbx) * BLOCK_H
-            bw = min(BLOCK_W, rx0 + rw - bx)  # a block cut by the rectangle's edge has fewer lanes
-            bh = min(BLOCK_H, ry0 + rh - by)
+            bx = (q % nbx) * BLOCK_W
+            by = (q // nbx) * BLOCK_H
+            bw = min(BLOCK_W, rw - bx)  # a block cut by the lattice's edge has fewer lanes
+            bh = min(BLOCK_H, rh - by)
             n = bw * bh
             k = 0
             for j in range(by, by + bh):
                 for i in range(bx, bx + bw):
-                    px[k] = i + 0.5
-                    py[k] = j + 0.5
-                    dst[k] = j * rwidth + i
+                    px[k] = (rx0 + i * rdx) + 0.5
+                    py[k] = (ry0 + j * rdy) + 0.5
+                    dst[k] = rdst + j * rstride + i
                     k += 1
         for k in range(_PW):
             hit[k] = False
@@ -370,7 +378,7 @@ def trace_samples(isect, occl, scene, x, y, cam, a_tab, eye32, mesh, mat, lights
     WIDTH consecutive samples to a packet; ``ws`` from ``workspace()``."""
     x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
         (x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    _packet(isect, occl, scene, x, y, 0, 0, 0, 0, 0, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
+    _packet(isect, occl, scene, x, y, _NO_LATTICE, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
 @kernel
@@ -381,8 +389,22 @@ def trace_rect(isect, occl, scene, x0, y0, w, h, width, cam, a_tab, eye32, mesh,
     packets of BLOCK_W × BLOCK_H pixels; ``ws`` from ``workspace()``."""
     cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
         (cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    _packet(isect, occl, scene, _NO_SAMPLES, _NO_SAMPLES, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights,
-            opts, out, ws)
+    _packet(isect, occl, scene, _NO_SAMPLES, _NO_SAMPLES, (x0, y0, 1, 1, w, h, y0 * width + x0, width), cam, a_tab,
+            eye32, mesh, mat, lights, opts, out, ws)
+
+
+@kernel
+def trace_lattices(isect, occl, scene, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+    # pragma: no cover - compiled
+    """The lattices ``lats`` (rows (x0, y0, dx, dy, nx, ny, dst0, stride), see
+    ``_packet``) one after another, each in packets of BLOCK_W × BLOCK_H lattice points;
+    ``ws`` from ``workspace()``."""
+    lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
+        (lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
+    for r in range(lats.shape[0]):
+        lat = (lats[r, 0], lats[r, 1], lats[r, 2], lats[r, 3], lats[r, 4], lats[r, 5], lats[r, 6], lats[r, 7])
+        _packet(isect, occl, scene, _NO_SAMPLES, _NO_SAMPLES, lat, cam, a_tab, eye32, mesh, mat, lights, opts, out,
+                ws)
 
 
 # ------------------------------------------------------------------- the view
@@ -399,6 +421,7 @@ class MeshView:
     def __init__(self, view):
         scene = view.scene
         self.view = view
+        self._local = threading.local()
         self.emb = emb = scene.embree
         W, H = view.width, view.height
         self.cam = camera_constants(view.camera, W, H, view.eye)
@@ -454,6 +477,30 @@ class MeshView:
                           (t, ids, normals, _EMPTY_F32 if value is None else value,
                            _EMPTY_U8 if rgb is None else rgb), workspace())
         return Samples(*out)
+
+    def trace_lattices(self, lats: np.ndarray) -> Samples:
+        """The samples of the lattices ``lats`` ((R, 6) int64 rows (x0, y0, dx, dy, nx,
+        ny): the pixel centres (x0 + i·dx + ½, y0 + j·dy + ½), i < nx, j < ny), one after
+        another, each row-major: the samples ``View.trace`` gives for those positions in
+        that order, traced in packets of 4×2 lattice points."""
+        counts = lats[:, 4] * lats[:, 5]
+        rows = np.empty((len(lats), 8), np.int64)
+        rows[:, :6] = lats
+        rows[:, 6] = np.cumsum(counts) - counts  # dst0: where each lattice's samples start
+        rows[:, 7] = lats[:, 4]                  # stride: a lattice row of samples
+        t, ids, normals, value, rgb = out = self._outputs(int(counts.sum()))
+        if len(t):
+            trace_lattices(self.isect, self.occl, self.emb.handle, rows, *self._args(),
+                           (t, ids, normals, _EMPTY_F32 if value is None else value,
+                            _EMPTY_U8 if rgb is None else rgb), self._workspace())
+        return Samples(*out)
+
+    def _workspace(self):
+        """This thread's kernel workspace (calls on one thread follow one another)."""
+        ws = getattr(self._local, "ws", None)
+        if ws is None:
+            ws = self._local.ws = workspace()
+        return ws
 
     def render_into(self, executor, t, ids, normals, value, rgb) -> None:
         """The whole image into (H, W, ...) framebuffers (``value``, ``rgb`` None where the
