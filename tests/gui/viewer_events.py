@@ -334,14 +334,11 @@ def main(workdir: str) -> int:
         from raycaster import Scene
         from raycaster.shapes import Sphere
 
-        class Boom(Sphere):
-            def intersect(self, o, d):
+        class Boom(Scene):
+            def intersect(self, o, d, *args, **kwargs):
                 raise RuntimeError("boom in intersect")
 
-            def shifted(self, offset):
-                return Boom(self.center + offset, self.radius, self.material)
-
-        v._set_scene(Scene([Boom((0, 0, 0), 1.0)]), "boom.scn", None)
+        v._set_scene(Boom([Sphere((0, 0, 0), 1.0)]), "boom.scn", None)
         for _ in range(200):
             frames(1)
             if v.message_is_error:
