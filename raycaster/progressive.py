@@ -148,6 +148,8 @@ class _Generation:
         self.error: BaseException | None = None
         self.empty = _empty_tiles(view)                    # (ceil(H/64), ceil(W/64)) bool
         self.aa_pix = self.aa_tile = self.aa_sum = None     # set after the exact passes
+        self.plans: dict = {}                              # pass -> its tasks (ProgressiveRenderer._planned)
+        self.plan_lock = threading.Lock()
 
     def step(self) -> int:
         p = self.pass_index
@@ -550,7 +552,7 @@ class ProgressiveRenderer:
                         self._publish(g)
                         self._cond.notify_all()
                 return
-            tasks, empty_rects = self._plan(g, p)
+            tasks, empty_rects = self._planned(g, p)
             with self._lock:
                 if not self._current(g):
                     return
@@ -561,7 +563,20 @@ class ProgressiveRenderer:
                     self._queue.put(task)
                 self._publish(g)
             if tasks:
+                if finished is not None and p + 1 < len(g.steps):
+                    # Plan the next exact pass now, while the other workers trace this
+                    # one, rather than between the passes while they wait.
+                    self._planned(g, p + 1)
                 return
+
+    def _planned(self, g: _Generation, p: int):
+        """``_plan(g, p)``, made once: by whichever thread asks first (another that asks
+        meanwhile waits for it)."""
+        with g.plan_lock:
+            plan = g.plans.get(p)
+            if plan is None:
+                plan = g.plans[p] = self._plan(g, p)
+            return plan
 
     def _plan(self, g: _Generation, p: int):
         """The tasks of pass p, nearest the centre first, and (first pass only) the
