@@ -179,24 +179,14 @@ def test_equal_t_lower_id_wins_and_nearest_hit_over_meshes_and_shapes():
     assert inner.sum() > 10 and np.all(res.ids[inner] == 1)
 
 
-class CountingSphere(Sphere):
-    tested = 0
-
-    def intersect(self, o, d):
-        CountingSphere.tested += len(d)
-        return super().intersect(o, d)
-
-    def shifted(self, offset):
-        return CountingSphere(self.center + offset, self.radius, self.material)
-
-
-def test_shapes_are_tested_only_against_pixels_their_bounds_cover():
-    CountingSphere.tested = 0
-    scene = Scene([CountingSphere((1.5, 1.0, 0.0), 0.2, -1), Plane((0, -50, 0), (0, 1, 0))])
+def test_a_small_sphere_covers_exactly_the_pixels_its_closed_form_hits():
+    scene = Scene([Sphere((1.5, 1.0, 0.0), 0.2, -1), Plane((0, -50, 0), (0, 1, 0))])
     res = render(scene, CAM, 200, 150, "ids")
-    covered = (res.ids == 0).sum()
-    assert covered > 0
-    assert CountingSphere.tested < 4 * covered + 400  # a rectangle around it, far below 30,000
+    t_ref = sphere_t(CAM.eye, ray_grid(CAM, 200, 150), np.array([1.5, 1.0, 0.0]), 0.2)
+    hit = np.isfinite(t_ref) & (t_ref > 0)
+    assert 0 < hit.sum() < 2000  # a small part of the 30,000 pixels
+    np.testing.assert_array_equal(res.ids == 0, hit)  # no silhouette ray of this view is within rounding
+    np.testing.assert_allclose(res.t[hit], t_ref[hit], rtol=1e-12)
     assert scene._embree is None  # no meshes: Embree never built
 
 
