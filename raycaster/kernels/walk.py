@@ -29,6 +29,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import overload
 
 from ..accel import _REL_SLACK, BSP, Grid, _BoxTree
 from .shapes import INF, array_kernel, hit, inline, kernel
@@ -74,6 +75,28 @@ class Structure(NamedTuple):
     stack_size: int
 
 
+# One subclass of the record per kind: numba types a record by its class, so each kind
+# is compiled on its own (``_traverse`` picks the walk at compile time) and a scene pays
+# the compile time of its own structure only.
+class NoStructure(Structure):
+    __slots__ = ()
+
+
+class TreeStructure(Structure):
+    __slots__ = ()
+
+
+class KdStructure(Structure):
+    __slots__ = ()
+
+
+class GridStructure(Structure):
+    __slots__ = ()
+
+
+_RECORD = {NONE: NoStructure, TREE: TreeStructure, KD: KdStructure, GRID: GridStructure}
+
+
 def _f64(a, shape=(0,)):
     return np.ascontiguousarray(np.empty(shape) if a is None else a, dtype=np.float64)
 
@@ -112,7 +135,7 @@ def structure(accel, count: int | None = None) -> Structure:
         else:
             raise TypeError(f"no compiled walk for {type(accel).__name__}")
     p = parts
-    return Structure(
+    return _RECORD[kind](
         kind=kind, unbounded=_i64(unbounded),
         node_lo=_f64(p["node_lo"], (0, 3)), node_hi=_f64(p["node_hi"], (0, 3)),
         children=_i64(p["children"], (0, 2)), node_leaf=_i64(p["node_leaf"]),
@@ -417,15 +440,46 @@ def walk(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     if s.unbounded.shape[0]:
         best_t, best_k, blocked = test_rows(table, s.unbounded, np.int64(0), np.int64(s.unbounded.shape[0]), o, d,
                                             tmax, skip, best_t, best_k)
-    if blocked or s.kind == NONE:
+    if blocked:
         return best_t, best_k, blocked
-    inv = (1.0 / d[0], 1.0 / d[1], 1.0 / d[2])
-    onorm = max(max(abs(o[0]), abs(o[1])), abs(o[2]))
-    if s.kind == TREE:
-        return _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
-    if s.kind == KD:
-        return _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
-    return _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k)
+    return _traverse(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws)
+
+
+def _traverse(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover - compiled
+    """The walk of structure ``s`` after its unbounded shapes: chosen by the record's
+    class when numba compiles the caller (below)."""
+    raise NotImplementedError("compiled only")
+
+
+@inline
+def _ray_constants(o, d):  # pragma: no cover - compiled
+    """1/d per axis (±inf along an axis the ray does not move on) and the size of o."""
+    return (1.0 / d[0], 1.0 / d[1], 1.0 / d[2]), max(max(abs(o[0]), abs(o[1])), abs(o[2]))
+
+
+@overload(_traverse, inline="always")
+def _traverse_by_kind(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):
+    record = getattr(s, "instance_class", None)
+    if record is NoStructure:
+        def no_structure(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
+            return best_t, best_k, False
+        return no_structure
+    if record is TreeStructure:
+        def tree(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
+            inv, onorm = _ray_constants(o, d)
+            return _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
+        return tree
+    if record is KdStructure:
+        def kd(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
+            inv, onorm = _ray_constants(o, d)
+            return _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
+        return kd
+    if record is GridStructure:
+        def grid(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
+            inv, onorm = _ray_constants(o, d)
+            return _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k)
+        return grid
+    return None
 
 
 @kernel
