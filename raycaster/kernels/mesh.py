@@ -412,6 +412,8 @@ _EMPTY_F32 = np.empty((0, 3), np.float32)
 _EMPTY_U8 = np.empty((0, 3), np.uint8)
 #: rectangles of the one-shot render: >= 4,096 rays each for two threads to scale
 RECT = 128
+#: the least samples a thread's buffers of ``MeshView.trace_lattices`` hold
+MIN_BUFFER = 8192
 
 
 class MeshView:
@@ -482,14 +484,22 @@ class MeshView:
         """The samples of the lattices ``lats`` ((R, 6) int64 rows (x0, y0, dx, dy, nx,
         ny): the pixel centres (x0 + i·dx + ½, y0 + j·dy + ½), i < nx, j < ny), one after
         another, each row-major: the samples ``View.trace`` gives for those positions in
-        that order, traced in packets of 4×2 lattice points."""
+        that order, traced in packets of 4×2 lattice points.
+
+        The arrays are this thread's buffers, reused by its next call (a progressive
+        pass's task copies them into its framebuffers first): fresh ones per call cost
+        page faults, and these stay in the cache for that copy."""
         counts = lats[:, 4] * lats[:, 5]
         rows = np.empty((len(lats), 8), np.int64)
         rows[:, :6] = lats
         rows[:, 6] = np.cumsum(counts) - counts  # dst0: where each lattice's samples start
         rows[:, 7] = lats[:, 4]                  # stride: a lattice row of samples
-        t, ids, normals, value, rgb = out = self._outputs(int(counts.sum()))
-        if len(t):
+        n = int(counts.sum())
+        local = self._local
+        if getattr(local, "out", None) is None or len(local.out[0]) < n:
+            local.out = self._outputs(max(n, MIN_BUFFER))
+        t, ids, normals, value, rgb = out = tuple(None if a is None else a[:n] for a in local.out)
+        if n:
             trace_lattices(self.isect, self.occl, self.emb.handle, rows, *self._args(),
                            (t, ids, normals, _EMPTY_F32 if value is None else value,
                             _EMPTY_U8 if rgb is None else rgb), self._workspace())
