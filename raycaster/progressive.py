@@ -248,10 +248,12 @@ def _scatter(lats, step, src_t, src_ids, src_n, src_rgb, t, ids, normals, rgb): 
                 else:
                     xa = max(px - half, rx0)
                     xb = rx1 if px + step >= rx1 else px + step - half
+                    c0, c1, c2 = src_rgb[k, 0], src_rgb[k, 1], src_rgb[k, 2]
                     for yy in range(ya, yb):
                         for xx in range(xa, xb):
-                            for c in range(3):
-                                rgb[yy, xx, c] = src_rgb[k, c]
+                            rgb[yy, xx, 0] = c0
+                            rgb[yy, xx, 1] = c1
+                            rgb[yy, xx, 2] = c2
                 k += 1
 
 
