@@ -10,8 +10,9 @@ threads (one per core) and writes every finished task into one numpy framebuffer
   only the pixels of the finer lattice that no earlier pass traced. A pixel not yet
   traced shows the nearest lattice sample of the tile that wrote it (a tile does not
   wait for its neighbours' samples). After the 1×1 pass every pixel has been traced
-  exactly once, by ``View.trace`` (the function ``raycaster.render`` uses), so the
-  image is ``render(...).rgb`` bit for bit.
+  exactly once, by the code ``raycaster.render`` uses (the compiled mesh kernel for a
+  scene of meshes only, else ``View.trace``), so the image is ``render(...).rgb`` bit
+  for bit.
 * **Anti-aliasing passes** (``aa=True``, modes shaded, flat, normals) add four
   jittered samples per pass (one in each quarter of the pixel) to the pixels whose
   colour or primitive id differs from a 4-neighbour's, and show the mean of their
@@ -23,8 +24,12 @@ threads (one per core) and writes every finished task into one numpy framebuffer
 * **Order and size of work.** Each pass cuts the image into tiles of 4,096 to
   6,144 rays (measured: smaller tasks do not scale on two threads; larger
   ones make a restart wait longer for the work in flight), handed out nearest the
-  image centre first. Passes follow one another: a pass
-  starts when the last task of the previous one is written.
+  image centre first. A task traces its pass's new pixels as strided lattices (the
+  first pass's every s-th pixel; later the odd lattice rows, then the even rows' odd
+  columns), which the mesh kernel takes as they are, in packets of 4×2 lattice
+  points; one compiled copy writes the samples and the nearest-sample fill into the
+  framebuffers. Passes follow one another: a pass starts when the last task of the
+  previous one is written (the next one is planned while this one is traced).
 * **Generations.** ``restart`` bumps a generation: every write to the framebuffer
   and every dirty rectangle is checked against it under one lock, so work of an
   older generation never reaches ``image`` or ``poll()``. Idle workers block on a

@@ -483,3 +483,22 @@ def test_a_failing_task_is_reported_by_wait_and_poll(island, monkeypatch):
         with pytest.raises(RuntimeError, match="trace broke"):
             pr.poll()
         assert not pr.done
+
+
+@pytest.mark.parametrize("mode", raycaster.MODES)
+def test_mesh_lattices_are_view_trace_bit_for_bit(knot, mode):
+    """The mesh kernel's lattice entry gives the samples View.trace gives for the same
+    positions in the same order (strided lattices, cut packets, a second call reusing
+    the thread's buffers)."""
+    W, H = 130, 67
+    view = View(knot, knot.default_camera(W, H), W, H, mode)
+    lats = np.array([[0, 0, 8, 8, 17, 9], [3, 5, 1, 2, 13, 7], [40, 1, 2, 2, 5, 33], [129, 66, 1, 1, 1, 1]],
+                    np.int64)
+    for part in (lats, lats[1:3]):
+        got = view._fast.trace_lattices(part)
+        want = view.trace(*lattice_positions(part))
+        for name in ("t", "ids", "normals", "value", "rgb"):
+            a, b = getattr(got, name), getattr(want, name)
+            assert (a is None) == (b is None), name
+            if a is not None:
+                np.testing.assert_array_equal(a, b, err_msg=name)
