@@ -50,6 +50,9 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--cos426", metavar="DIR",
                    help="with --stability: a folder of the COS 426 example scenes (.scn, and teapot.off) to "
                         "check against the reference tracer (default: those rows are skipped)")
+    p.add_argument("--section", metavar="WORD", action="append",
+                   help="run only the sections whose number is WORD or whose title contains it "
+                        "(repeatable; e.g. --section 4 --section povray; default: every section)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,7 +119,8 @@ def cmd_info(args) -> int:
 def cmd_bench(args) -> int:
     from .tools import bench  # measurement tooling: loaded for this command only
 
-    return bench.run(quick=args.quick, out=args.out, stability=args.stability, cos426=args.cos426)
+    return bench.run(quick=args.quick, out=args.out, stability=args.stability, cos426=args.cos426,
+                     sections=args.section)
 
 
 COMMANDS = {"render": cmd_render, "info": cmd_info, "bench": cmd_bench}

@@ -225,3 +225,16 @@ def test_povray_section_skips_without_povray(monkeypatch):
     monkeypatch.setattr(povray.shutil, "which", lambda name: None)
     with pytest.raises(bench.Skipped, match="POV-Ray is not installed"):
         povray.section_povray(bench.Config.make(True), {})
+
+
+def test_sections_are_picked_by_number_or_title_word(capsys):
+    from raycaster.tools.bench import SECTIONS, chosen_sections
+
+    assert chosen_sections(None) == SECTIONS
+    assert [t for t, _ in chosen_sections(["4"])] == ["4. peers on the same rays and mesh"]
+    picked = [t for t, _ in chosen_sections(["POV-Ray", "1", "4", "1"])]
+    assert picked == ["1. convergence of the progressive renderer", "4. peers on the same rays and mesh",
+                      "POV-Ray on the spheres scene"]  # in the suite's order, once each
+    assert main(["bench", "--quick", "--section", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    assert "--section nosuch: no such section" in err and len(err.strip().splitlines()) == 1

@@ -65,11 +65,31 @@ SECTIONS = [
 ]
 
 
-def run(quick: bool = False, out: str | None = None, stability: bool = False, cos426: str | None = None) -> int:
+def chosen_sections(words: list[str] | None) -> list[tuple[str, object]]:
+    """The sections whose number is one of ``words`` or whose title contains one (case
+    aside); every section for None. A CliError names a word that matches none."""
+    if not words:
+        return list(SECTIONS)
+    picked = []
+    for word in words:
+        w = word.strip().lower()
+        hits = [s for s in SECTIONS if s[0].split(".")[0] == w or (not w.isdigit() and w and w in s[0].lower())]
+        if not hits:
+            names = "; ".join(title for title, _ in SECTIONS)
+            raise CliError(f"--section {word}: no such section (the sections: {names})")
+        picked += [s for s in hits if s not in picked]
+    return [s for s in SECTIONS if s in picked]
+
+
+def run(quick: bool = False, out: str | None = None, stability: bool = False, cos426: str | None = None,
+        sections: list[str] | None = None) -> int:
     """Run the suite and print its tables; 0 on success. ``out``: a folder for the CSV
     files and plots (made if missing); ``stability``: also the stability table, over
-    the COS 426 example scenes in the folder ``cos426`` where one is given. A CliError
-    for an ``out`` that cannot be made or a ``cos426`` that is not a folder."""
+    the COS 426 example scenes in the folder ``cos426`` where one is given;
+    ``sections``: words that pick sections (``chosen_sections``). A CliError for an
+    ``out`` that cannot be made, a ``cos426`` that is not a folder or a word that picks
+    no section."""
+    todo = chosen_sections(sections)
     if out is not None:
         try:
             os.makedirs(out, exist_ok=True)
@@ -78,7 +98,8 @@ def run(quick: bool = False, out: str | None = None, stability: bool = False, co
     if cos426 is not None and not os.path.isdir(cos426):
         raise CliError(f"--cos426 {cos426}: no such folder")
     cfg = Config.make(quick)
-    print(f"raycast bench{' --quick' if cfg.quick else ''}")
+    print(f"raycast bench{' --quick' if cfg.quick else ''}"
+          + "".join(f" --section {w}" for w in sections or ()))
     for line in machine_lines():
         print(line)
     t_start = time.perf_counter()
@@ -88,7 +109,7 @@ def run(quick: bool = False, out: str | None = None, stability: bool = False, co
     tiny = mesh_scene_of(*bumpy_sphere(64), "warm-up")
     render(tiny, mesh_camera(tiny), 16, 9)
     tables: list[Table] = []
-    for title, fn in SECTIONS:
+    for title, fn in todo:
         print(f"\n## {title}")
         sys.stdout.flush()
         t0 = time.perf_counter()
