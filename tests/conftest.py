@@ -24,3 +24,20 @@ def cos426_dir():
     if not os.path.isdir(SHARED_SCENES):
         pytest.skip(f"../shared/scenes/cos426 not found beside the project ({SHARED_SCENES})")
     return SHARED_SCENES
+
+
+@pytest.fixture
+def display():
+    """A private Xvfb for a test that drives a real window (skips with the reason, or
+    fails where CI asks for the GUI tests, if none can be had)."""
+    from gui.support import skip_or_fail
+    from gui.xserver import Xvfb, missing_tools
+
+    why = missing_tools()
+    if why:
+        skip_or_fail(why)
+    try:
+        with Xvfb() as d:
+            yield d
+    except RuntimeError as exc:
+        skip_or_fail(str(exc))

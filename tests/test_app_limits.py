@@ -102,18 +102,6 @@ def test_a_scene_path_that_is_not_utf8_shows_and_is_recorded_escaped(checks):
 
 
 # --------------------------------------------------------------- the command line
-@pytest.fixture
-def display():
-    from gui.xserver import Xvfb, missing_tools
-
-    why = missing_tools()
-    if why:
-        skip_or_fail(why)
-    try:
-        with Xvfb() as d:
-            yield d
-    except RuntimeError as exc:
-        skip_or_fail(str(exc))
 
 
 def _viewer(display, *argv, patch=""):

@@ -234,20 +234,6 @@ def test_python_m_raycaster_once_running(slow_scene, tmp_path):
 
 
 # -------------------------------------------------------------------------- viewer
-@pytest.fixture
-def display():
-    sys.path.insert(0, HERE)
-    from gui.support import skip_or_fail
-    from gui.xserver import Xvfb, missing_tools
-
-    why = missing_tools()
-    if why:
-        skip_or_fail(why)
-    try:
-        with Xvfb() as d:
-            yield d
-    except RuntimeError as exc:
-        skip_or_fail(str(exc))
 
 
 @pytest.mark.parametrize("when", ["loading", "window"])

@@ -13,23 +13,11 @@ import time
 import numpy as np
 import pytest
 from gui.support import ROOT, skip_or_fail
-from gui.xserver import Xvfb, find_window, grab_window, missing_tools, xdotool
+from gui.xserver import find_window, grab_window, xdotool
 
 W, H = 640, 400
 PANEL_RIGHT = 480  # the panel (at scale 1) ends left of this column
 SCENE = os.path.join(ROOT, "assets", "showcase.scn")
-
-
-@pytest.fixture
-def display():
-    why = missing_tools()
-    if why:
-        skip_or_fail(why)
-    try:
-        with Xvfb() as d:
-            yield d
-    except RuntimeError as exc:
-        skip_or_fail(str(exc))
 
 
 def wait_for(predicate, what: str, proc: subprocess.Popen, timeout: float = 60.0):
