@@ -76,7 +76,7 @@ class Structure(NamedTuple):
 
 
 # One subclass of the record per kind: numba types a record by its class, so each kind
-# is compiled on its own (``_traverse`` picks the walk at compile time) and a scene pays
+# is compiled on its own (``walk`` picks the walk at compile time) and a scene pays
 # the compile time of its own structure only.
 class NoStructure(Structure):
     __slots__ = ()
@@ -209,11 +209,15 @@ def test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: n
 
 
 # -------------------------------------------------------------------- walks
-@inline
-def _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover - compiled
+def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     """Ordered stack traversal of a tree of boxes: of the children a ray enters before
     the limit, the nearest is visited next and the others are stacked, nearest on top;
     a stacked node whose entry now lies beyond the limit is passed by."""
+    anyhit = skip != NEAREST
+    best_t, best_k, blocked = _unbounded(s, table, o, d, tmax, skip)
+    if blocked:
+        return best_t, best_k, True
+    inv, onorm = _ray_constants(o, d)
     stack_n, stack_t, _ = ws
     lim = slacked(min(best_t, tmax), onorm)
     tn, tf = box_entry(s.node_lo, s.node_hi, 0, o, inv)
@@ -284,13 +288,17 @@ def _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  
                 return best_t, best_k, False
 
 
-@inline
-def _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover - compiled
+def _kd(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     """The kd-tree walk: at an inner node the ray's interval [t0, t1] meets the plane at
     ts; the near child alone if ts lies beyond t1 (or behind the origin), the far one
     alone if before t0, else the near child with [t0, ts] and later the far one with
     [ts, t1]. A ray parallel to a plane stays on its side (on it: the low side, which
     holds every shape touching the plane too)."""
+    anyhit = skip != NEAREST
+    best_t, best_k, blocked = _unbounded(s, table, o, d, tmax, skip)
+    if blocked:
+        return best_t, best_k, True
+    inv, onorm = _ray_constants(o, d)
     stack_n, stack_t0, stack_t1 = ws
     lim = slacked(min(best_t, tmax), onorm)
     tn, tf = box_entry(s.node_lo, s.node_hi, 0, o, inv)
@@ -352,10 +360,14 @@ def _cell(x, lo, h, res):  # pragma: no cover - compiled
     return np.int64(min(max(np.floor((x - lo) / h), 0.0), res - 1.0))
 
 
-@inline
-def _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k):  # pragma: no cover - compiled
+def _grid(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     """3D-DDA from the cell where the ray enters the grid, until the entry of the next
     cell lies beyond the limit or the ray leaves the grid."""
+    anyhit = skip != NEAREST
+    best_t, best_k, blocked = _unbounded(s, table, o, d, tmax, skip)
+    if blocked:
+        return best_t, best_k, True
+    inv, onorm = _ray_constants(o, d)
     glo = s.grid_lo
     h = s.grid_h
     res = s.grid_res
@@ -428,26 +440,10 @@ def _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k):  # pr
     return best_t, best_k, False
 
 
-@kernel
 def walk(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     """The shapes outside the structure, then the structure: (best t, table row, blocked)
     (see ``nearest`` and ``occluded``; ``skip`` as in ``test_rows``). Compiled once for
-    both (a separate function, not inlined into each: that doubled the compile time)."""
-    anyhit = skip != NEAREST
-    best_t = INF
-    best_k = np.int64(-1)
-    blocked = False
-    if s.unbounded.shape[0]:
-        best_t, best_k, blocked = test_rows(table, s.unbounded, np.int64(0), np.int64(s.unbounded.shape[0]), o, d,
-                                            tmax, skip, best_t, best_k)
-    if blocked:
-        return best_t, best_k, blocked
-    return _traverse(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws)
-
-
-def _traverse(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover - compiled
-    """The walk of structure ``s`` after its unbounded shapes: chosen by the record's
-    class when numba compiles the caller (below)."""
+    both, the walk of the record's class chosen when numba compiles the caller (below)."""
     raise NotImplementedError("compiled only")
 
 
@@ -457,29 +453,26 @@ def _ray_constants(o, d):  # pragma: no cover - compiled
     return (1.0 / d[0], 1.0 / d[1], 1.0 / d[2]), max(max(abs(o[0]), abs(o[1])), abs(o[2]))
 
 
-@overload(_traverse, inline="always")
-def _traverse_by_kind(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):
-    record = getattr(s, "instance_class", None)
-    if record is NoStructure:
-        def no_structure(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
-            return best_t, best_k, False
-        return no_structure
-    if record is TreeStructure:
-        def tree(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
-            inv, onorm = _ray_constants(o, d)
-            return _tree(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
-        return tree
-    if record is KdStructure:
-        def kd(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
-            inv, onorm = _ray_constants(o, d)
-            return _kd(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k, ws)
-        return kd
-    if record is GridStructure:
-        def grid(s, table, o, d, tmax, skip, anyhit, best_t, best_k, ws):  # pragma: no cover
-            inv, onorm = _ray_constants(o, d)
-            return _grid(s, table, o, d, inv, onorm, tmax, skip, anyhit, best_t, best_k)
-        return grid
-    return None
+@inline
+def _unbounded(s, table, o, d, tmax, skip):  # pragma: no cover - compiled
+    """``test_rows`` over the shapes outside the structure: (best t, table row, blocked)."""
+    if s.unbounded.shape[0]:
+        return test_rows(table, s.unbounded, np.int64(0), np.int64(s.unbounded.shape[0]), o, d, tmax, skip, INF,
+                         np.int64(-1))
+    return INF, np.int64(-1), False
+
+
+def _no_structure(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
+    return _unbounded(s, table, o, d, tmax, skip)
+
+
+@overload(walk, jit_options=dict(nogil=True, error_model="numpy", _nrt=False))
+def _walk_by_kind(s, table, o, d, tmax, skip, ws):
+    """The walk of the record's class, one function (its helpers inlined in it by numba)
+    called by the loops: an inlined walk was typed again in each caller, and a walk
+    called from a common ``walk`` cost a call per ray with every array of the record."""
+    return {NoStructure: _no_structure, TreeStructure: _tree, KdStructure: _kd,
+            GridStructure: _grid}.get(getattr(s, "instance_class", None))
 
 
 @kernel
@@ -502,24 +495,17 @@ def occluded(s, table, o, d, tmax, from_prim, ws):  # pragma: no cover - compile
 
 # ------------------------------------------------------ over arrays of rays
 @array_kernel
-def nearest_rays(s, table, o, d, tmax, t_out, k_out, ws):  # pragma: no cover - compiled
-    """``nearest`` of rays (o[i] or o[0], d[i], tmax[i]) into t_out[i], k_out[i]."""
+def walk_rays(s, table, o, d, tmax, skip, t_out, k_out, blocked, ws):  # pragma: no cover - compiled
+    """``walk`` of rays (o[i] or o[0], d[i], tmax[i], skip[i]) into t_out[i], k_out[i],
+    blocked[i]: ``nearest`` where skip[i] is ``NEAREST``, else ``occluded`` (from_prim
+    skip[i] >= −1). One loop for both, so that a scene compiles one copy of the walks."""
     per_ray = o.shape[0] == d.shape[0]
     for i in range(d.shape[0]):
         j = i if per_ray else 0
-        t, k = nearest(s, table, (o[j, 0], o[j, 1], o[j, 2]), (d[i, 0], d[i, 1], d[i, 2]), tmax[i], ws)
+        t, k, hit_ = walk(s, table, (o[j, 0], o[j, 1], o[j, 2]), (d[i, 0], d[i, 1], d[i, 2]), tmax[i], skip[i], ws)
         t_out[i] = t
         k_out[i] = k
-
-
-@array_kernel
-def occluded_rays(s, table, o, d, tmax, from_prim, out, ws):  # pragma: no cover - compiled
-    """``occluded`` of rays (o[i] or o[0], d[i], tmax[i], from_prim[i]) into out[i]."""
-    per_ray = o.shape[0] == d.shape[0]
-    for i in range(d.shape[0]):
-        j = i if per_ray else 0
-        out[i] = occluded(s, table, (o[j, 0], o[j, 1], o[j, 2]), (d[i, 0], d[i, 1], d[i, 2]), tmax[i],
-                          from_prim[i], ws)
+        blocked[i] = hit_
 
 
 def _ray_arrays(o, d):
@@ -545,7 +531,7 @@ def trace_nearest(s: Structure, table, o, d, tmax=np.inf) -> tuple[np.ndarray, n
     tmax = _per_ray(tmax, n, np.float64)
     t = np.empty(n)
     k = np.empty(n, np.int64)
-    nearest_rays(s, table, o, d, tmax, t, k, workspace(s))
+    walk_rays(s, table, o, d, tmax, np.full(n, NEAREST, np.int64), t, k, np.empty(n, np.bool_), workspace(s))
     return t, k
 
 
@@ -554,7 +540,7 @@ def trace_occluded(s: Structure, table, o, d, tmax, from_prim=None) -> np.ndarra
     o, d = _ray_arrays(o, d)
     n = len(d)
     tmax = _per_ray(tmax, n, np.float64)
-    skip = _per_ray(-1 if from_prim is None else from_prim, n, np.int64)
+    skip = np.maximum(_per_ray(-1 if from_prim is None else from_prim, n, np.int64), -1)
     out = np.empty(n, np.bool_)
-    occluded_rays(s, table, o, d, tmax, skip, out, workspace(s))
+    walk_rays(s, table, o, d, tmax, skip, np.empty(n), np.empty(n, np.int64), out, workspace(s))
     return out
