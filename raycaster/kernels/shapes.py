@@ -519,13 +519,17 @@ def hit(table, k, o, d):  # pragma: no cover - compiled
     at a miss. A transformed shape is intersected in object space: the ray by the
     inverse transform, its direction renormalised there, t scaled back to world units."""
     x = table.xform[k]
-    if x < 0:
-        return base_hit(table, k, o, d)
-    M = table.transforms
-    dd = _apply(M, x, d)
-    scale = math.sqrt(dot(dd, dd))
-    t = base_hit(table, k, _to_object(M, x, o), (dd[0] / scale, dd[1] / scale, dd[2] / scale))
-    return t / scale
+    if x < 0:  # one call of the dispatch, inlined once (t / 1.0 is t, bit for bit)
+        oo = o
+        du = d
+        scale = 1.0
+    else:
+        M = table.transforms
+        dd = _apply(M, x, d)
+        scale = math.sqrt(dot(dd, dd))
+        oo = _to_object(M, x, o)
+        du = (dd[0] / scale, dd[1] / scale, dd[2] / scale)
+    return base_hit(table, k, oo, du) / scale
 
 
 @kernel

@@ -195,16 +195,15 @@ def test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: n
     ids = table.ids
     for i in range(a, b):
         k = rows[i]
+        if anyhit and table.convex[k] and ids[k] == skip:
+            continue
+        t = hit(table, k, o, d)  # one call site: the inlined dispatch typed and compiled once
         if anyhit:
-            if table.convex[k] and ids[k] == skip:
-                continue
-            if hit(table, k, o, d) < tmax:
+            if t < tmax:
                 return best_t, k, True
-        else:
-            t = hit(table, k, o, d)
-            if t <= tmax and (t < best_t or (t == best_t and t < INF and ids[k] < ids[best_k])):
-                best_t = t
-                best_k = k
+        elif t <= tmax and (t < best_t or (t == best_t and t < INF and ids[k] < ids[best_k])):
+            best_t = t
+            best_k = k
     return best_t, best_k, False
 
 
