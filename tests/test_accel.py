@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from lattice import lattice_scene_and_rays
 
 from raycaster import accel
 from raycaster.accel import build
@@ -203,38 +204,7 @@ def test_rays_along_cell_boundaries():
     # Spheres and boxes on a lattice whose planes are the grid's cell planes; rays run
     # along those planes (axis-aligned directions, coordinates exactly on boundaries)
     # and along the octree's and kd-tree's planes.
-    shapes = []
-    for x in range(-4, 5):
-        for y in range(-4, 5):
-            for z in (-2, 0, 2):
-                if (x + y + z) % 2:
-                    shapes.append(Sphere((x, y, z), 0.5))
-                else:
-                    shapes.append(Box((x - 0.5, y - 0.5, z - 0.5), (x + 0.5, y + 0.5, z + 0.5)))
-    planes = set(np.arange(-4.5, 5.0, 0.5).tolist())
-    for kind in ("grid", "octree", "bsp"):
-        a = build(shapes, kind)
-        if kind == "grid":
-            for axis in range(3):
-                planes.update((a.lo[axis] + np.arange(a.res[axis] + 1) * a.h[axis]).tolist())
-        else:
-            planes.update(np.unique(np.concatenate([a.node_lo, a.node_hi])).tolist())
-    p = np.array(sorted(planes))
-    rng = np.random.default_rng(11)
-    n = 6000
-    axis = rng.integers(0, 3, n)
-    d = np.zeros((n, 3))
-    d[np.arange(n), axis] = rng.choice([-1.0, 1.0], n)
-    o = rng.choice(p, size=(n, 3))
-    o[np.arange(n), axis] = rng.uniform(-7, 7, n)
-    # and some diagonal rays through lattice corners
-    m = 2000
-    od = rng.choice(p, size=(m, 3))
-    dd = rng.choice([-1.0, 0.0, 1.0], size=(m, 3))
-    dd[np.all(dd == 0, axis=1), 0] = 1.0
-    dd /= np.linalg.norm(dd, axis=1)[:, None]
-    o = np.concatenate([o, od])
-    d = np.concatenate([d, dd])
+    shapes, o, d, rng = lattice_scene_and_rays(6000)
     ref_t, _ = _check(shapes, o, d, rng=rng)
     assert np.isfinite(ref_t).mean() > 0.3
 

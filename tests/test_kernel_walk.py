@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from lattice import lattice_scene_and_rays
 from numba import njit
 
 from raycaster.accel import build
@@ -127,34 +128,9 @@ def test_rays_starting_inside_shapes():
 
 
 def test_rays_along_cell_and_split_planes():
-    shapes = []
-    for x in range(-4, 5):
-        for y in range(-4, 5):
-            for z in (-2, 0, 2):
-                shapes.append(Sphere((x, y, z), 0.5) if (x + y + z) % 2 else
-                              Box((x - 0.5, y - 0.5, z - 0.5), (x + 0.5, y + 0.5, z + 0.5)))
-    planes = set(np.arange(-4.5, 5.0, 0.5).tolist())
-    for kind in ("grid", "octree", "bsp"):
-        a = build(shapes, kind)
-        if kind == "grid":
-            for axis in range(3):
-                planes.update((a.lo[axis] + np.arange(a.res[axis] + 1) * a.h[axis]).tolist())
-        else:
-            planes.update(np.unique(np.concatenate([a.node_lo, a.node_hi])).tolist())
-    p = np.array(sorted(planes))
-    rng = np.random.default_rng(11)
-    n = 5000
-    axis = rng.integers(0, 3, n)
-    d = np.zeros((n, 3))
-    d[np.arange(n), axis] = rng.choice([-1.0, 1.0], n)
-    o = rng.choice(p, size=(n, 3))
-    o[np.arange(n), axis] = rng.uniform(-7, 7, n)
-    m = 2000  # and diagonals through lattice corners, some with −0.0 components
-    od = rng.choice(p, size=(m, 3))
-    dd = rng.choice([-1.0, -0.0, 0.0, 1.0], size=(m, 3))
-    dd[np.all(dd == 0, axis=1), 0] = 1.0
-    dd /= np.linalg.norm(dd, axis=1)[:, None]
-    ref_t, _ = _check(shapes, np.concatenate([o, od]), np.concatenate([d, dd]), rng=rng)
+    # diagonals with −0.0 components too
+    shapes, o, d, rng = lattice_scene_and_rays(5000, (-1.0, -0.0, 0.0, 1.0))
+    ref_t, _ = _check(shapes, o, d, rng=rng)
     assert np.isfinite(ref_t).mean() > 0.3
 
 
