@@ -104,11 +104,10 @@ def _take_name(tmp: str, path: str) -> None:
         os.unlink(tmp)
 
 
-def save_png(rgb: np.ndarray, path: str | os.PathLike | BinaryIO, text: dict[str, str] | None = None, *,
+def save_png(rgb: np.ndarray, path: str | os.PathLike, text: dict[str, str] | None = None, *,
              replace: bool = True) -> None:
     """Write an (H, W, 3) uint8 image as an 8-bit RGB PNG with ``text`` as PNG text
-    chunks, to a path through ``write_file`` (``replace=False``: never over an existing
-    file), or into an open binary file."""
+    chunks, through ``write_file`` (``replace=False``: never over an existing file)."""
     from PIL import Image, PngImagePlugin
 
     info = None
@@ -117,9 +116,6 @@ def save_png(rgb: np.ndarray, path: str | os.PathLike | BinaryIO, text: dict[str
         for k, v in text.items():
             info.add_text(k, v)
     image = Image.fromarray(np.ascontiguousarray(rgb), "RGB")
-    if hasattr(path, "write"):
-        image.save(path, format="PNG", pnginfo=info)
-        return
     write_file(path, lambda f: image.save(f, format="PNG", pnginfo=info), replace=replace)
 
 
