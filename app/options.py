@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 
 from raycaster import cli as core_cli
+from raycaster import userio
 from raycaster.shading import MODES
 from raycaster.userio import image_side
 
@@ -34,7 +35,7 @@ def build_parser(prog: str = "raycast") -> argparse.ArgumentParser:
     listed = {**core_commands(), "view": "open the viewer (the same as without a command)"}
     width = max(map(len, listed)) + 2
     commands = "\n".join(f"  {name:<{width}}{text}" for name, text in listed.items())
-    p = core_cli._Parser(
+    p = userio.Parser(
         prog=prog, usage=USAGE, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Open the progressive ray-casting viewer on FILE, a .scn scene or a mesh\n"
                     "(default: the showcase scene), or run one of the headless commands.",
@@ -46,11 +47,11 @@ def build_parser(prog: str = "raycast") -> argparse.ArgumentParser:
     p.add_argument("--height", type=image_side, default=DEFAULT_SIZE[1],
                    help=f"window height in screen coordinates (default {DEFAULT_SIZE[1]})")
     p.add_argument("--mode", choices=MODES, default="shaded")
-    core_cli.add_camera_options(p)
+    userio.add_camera_options(p)
     p.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
     p.add_argument("--no-shadows", action="store_true", help="no shadow rays")
     p.add_argument("--aa", action="store_true", help="anti-aliasing passes after the exact image")
-    core_cli.add_allow_option(p)
+    userio.add_allow_option(p)
     p.add_argument("--screenshot", metavar="PATH.png",
                    help="save the finished image to PATH (replacing it) and exit")
     p.add_argument("--screenshot-dir", metavar="DIR", default=".",

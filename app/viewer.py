@@ -30,8 +30,7 @@ import moderngl
 import numpy as np
 from imgui_bundle import imgui
 
-from raycaster import cli as core_cli
-from raycaster import images
+from raycaster import images, userio
 from raycaster.camera import Camera
 from raycaster.limits import MAX_IMAGE_SIDE, image_memory_problem, image_size
 from raycaster.progressive import ProgressiveRenderer
@@ -598,7 +597,7 @@ def render_stats(renderer: ProgressiveRenderer) -> panel.RenderStats:
 # ---------------------------------------------------------------------- command line
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(core_cli._join_vector_options(argv))
+    args = build_parser().parse_args(userio.join_vector_options(argv))
     try:
         if args.screenshot is not None:
             if not args.screenshot.lower().endswith(".png"):
@@ -610,8 +609,8 @@ def main(argv: list[str] | None = None) -> int:
             raise CliError(f"--screenshot-dir {args.screenshot_dir}: no such folder")
         path = args.input or default_scene_path()
         allow = allowed_folders(args.allow_path)
-        scene = core_cli.load(path, allow)
-        camera = core_cli.camera_from_args(scene, args, args.width, args.height)
+        scene = userio.load(path, allow)
+        camera = userio.camera_from_args(scene, args, args.width, args.height)
         check_image(args.width, args.height)  # the framebuffer is checked again once the window is open
     except CliError as exc:
         print_error(exc)

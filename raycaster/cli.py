@@ -20,25 +20,14 @@ from .userio import (
     camera_from_args,
     check_image,
     default_scene_path,
-    finite_float,
     image_side,
     join_vector_options,
     load,
-    parse_vector,
     plain_text,
-    positive_int,
     print_error,
 )
 
-# The viewer (app/viewer.py) still takes these from here; their home is raycaster.userio.
-_Parser = Parser
-_join_vector_options = join_vector_options
-
-__all__ = [
-    "CliError", "_Parser", "_join_vector_options", "add_allow_option", "add_camera_options", "build_parser",
-    "camera_from_args", "default_scene_path", "finite_float", "load", "main", "parse_vector", "positive_int",
-    "run",
-]
+__all__ = ["build_parser", "main", "run"]
 
 
 def add_bench_parser(sub) -> None:
