@@ -101,3 +101,24 @@ def image_memory_problem(width: int, height: int) -> str | None:
         return None
     return (f"a {width}×{height} image needs {_gib(need)} of memory ({BYTES_PER_PIXEL} bytes a pixel, "
             f"raycaster.limits.BYTES_PER_PIXEL), more than {have[1]}")
+
+
+# ------------------------------------------------------------------ mesh files
+# Checked by raycaster.meshes.load_mesh_file before (and, for archives, while) trimesh reads a
+# mesh. Ten times the largest mesh the benchmark renders (4M triangles) fits each of them: a
+# 40M-triangle mesh is about 1.6 GB as .obj, 2.0 GB as binary .stl, 0.8 GB as .ply or .glb,
+# and unpacks to 3.5 GB from .3mf.
+
+#: the largest mesh file, and the largest file it names (an .obj's .mtl, a .gltf's buffers), in bytes (4 GiB)
+MAX_MESH_FILE_BYTES = 2 ** 32
+#: the most that an archive (.zip, .3mf, .3dxml, .zae, .tar.gz, .bz2, a zipped .dae) and the archives
+#: inside it may unpack to in all, in bytes (4 GiB); declared sizes are checked before anything is
+#: unpacked, and the bytes are counted while they are
+MAX_MESH_UNPACKED_BYTES = 2 ** 32
+#: an archive may unpack to at most this many times its own size (mesh data compresses 3-10 times;
+#: compression bombs a thousand times and more) ...
+MAX_UNPACK_RATIO = 100
+#: ... except that any archive may unpack to this many bytes (64 MiB), whatever its size
+UNPACK_RATIO_FLOOR = 2 ** 26
+#: the most triangles a mesh file may hold, every instance of a scene's node counted (2^26, 67,108,864)
+MAX_MESH_TRIANGLES = 2 ** 26
