@@ -1,9 +1,10 @@
 """Acceleration structures against brute force: identical ids and t (nearest hit) and
-identical blocked flags (any-hit) on random scenes, degenerate scenes and whole renders.
+identical blocked flags (any-hit) on random scenes, degenerate scenes and whole renders,
+each structure walked by the compiled walks of ``raycaster.kernels.walk``.
 
-The reference answers are computed here by testing every shape on every ray
-(``_brute_nearest`` / ``_brute_occluded``) or by the core's own loops
-(``accel="none"``), never by the structures themselves.
+The reference answers are computed here by testing every shape on every ray with the
+numpy shapes (``_brute_nearest`` / ``_brute_occluded``, ``Shape.intersect``) or by the
+core's own brute force (``accel="none"``), never by the structures themselves.
 """
 from __future__ import annotations
 
@@ -14,7 +15,9 @@ from hypothesis import strategies as st
 from lattice import lattice_scene_and_rays
 
 from raycaster import accel
-from raycaster.accel import build
+from raycaster.accel import build, build_boxes, shape_boxes
+from raycaster.kernels import shapes as K
+from raycaster.kernels import walk as W
 from raycaster.render import render
 from raycaster.scene import Light, Scene
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
@@ -57,11 +60,17 @@ def _rays(rng, n, spread, origin_spread=None):
     return o, d
 
 
+def _nearest(a, table, o, d):
+    """(t, shape row) of the compiled walk through structure ``a``."""
+    return W.trace_nearest(W.structure(a), table, o, d)
+
+
 def _check_nearest(shapes, o, d):
     """Every structure gives the brute-force nearest hits (ids = shape indices)."""
     ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    table = K.shape_table(shapes)
     for kind in STRUCTURES:
-        t, k = build(shapes, kind).nearest(o, d)
+        t, k = _nearest(build(shapes, kind), table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape index")
         np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
 
@@ -80,12 +89,13 @@ def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
     from_prim = np.where(rng.random(len(d)) < 0.5, ids[np.maximum(ref_k, 0)], -1)
     ref_b = _brute_occluded(shapes, ids, o, d, tmax, from_prim)
     assert ref_b.any() and not ref_b.all()
+    table = K.shape_table(shapes, ids)
     for kind in kinds:
         a = build(shapes, kind, ids)
-        t, k = a.nearest(o, d)
+        t, k = _nearest(a, table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape index")
         np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
-        b = a.occluded(o, d, tmax, from_prim)
+        b = W.trace_occluded(W.structure(a), table, o, d, tmax, from_prim)
         np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: any-hit")
     return ref_t, ref_k
 
@@ -213,7 +223,7 @@ def test_empty_and_unbounded_only():
     rng = np.random.default_rng(12)
     o, d = _rays(rng, 200, 3.0)
     for kind in STRUCTURES:
-        t, k = build([], kind).nearest(o, d)
+        t, k = _nearest(build([], kind), K.shape_table([]), o, d)
         assert np.all(np.isinf(t)) and np.all(k == -1)
     _check_nearest([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d)
 
@@ -226,15 +236,55 @@ def test_one_origin_for_all_rays():
     _check_nearest(shapes, eye, d)
 
 
+def _leaf_boxes(a):
+    """(lo, hi, shape count) of each non-empty leaf (grid cell) of structure ``a``."""
+    counts = np.diff(a.leaf_start)
+    if isinstance(a, accel.Grid):
+        cells = np.flatnonzero(counts)
+        lo = a.lo + np.stack(np.unravel_index(cells, tuple(a.res)), axis=1) * a.h
+        return lo, lo + a.h, counts[cells]
+    nodes = np.flatnonzero(a.node_leaf >= 0)
+    return a.node_lo[nodes], a.node_hi[nodes], counts[a.node_leaf[nodes]]
+
+
 def test_structures_prune():
-    # Not a timing: the number of shape tests a structure makes is far below brute force.
+    # Not a timing: a walk tests only the shapes of the leaves a ray reaches (below),
+    # and the leaves a whole ray crosses hold far fewer shapes than brute force tests.
     rng = np.random.default_rng(14)
     shapes = [Sphere(rng.uniform(-10, 10, 3), 0.3) for _ in range(1000)]
     o, d = _rays(rng, 2000, 10.0)
     for kind in STRUCTURES:
-        a = build(shapes, kind)
-        a.nearest(o, d)
-        assert a.stats.tests_per_ray < 50, (kind, a.stats)
+        lo, hi, count = _leaf_boxes(build(shapes, kind))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d[:, None]
+            ta = (lo[None] - o[:, None]) * inv
+            tb = (hi[None] - o[:, None]) * inv
+        crossed = np.nanmax(np.minimum(ta, tb), axis=2).clip(0) <= np.nanmin(np.maximum(ta, tb), axis=2)
+        per_ray = (crossed * count).sum(axis=1)
+        assert per_ray.mean() < 20, (kind, per_ray.mean())
+
+
+def test_walks_test_only_the_shapes_of_the_leaves_they_reach():
+    # Each structure built from the true boxes but one shape's moved 1,000 units down x:
+    # rays running up x through the shape's true place never meet it (it sits in leaves
+    # they never reach), while every other shape is found as before.
+    rng = np.random.default_rng(22)
+    shapes = [Sphere(rng.uniform(-6, 6, 3), rng.uniform(0.3, 0.8)) for _ in range(200)]
+    o, d = _rays(rng, 3000, 8.0)
+    d[:, 0] = np.abs(d[:, 0])
+    table = K.shape_table(shapes)
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(200), o, d)
+    moved = int(np.bincount(ref_k[ref_k >= 0]).argmax())
+    lo, hi = shape_boxes(shapes)
+    lo[moved, 0] -= 1000.0
+    hi[moved, 0] -= 1000.0
+    others = ref_k != moved
+    assert (~others).sum() > 10
+    for kind in STRUCTURES:
+        t, k = _nearest(build_boxes(lo, hi, kind), table, o, d)
+        assert not np.any(k == moved), kind
+        np.testing.assert_array_equal(k[others], ref_k[others], err_msg=kind)
+        np.testing.assert_array_equal(t[others], ref_t[others], err_msg=kind)
 
 
 def test_choices_and_errors():
@@ -247,8 +297,10 @@ def test_choices_and_errors():
         build([Sphere((0, 0, 0), 1)], "kdtree")
     with pytest.raises(ValueError, match="ids"):
         build([Sphere((0, 0, 0), 1)], "bvh", ids=[1, 2])
-    with pytest.raises(ValueError, match="directions"):
-        build([Sphere((0, 0, 0), 1)], "bvh").nearest(np.zeros(3), np.zeros(3))
+    with pytest.raises(ValueError, match=r"lo \(S, 3\) and hi \(S, 3\)"):
+        build_boxes(np.zeros((4, 3)), np.ones((4, 2)))
+    with pytest.raises(ValueError, match="octtree"):
+        build_boxes(np.zeros((4, 3)), np.ones((4, 3)), "octtree")
 
 
 # ------------------------------------------------------------------- scenes
@@ -403,39 +455,28 @@ def test_lattice_scenes_property(shapes, rays):
     ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
     tmax = np.where(np.isfinite(ref_t), ref_t, 5.0) * 0.75 + 0.1
     ref_b = _brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
+    table = K.shape_table(shapes)
     for kind in STRUCTURES:
-        a = build(shapes, kind)
-        t, k = a.nearest(o, d)
+        a = W.structure(build(shapes, kind))
+        t, k = W.trace_nearest(a, table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=kind)
         np.testing.assert_array_equal(t, ref_t, err_msg=kind)
-        np.testing.assert_array_equal(a.occluded(o, d, tmax), ref_b, err_msg=kind)
+        np.testing.assert_array_equal(W.trace_occluded(a, table, o, d, tmax), ref_b, err_msg=kind)
 
 
-def test_small_round_budget_changes_nothing(monkeypatch):
-    # Rounds cut short by the pair budget leave rays for later rounds: same answers.
-    monkeypatch.setattr(accel.Accel, "MAX_PAIRS", 7)
-    rng = np.random.default_rng(20)
-    shapes = [Sphere(rng.uniform(-8, 8, 3), rng.uniform(0.2, 1.5)) for _ in range(120)]
-    shapes.append(Plane((0, -9, 0), (0, 1, 0)))
-    o, d = _rays(rng, 800, 9.0)
-    _check(shapes, o, d, rng=rng)
-    a = build(shapes, "grid")
-    a.nearest(o, d)
-    assert a.stats.rounds > 20
-
-
-def test_shadow_rays_go_through_the_chosen_structure(monkeypatch):
+def test_rays_go_through_the_chosen_structure(monkeypatch):
+    # Every walk a render makes (primary and shadow rays) is through the structure asked for.
     rng = np.random.default_rng(21)
     shapes = [Sphere(rng.uniform(-3, 3, 3), 0.3) for _ in range(40)] + [Plane((0, -4, 0), (0, 1, 0))]
     scene = Scene(shapes, lights=[Light("directional", (1, 1, 1), direction=(-1, -2, -1))])
     asked = []
-    real = scene.occluded
+    real = scene.compiled_walk
 
-    def spy(o, d, tmax, from_prim, accel="auto"):
-        asked.append(accel)
-        return real(o, d, tmax, from_prim, accel=accel)
+    def spy(kind="auto"):
+        asked.append(kind)
+        return real(kind)
 
-    monkeypatch.setattr(scene, "occluded", spy)
+    monkeypatch.setattr(scene, "compiled_walk", spy)
     for kind in STRUCTURES:
         asked.clear()
         render(scene, scene.default_camera(48, 36), 48, 36, "shaded", accel=kind)

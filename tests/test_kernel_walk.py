@@ -1,7 +1,6 @@
-"""The compiled per-ray walks (raycaster.kernels.walk) against brute force and against
-today's ``Accel.nearest``/``Accel.occluded``: identical t, shapes and blocked flags on
-random scenes, lattice scenes with rays along cell and split planes, origins inside
-shapes, ties, and through ``Scene``'s own structures.
+"""The compiled per-ray walks (raycaster.kernels.walk) against brute force: identical t,
+shapes and blocked flags on random scenes, lattice scenes with rays along cell and split
+planes, origins inside shapes, ties, and through ``Scene``'s own structures.
 
 The brute-force answers are computed here from the numpy shapes (``Shape.intersect``),
 never from the kernels."""
@@ -50,8 +49,8 @@ def _rays(rng, n, spread):
 
 
 def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
-    """Every structure's compiled walk gives brute force's and Accel's nearest hits and
-    any-hit flags (tmax around the hits, from_prim mixed)."""
+    """Every structure's compiled walk gives brute force's nearest hits and any-hit flags
+    (tmax around the hits, from_prim mixed)."""
     ids = np.arange(len(shapes)) if ids is None else np.asarray(ids)
     rng = np.random.default_rng(0) if rng is None else rng
     ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
@@ -63,17 +62,12 @@ def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
     ref_b = _brute_occluded(shapes, ids, o, d, tmax, from_prim)
     table = K.shape_table(shapes, ids)
     for kind in kinds:
-        a = build(shapes, kind, ids)
-        s = W.structure(a)
+        s = W.structure(build(shapes, kind, ids))
         t, k = W.trace_nearest(s, table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape")
         np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
-        at, ak = a.nearest(o, d)
-        np.testing.assert_array_equal(k, ak, err_msg=f"{kind}: shape against Accel")
-        np.testing.assert_array_equal(t, at, err_msg=f"{kind}: t against Accel")
         b = W.trace_occluded(s, table, o, d, tmax, from_prim)
         np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: occluded")
-        np.testing.assert_array_equal(b, a.occluded(o, d, tmax, from_prim), err_msg=f"{kind}: occluded, Accel")
     return ref_t, ref_k
 
 

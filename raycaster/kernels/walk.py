@@ -31,7 +31,9 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import overload
 
-from ..accel import _REL_SLACK, BSP, Grid, _BoxTree
+from ..accel import BSP, Grid
+from ..accel import REL_SLACK as _REL_SLACK
+from ..accel import BoxTree as _BoxTree
 from .shapes import INF, array_kernel, hit, inline, kernel
 
 #: ``Structure.kind``: every shape on every ray, a tree of boxes, a kd-tree, a grid
@@ -118,7 +120,7 @@ def structure(accel, count: int | None = None) -> Structure:
             raise ValueError("structure(None) needs the number of shapes")
         unbounded = np.arange(count)
     elif not accel.traversed or not len(accel.items):
-        unbounded = np.arange(len(accel.shapes)) if not accel.traversed else accel.unbounded
+        unbounded = np.arange(accel.count) if not accel.traversed else accel.unbounded
     else:
         unbounded = accel.unbounded
         parts.update(leaf_start=accel.leaf_start, leaf_items=accel.leaf_items)

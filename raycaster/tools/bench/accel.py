@@ -1,18 +1,35 @@
 """The acceleration structures of the analytic shapes (BVH, grid, octree, BSP and none)
-on uniform and clustered spheres: build time, memory, tests and visits per ray, rays
-per second, with and without shadow rays."""
+on uniform and clustered spheres, walked by the compiled walks (``kernels.walk``) that
+rendering uses: build time from the box arrays, memory, and rays per second of a whole
+image's primary rays, alone and with one shadow ray per hit, on two threads; and 1,000
+spheres against one sphere covering the same area."""
 from __future__ import annotations
 
-import time
+import math
+from concurrent.futures import ThreadPoolExecutor
+from functools import partial
 
 import numpy as np
 
-from raycaster.accel import KINDS, build
+from raycaster.accel import KINDS, build_boxes, shape_boxes
+from raycaster.camera import Camera
+from raycaster.kernels import shapes as K
+from raycaster.kernels import walk as W
 from raycaster.shapes import Shape, Sphere
 
 from ..table import Table
 from .child import rows_in_child
-from .config import Config, Skipped
+from .config import Config, Skipped, verdict
+from .scenes import sphere_grid
+from .timing import median_time, ratio, rounds
+
+#: the BVH over 100,000 uniform spheres, primary + shadow rays together on two threads
+#: over a whole 1280×720 image: at least this many million rays per second,
+TARGET_MRAYS = 3.0
+TARGET_AT = (100_000, (1280, 720))
+#: and 1,000 spheres within this factor of one sphere covering the same area
+TARGET_SPHERES = 3.0
+THREADS = 2
 
 
 def bench_scene(count: int, layout: str, seed: int = 0) -> list[Shape]:
@@ -36,65 +53,144 @@ def bench_scene(count: int, layout: str, seed: int = 0) -> list[Shape]:
     return [Sphere(c, r) for c, r in zip(centres, radii, strict=True)]
 
 
+class Image:
+    """A whole image's primary rays from ``eye`` (directions ``d`` (W·H, 3)) and, with
+    shadows, one shadow ray per hit towards the point ``light``, traced through a
+    structure on ``THREADS`` threads, each a contiguous share of the pixels (the walks
+    release Python's lock; what runs between them is numpy over arrays)."""
+
+    def __init__(self, eye, d, light, pool: ThreadPoolExecutor):
+        self.eye = np.asarray(eye, dtype=np.float64)
+        self.d = np.ascontiguousarray(d, dtype=np.float64)
+        self.light = np.asarray(light, dtype=np.float64)
+        self.pool = pool
+        self.parts = np.array_split(np.arange(len(self.d)), THREADS)
+
+    def _part(self, s, table, rows, shadows: bool) -> int:
+        d = self.d[rows[0]:rows[-1] + 1]
+        t, k = W.trace_nearest(s, table, self.eye, d)
+        if not shadows:
+            return len(d)
+        hit = np.flatnonzero(k >= 0)
+        p = self.eye + t[hit, None] * d[hit]
+        to_light = self.light - p
+        dist = np.sqrt(np.einsum("ij,ij->i", to_light, to_light))
+        # from the hit point itself: the walk skips the convex sphere a ray leaves
+        W.trace_occluded(s, table, p, to_light / dist[:, None], dist, table.ids[k[hit]])
+        return len(d) + len(hit)
+
+    def trace(self, s, table, shadows: bool) -> int:
+        """Rays traced (primary, plus shadow rays with ``shadows``)."""
+        return sum(self.pool.map(lambda rows: self._part(s, table, rows, shadows), self.parts))
+
+
+def _camera_rays(half: float, size: tuple[int, int], step: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(eye, directions, light) of the bench's view of the spheres' cube of half-side
+    ``half``: the eye outside it looking at its centre, the cube filling the image;
+    every ``step``-th pixel's ray."""
+    w, h = size
+    eye = np.array([0.3, 0.5, 3.0]) * half
+    cam = Camera(eye, -eye, (0.0, 1.0, 0.0), 0.5)
+    x, y = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    d = cam.directions(w, h, x.ravel()[::step], y.ravel()[::step])
+    return eye, d, np.array([1.0, 3.0, 2.0]) * half
+
+
 def bench_rows(quick: bool) -> list[dict]:
     """The ``raycast bench`` section: for 10, 1,000 (and, unless ``quick``, 100,000)
-    spheres, uniform and clustered, each structure's build time (bounds gathered through
-    the Shape interface included), memory of its arrays, and per ray the shape tests,
-    nodes (or cells) visited and rays per second, for nearest-hit rays alone and with
-    one shadow ray per hit towards a point light. Rays come from a point outside the
-    spheres' cube towards uniform points inside it. One timing per row, after a
-    warm-up that compiles the kernels. ``none`` gets fewer rays on big scenes (noted
-    in the ``rays`` column)."""
+    spheres, uniform and clustered, each structure's build time from the box arrays
+    (``build_boxes``, as a scene of arrays calls it), the memory of its arrays, and the
+    million rays per second of a whole image (1280×720, quick 320×180) of primary rays,
+    then primary + one shadow ray per hit towards a point light, on two threads. The
+    median of repeats, after a warm-up that compiles the walks. ``none`` traces every
+    k-th pixel only on big scenes (noted in the ``rays`` column)."""
     counts = (10, 1000) if quick else (10, 1000, 100_000)
-    n_rays = 4000 if quick else 20_000
-    warm = bench_scene(50, "uniform")
-    for kind in KINDS:
-        build(warm, kind).nearest(np.zeros(3), np.array([[0.0, 0.0, 1.0]]))
+    size = (320, 180) if quick else (1280, 720)
+    repeats = 3 if quick else 5
     rows = []
-    for count in counts:
-        for layout in ("uniform", "clustered"):
-            shapes = bench_scene(count, layout)
-            half = 10.0 * (count / 1000.0) ** (1.0 / 3.0)
-            rng = np.random.default_rng(1)
-            eye = np.array([0.3, 0.5, 3.0]) * half
-            light = np.array([1.0, 3.0, 2.0]) * half
-            for kind in KINDS:
-                n = n_rays if kind != "none" else int(min(n_rays, max(200, 4e7 // (count * 20))))
-                d = rng.uniform(-half, half, (n, 3)) - eye
-                d /= np.linalg.norm(d, axis=1)[:, None]
-                a = build(shapes, kind)
-                t0 = time.perf_counter()
-                t, k = a.nearest(eye, d)
-                t_near = time.perf_counter() - t0
-                near = a.stats
-                hit = np.isfinite(t)
-                p = eye + t[hit, None] * d[hit]
-                to_light = light - p
-                dist = np.sqrt(np.einsum("ij,ij->i", to_light, to_light))
-                to_light /= dist[:, None]
-                t0 = time.perf_counter()
-                a.occluded(p, to_light, dist, k[hit])
-                t_shadow = time.perf_counter() - t0
-                shadow = a.stats
-                common = {"scene": layout, "spheres": count, "structure": kind,
-                          "build ms": round(a.build_seconds * 1e3, 2), "memory MB": round(a.nbytes() / 1e6, 3)}
-                for shadows, rays, secs, tests, visits in (
-                        (False, n, t_near, near.tests, near.visits),
-                        (True, n + int(hit.sum()), t_near + t_shadow, near.tests + shadow.tests,
-                         near.visits + shadow.visits)):
-                    rows.append(dict(common, shadows=shadows, rays=rays,
-                                     **{"tests/ray": round(tests / rays, 2), "visits/ray": round(visits / rays, 2),
-                                        "rays/s": round(rays / secs) if secs > 0 else None}))
+    with ThreadPoolExecutor(THREADS) as pool:
+        for count in counts:
+            for layout in ("uniform", "clustered"):
+                shapes = bench_scene(count, layout)
+                lo, hi = shape_boxes(shapes)
+                table = K.shape_table(shapes)
+                half = 10.0 * (count / 1000.0) ** (1.0 / 3.0)
+                for kind in KINDS:
+                    step = 1 if kind != "none" else max(1, int(size[0] * size[1] * count // 2e8))
+                    image = Image(*_camera_rays(half, size, step), pool)
+                    build_s = median_time(partial(build_boxes, lo, hi, kind), 1 if count > 1000 else repeats)
+                    a = build_boxes(lo, hi, kind)
+                    s = W.structure(a)
+                    primary = median_time(partial(image.trace, s, table, False), repeats)
+                    both = median_time(partial(image.trace, s, table, True), repeats)
+                    n_both = image.trace(s, table, True)
+                    n = len(image.d)
+                    rows.append({"scene": layout, "spheres": count, "structure": kind,
+                                 "build ms": round(build_s * 1e3, 2), "memory MB": round(a.nbytes() / 1e6, 3),
+                                 "rays": n if step == 1 else f"{n} (every {step}th pixel)",
+                                 "primary Mrays/s": round(n / primary / 1e6, 3),
+                                 "shadow rays": n_both - n,
+                                 "primary + shadow Mrays/s": round(n_both / both / 1e6, 3)})
     return rows
 
 
+def spheres_rows(quick: bool) -> list[dict]:
+    """1,000 spheres (quick: 100) on a square grid against one sphere covering the same
+    area, the BVH (``auto``'s choice) against no structure (``auto``'s for one sphere),
+    a whole image of primary + shadow rays each (1280×720, quick 320×180) on two threads,
+    timed in turn per round; the ratio is the median of the rounds' ratios."""
+    count = 100 if quick else 1000
+    w, h = (320, 180) if quick else (1280, 720)
+    cam = Camera((0.0, 0.0, 10.0), (0, 0, -1), (0, 1, 0), 0.5)
+    x, y = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    d = cam.directions(w, h, x.ravel(), y.ravel())
+    light = np.array([3.0, 4.0, 10.0])
+    r = 3.0 / (2.5 * math.ceil(math.sqrt(count)))  # the grid spans about 6 units whatever the count
+    with ThreadPoolExecutor(THREADS) as pool:
+        image = Image(cam.eye, d, light, pool)
+        walks = {}
+        for name, shapes in (("many", sphere_grid(count, r)), ("one", sphere_grid(1, r * math.sqrt(count)))):
+            lo, hi = shape_boxes(shapes)
+            walks[name] = (W.structure(build_boxes(lo, hi, "auto")), K.shape_table(shapes))
+        times = rounds({name: partial(image.trace, *w_, True) for name, w_ in walks.items()},
+                       3 if quick else 7)
+        traced = {name: image.trace(*w_, True) for name, w_ in walks.items()}
+    return [{"spheres": n, "structure": "bvh" if n > 1 else "none", "rays": traced[name],
+             "ms": round(float(np.median(times[name])) * 1e3, 2),
+             "Mrays/s": round(traced[name] / float(np.median(times[name])) / 1e6, 3),
+             "x one sphere": round(ratio(times, "one", name), 3)}
+            for name, n in (("many", count), ("one", 1))]
+
+
 def section_accel(cfg: Config, ctx: dict) -> list[Table]:
-    """The acceleration structures of the analytic shapes, as
-    ``bench_rows`` reports them (in a child process, memory-capped)."""
+    """The acceleration structures of the analytic shapes through the compiled walks, as
+    ``bench_rows`` and ``spheres_rows`` report them (in a child process, memory-capped),
+    with their targets."""
     try:
         rows = rows_in_child(__name__, f"bench_rows({cfg.quick})")
+        many = rows_in_child(__name__, f"spheres_rows({cfg.quick})")
     except RuntimeError as exc:
         raise Skipped(str(exc)) from None
-    if not rows:
-        raise Skipped("bench_rows returned nothing")
-    return [Table.from_rows("accel", "acceleration structures of the analytic shapes", rows)]
+    if not rows or not many:
+        raise Skipped("bench_rows or spheres_rows returned nothing")
+    tab = Table.from_rows("accel", "acceleration structures of the analytic shapes, compiled walks, "
+                          f"{THREADS} threads", rows)
+    tab.notes.append("build: build_boxes over the shapes' box arrays; a whole image's rays from outside the "
+                     "spheres' cube towards it, shadow rays from each hit towards a point light")
+    n, (w, h) = TARGET_AT
+    what = f"target: BVH over {n:,} uniform spheres, primary + shadow rays, {THREADS} threads, {w}x{h}"
+    at = [r for r in rows if r["spheres"] == n and r["scene"] == "uniform" and r["structure"] == "bvh"]
+    if at and not cfg.quick:
+        v = at[0]["primary + shadow Mrays/s"]
+        tab.notes.append(f"{what}: {v:.2f} Mrays/s >= {TARGET_MRAYS:g} -> {verdict(v >= TARGET_MRAYS)}")
+    else:
+        tab.notes.append(f"{what}: not measured (a quick run stops at {max(r['spheres'] for r in rows):,} "
+                         "spheres at 320x180)")
+    st = Table.from_rows("accel_spheres", "N spheres against one sphere covering the same area, compiled walks, "
+                         f"primary + shadow rays, {THREADS} threads", many)
+    q = many[0]["x one sphere"]
+    st.notes.append(f"target: {many[0]['spheres']:,} spheres within {TARGET_SPHERES:g} x one sphere of the same "
+                    f"area: {q:.2f} x -> {verdict(q <= TARGET_SPHERES)}"
+                    + (" (quick run: 100 spheres at 320x180; the target is set for 1,000 at 1280x720)"
+                       if cfg.quick else ""))
+    return [tab, st]
