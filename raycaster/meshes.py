@@ -6,6 +6,7 @@ relative to the same centre, so a mesh far from the origin keeps its digits.
 """
 from __future__ import annotations
 
+import io
 import os
 import threading
 import warnings
@@ -14,27 +15,342 @@ import numpy as np
 
 
 class MeshError(ValueError):
-    """A mesh that cannot be used (unreadable, empty)."""
+    """A mesh that cannot be used (unreadable, empty, past a limit of raycaster.limits)."""
 
 
-def load_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+# ----------------------------------------------------------------- unpacking archives
+# trimesh unpacks every archive it reads (.zip, .3mf, .3dxml, .zae, .tar.gz, .bz2, and the
+# archives inside them) whole, through trimesh.util.decompress. load_mesh_file puts
+# _bounded_decompress in its place: the same result, within the budget of raycaster.limits.
+
+_state = threading.local()
+
+
+class _Budget:
+    """What the archives met while one mesh file is read may still unpack to; the first
+    refusal is kept (trimesh swallows the errors of an archive's members)."""
+
+    def __init__(self):
+        from .limits import MAX_MESH_UNPACKED_BYTES
+
+        self.left = MAX_MESH_UNPACKED_BYTES
+        self.problem: str | None = None
+        self.archives = 0  # unpacked so far: the first is the file itself, the next ones inside it
+
+    def refuse(self, message: str):
+        if self.problem is None:
+            self.problem = message
+        raise MeshError(message)
+
+
+def _budget() -> _Budget:
+    b = getattr(_state, "budget", None)
+    return b if b is not None else _Budget()  # outside load_mesh_file: a budget per call
+
+
+def _mb(n: int) -> str:
+    return f"{n / 2 ** 30:.1f} GiB" if n >= 2 ** 30 else f"{n / 2 ** 20:.1f} MiB" if n >= 2 ** 20 else f"{n:,} bytes"
+
+
+class _Archive:
+    """The budget of one archive of ``packed`` bytes: the smaller of what is left in all
+    and ``MAX_UNPACK_RATIO`` times its size (at least ``UNPACK_RATIO_FLOOR``)."""
+
+    def __init__(self, budget: _Budget, packed: int):
+        from .limits import MAX_UNPACK_RATIO, UNPACK_RATIO_FLOOR
+
+        self.budget, self.packed, self.taken = budget, packed, 0
+        self.by_ratio = max(UNPACK_RATIO_FLOOR, MAX_UNPACK_RATIO * packed)
+        self.who = "the archive" if budget.archives <= 1 else "an archive inside it"
+
+    def _problem(self, total: int, what: str) -> str | None:
+        from .limits import MAX_MESH_UNPACKED_BYTES, MAX_UNPACK_RATIO, memory_available
+
+        if total > self.budget.left:
+            return (f"{self.who} {what} more than the {_mb(MAX_MESH_UNPACKED_BYTES)} that the archives of a "
+                    f"mesh file may unpack to (raycaster.limits.MAX_MESH_UNPACKED_BYTES)")
+        if total > self.by_ratio:
+            return (f"{self.who} ({_mb(self.packed)}) {what} more than {MAX_UNPACK_RATIO} times its size "
+                    f"(raycaster.limits.MAX_UNPACK_RATIO; a compression bomb?)")
+        have = memory_available()
+        if have is not None and total > have[0]:
+            return f"{self.who} {what} more than {have[1]}"
+        return None
+
+    def declare(self, total: int) -> None:
+        """Refuse, before unpacking, an archive whose members declare ``total`` bytes."""
+        problem = self._problem(total, f"declares {_mb(total)} unpacked,")
+        if problem:
+            self.budget.refuse(problem)
+
+    def expect(self, n: int) -> None:
+        """Refuse, before unpacking it, a member that declares ``n`` more bytes."""
+        problem = self._problem(self.taken + n, f"unpacks to {_mb(self.taken + n)} and more,")
+        if problem:
+            self.budget.refuse(problem)
+
+    def take(self, n: int) -> None:
+        """Count ``n`` more unpacked bytes; refuse past the budget (headers can lie)."""
+        self.taken += n
+        problem = self._problem(self.taken, f"unpacks to {_mb(self.taken)} and more,")
+        if problem:
+            self.budget.refuse(problem)
+
+    def close(self) -> None:
+        self.budget.left -= self.taken
+
+
+def _size_of(stream) -> int:
+    here = stream.tell()
+    end = stream.seek(0, io.SEEK_END)
+    stream.seek(here)
+    return end - here
+
+
+_CHUNK = 1 << 20
+
+
+def _copy(src, archive: _Archive | None) -> io.BytesIO:
+    out = io.BytesIO()
+    while chunk := src.read(_CHUNK):
+        if archive is not None:
+            archive.take(len(chunk))
+        out.write(chunk)
+    out.seek(0)
+    return out
+
+
+class _Counted(io.RawIOBase):
+    """A stream that counts what is read from it against an archive's budget."""
+
+    def __init__(self, stream, archive: _Archive):
+        self.stream, self.archive = stream, archive
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        data = self.stream.read(len(buffer))
+        self.archive.take(len(data))
+        buffer[:len(data)] = data
+        return len(data)
+
+
+def _bounded_decompress(file_obj, file_type: str) -> dict:
+    """``trimesh.util.decompress`` within the budget: every member of an archive as a
+    stream, ``{name: BytesIO}``; MeshError for an archive past the budget, before a
+    byte is unpacked where the archive declares its sizes (zip, tar members)."""
+    import bz2
+    import gzip
+    import lzma
+    import tarfile
+    import zipfile
+
+    file_type = str(file_type).lower()
+    if isinstance(file_obj, (bytes, bytearray)):
+        file_obj = io.BytesIO(file_obj)
+    budget = _budget()
+    budget.archives += 1
+    archive = _Archive(budget, _size_of(file_obj))
+    try:
+        if file_type.endswith("zip"):
+            zf = zipfile.ZipFile(file_obj)
+            infos = zf.infolist()
+            archive.declare(sum(i.file_size for i in infos))
+            result = {}
+            for info in infos:
+                with zf.open(info) as src:
+                    result[info.filename] = _copy(src, archive)
+            return result
+        head = file_obj.read(6)
+        file_obj.seek(-len(head), io.SEEK_CUR)
+        if head.startswith(b"\x1f\x8b"):
+            stream = gzip.GzipFile(fileobj=file_obj)
+        elif head.startswith(b"BZh"):
+            stream = bz2.BZ2File(file_obj)
+        elif head.startswith(b"\xfd7zXZ"):
+            stream = lzma.LZMAFile(file_obj)
+        else:
+            stream = file_obj
+        if "tar" in file_type[-6:]:
+            result = {}
+            with tarfile.open(fileobj=io.BufferedReader(_Counted(stream, archive), _CHUNK), mode="r|") as tar:
+                for info in tar:
+                    if not info.isfile():
+                        continue
+                    archive.expect(info.size)
+                    src = tar.extractfile(info)
+                    if src is not None:
+                        result[info.name] = _copy(src, None)  # counted as the tar stream is read
+            return result
+        if file_type.endswith("bz2"):
+            name = getattr(file_obj, "name", "archive1234")[:-4]
+            return {name: _copy(stream, archive)}
+        raise ValueError(f"unsupported archive type {file_type!r}")
+    finally:
+        archive.close()
+
+
+def _install_bounded_decompress(trimesh) -> None:
+    if trimesh.util.decompress is not _bounded_decompress:
+        trimesh.util.decompress = _bounded_decompress
+
+
+def _check_zip(path: str) -> None:
+    """A file that is a zip archive whatever its name (pycollada opens a zipped .dae
+    itself): its declared sizes against the budget, before anything is unpacked. zipfile
+    never reads a member past its declared size."""
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        return
+    try:
+        with open(path, "rb") as fh:
+            declared = sum(i.file_size for i in zipfile.ZipFile(fh).infolist())
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return  # not read as a zip by trimesh either: its reader says what is wrong
+    _Archive(_budget(), os.path.getsize(path)).declare(declared)
+
+
+# ------------------------------------------------------------ files a mesh names
+def _resolver_class():
+    """``ConfinedResolver``: trimesh's resolver of the files a mesh file names (an
+    .obj's .mtl and textures, a .gltf's buffers and images, a .dae's images), which
+    reads only what :func:`raycaster.confine.confine` lets through: regular files inside
+    the root (the opened scene's folder) or an allowed folder."""
+    global _ConfinedResolver
+    if _ConfinedResolver is not None:
+        return _ConfinedResolver
+    from trimesh.resolvers import FilePathResolver
+
+    from .confine import PathRefused, confine, shown
+    from .limits import MAX_MESH_FILE_BYTES
+
+    class ConfinedResolver(FilePathResolver):
+        def __init__(self, source: str, root: str, allowed=(), refused: list | None = None):
+            super().__init__(source)
+            self.root, self.allowed = root, tuple(allowed)
+            #: PathRefused or MeshError for each name refused, in order
+            self.refused = [] if refused is None else refused
+
+        def namespaced(self, namespace: str):
+            return type(self)(os.path.join(self.parent, namespace), self.root, self.allowed, self.refused)
+
+        def keys(self):  # what an archive resolver lists; a folder is not listed
+            return iter(())
+
+        def get(self, name):
+            name = os.fsdecode(name).strip()
+            tried = []
+            base = name.replace("\\", "/").rsplit("/", 1)[-1]  # trimesh also tries the bare name
+            for candidate in dict.fromkeys((name, base)):
+                if not candidate:
+                    continue
+                try:
+                    real = confine(candidate, self.parent, self.root, self.allowed)
+                except PathRefused as exc:
+                    tried.append(exc)
+                    continue
+                size = os.path.getsize(real)
+                if size > MAX_MESH_FILE_BYTES:
+                    exc = MeshError(f"referenced file {shown(name)} is {_mb(size)}, more than the limit of "
+                                    f"{_mb(MAX_MESH_FILE_BYTES)} (raycaster.limits.MAX_MESH_FILE_BYTES)")
+                    self.refused.append(exc)
+                    raise exc
+                with open(real, "rb") as fh:
+                    return fh.read()
+            # the name as written decides the message (a bare-name fallback that is missing does not)
+            exc = tried[0] if tried else PathRefused("missing", name)
+            self.refused.append(exc)
+            raise exc
+
+        def write(self, name, data):
+            raise PermissionError(f"a mesh being read may not write {name!r}")
+
+    _ConfinedResolver = ConfinedResolver
+    return ConfinedResolver
+
+
+_ConfinedResolver = None
+
+
+def _raised_by(exc: BaseException, refused: list):
+    """The refusal among ``refused`` that ``exc`` is or was raised from, or None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if any(exc is r for r in refused):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _refusal_text(exc) -> str:
+    from .confine import PathRefused
+
+    return exc.phrase("referenced file") if isinstance(exc, PathRefused) else str(exc)
+
+
+def load_mesh_file(path: str, root: str | None = None,
+                   allowed=()) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Read a mesh file with trimesh: (vertices (V, 3) float64, faces (F, 3) int64,
     vertex normals (V, 3) or None where the file has none).
 
     Scenes (``.glb``, ``.gltf``, multi-object ``.obj``) are flattened with their node
     transforms applied; polygons are triangulated by trimesh.
+
+    The files the mesh file names itself (an ``.obj``'s ``mtllib``, a ``.gltf``'s
+    buffers and images, a ``.dae``'s images) follow the rule of the files a scene names
+    (:func:`raycaster.confine.confine`): regular files inside ``root`` (the folder of
+    the scene that was opened; by default the mesh file's own) or one of ``allowed``
+    (real paths). A refused buffer is an error; a refused material or texture file
+    (never rendered) is a warning. The limits of ``raycaster.limits`` apply: the file's
+    size (``MAX_MESH_FILE_BYTES``), what archives in it unpack to
+    (``MAX_MESH_UNPACKED_BYTES``, ``MAX_UNPACK_RATIO``) and its triangles
+    (``MAX_MESH_TRIANGLES``). Every failure is a MeshError naming the file.
     """
     import trimesh  # imported here: `raycaster` without meshes need not pay for it
 
+    from .limits import MAX_MESH_FILE_BYTES, MAX_MESH_TRIANGLES
+
     if not os.path.isfile(path):
         raise MeshError(f"{path}: no such mesh file")
+    size = os.path.getsize(path)
+    if size > MAX_MESH_FILE_BYTES:
+        raise MeshError(f"{path}: the file is {_mb(size)}, more than the limit of {_mb(MAX_MESH_FILE_BYTES)} "
+                        f"for a mesh file (raycaster.limits.MAX_MESH_FILE_BYTES)")
+    if root is None:
+        root = os.path.dirname(os.path.abspath(path))
+    resolver = _resolver_class()(path, os.path.realpath(root), [os.path.realpath(a) for a in allowed])
+    _install_bounded_decompress(trimesh)
+    outer, _state.budget = getattr(_state, "budget", None), _Budget()
+    budget = _state.budget
     try:
+        _check_zip(path)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            loaded = trimesh.load(path, process=False)
+            loaded = trimesh.load(path, process=False, resolver=resolver)
+    except MeshError as exc:
+        raise MeshError(f"{path}: {budget.problem or exc}") from None
     except Exception as exc:  # trimesh raises many kinds
+        if budget.problem:
+            raise MeshError(f"{path}: {budget.problem}") from None
+        refused = _raised_by(exc, resolver.refused)
+        if refused is not None:  # a buffer the mesh needs (a material's refusal is caught by trimesh)
+            raise MeshError(f"{path}: {_refusal_text(refused)}") from None
         raise MeshError(f"{path}: cannot read mesh: {exc}") from exc
+    finally:
+        _state.budget = outer
+    if budget.problem:  # an archive member refused, the others read
+        raise MeshError(f"{path}: {budget.problem}")
+    for exc in resolver.refused:
+        if getattr(exc, "reason", None) != "missing":
+            warnings.warn(f"{path}: {_refusal_text(exc)}: not read", stacklevel=2)
     if isinstance(loaded, trimesh.Scene):
+        count = sum(len(getattr(loaded.geometry.get(name), "faces", ())) * len(nodes)
+                    for name, nodes in loaded.graph.geometry_nodes.items())
+        if count > MAX_MESH_TRIANGLES:
+            raise MeshError(_too_many(path, count))
         parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
     elif isinstance(loaded, trimesh.Trimesh):
         parts = [loaded]
@@ -43,6 +359,9 @@ def load_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None
     parts = [p for p in parts if len(p.faces)]
     if not parts:
         raise MeshError(f"{path}: the file holds no triangles")
+    count = sum(len(p.faces) for p in parts)
+    if count > MAX_MESH_TRIANGLES:
+        raise MeshError(_too_many(path, count))
     verts, faces, normals = [], [], []
     have_normals = all(
         p._cache.cache.get("vertex_normals") is not None for p in parts
@@ -57,6 +376,13 @@ def load_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray | None
         base += len(v)
     vn = np.concatenate(normals) if have_normals else None
     return np.concatenate(verts), np.concatenate(faces), vn
+
+
+def _too_many(path: str, count: int) -> str:
+    from .limits import MAX_MESH_TRIANGLES
+
+    return (f"{path}: {count:,} triangles, more than the limit of {MAX_MESH_TRIANGLES:,} "
+            f"(raycaster.limits.MAX_MESH_TRIANGLES)")
 
 
 def angle_weighted_normals(vertices: np.ndarray, faces: np.ndarray,
