@@ -277,3 +277,122 @@ def test_an_include_cycle_through_a_link_is_caught(tree):
     os.symlink(scene / "a.scn", scene / "sub" / "b.scn")
     msg = refusal(str(scene / "a.scn"))
     assert "include cycle" in msg, msg
+
+
+# ------------------------------------------------- files that a mesh file names itself
+
+def gltf_with_buffer(folder, uri: str) -> str:
+    """A one-triangle .gltf in ``folder`` whose one buffer has the URI ``uri`` (the
+    buffer's bytes written where ``uri`` leads from ``folder``, when that is a path)."""
+    import json
+    import struct
+
+    data = struct.pack("<9f", 0, 0, 0, 1, 0, 0, 0, 1, 0) + struct.pack("<3H", 0, 1, 2) + b"\0\0"
+    doc = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "buffers": [{"uri": uri, "byteLength": len(data)}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36},
+                        {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                       "min": [0, 0, 0], "max": [1, 1, 0]},
+                      {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}],
+    }
+    os.makedirs(folder, exist_ok=True)
+    target = os.path.normpath(os.path.join(folder, uri))
+    if not os.path.exists(target) and not os.path.islink(target):
+        os.makedirs(os.path.dirname(target), exist_ok=True)
+        with open(target, "wb") as fh:
+            fh.write(data)
+    path = os.path.join(folder, "m.gltf")
+    with open(path, "w") as fh:
+        json.dump(doc, fh)
+    return path
+
+
+@pytest.mark.xfail(reason="the .scn reader does not yet pass its root and allowed folders to "
+                          "load_mesh_file(path, root=..., allowed=...)", strict=False)
+def test_a_mesh_named_by_a_scene_may_name_files_anywhere_under_the_scenes_folder(tree):
+    gltf_with_buffer(tree / "scene" / "sub", "../buffers/m.bin")  # inside the scene's folder
+    scn = write(tree / "scene" / "s.scn", "mesh -1 sub/m.gltf\n")
+    assert load_scene(scn).triangle_count == 1
+
+
+def test_a_gltf_buffer_inside_the_root_is_read(tree):
+    path = gltf_with_buffer(tree / "scene" / "sub", "../buffers/m.bin")
+    gltf_with_buffer(tree / "scene" / "beside", "m.bin")
+    assert load_scene(write(tree / "scene" / "s.scn", "mesh -1 beside/m.gltf\n")).triangle_count == 1
+    from raycaster.meshes import load_mesh_file
+
+    # the mesh on its own: its own folder is the root, so ../buffers is outside
+    with pytest.raises(ValueError, match=r"m.gltf: referenced file '../buffers/m.bin' is outside the scene's folder"):
+        load_mesh_file(path)
+    # the reader's root (the opened scene's folder) lets it through
+    assert len(load_mesh_file(path, root=str(tree / "scene"))[1]) == 1
+
+
+def test_a_gltf_buffer_outside_is_refused_naming_the_mesh_and_the_uri(tree):
+    gltf_with_buffer(tree / "scene", "../outside/m.bin")
+    scn = write(tree / "scene" / "s.scn", "mesh -1 m.gltf\n")
+    msg = refusal(scn)
+    assert msg.startswith(f"{scn}:1: ") and "m.gltf" in msg, msg
+    assert "referenced file '../outside/m.bin' is outside the scene's folder" in msg, msg
+    assert "--allow-path DIR" in msg and "\n" not in msg
+    # an allowed folder lets it through, on the command line as in the API
+    from raycaster.meshes import load_mesh_file
+
+    path = str(tree / "scene" / "m.gltf")
+    assert len(load_mesh_file(path, allowed=[str(tree / "outside")])[1]) == 1
+    # a missing buffer is said to be missing, an absolute one refused like a relative one
+    os.remove(tree / "outside" / "m.bin")
+    with pytest.raises(ValueError, match="outside the scene's folder"):
+        load_mesh_file(path)  # the same words whether or not the outside file exists
+    gltf_with_buffer(tree / "scene" / "gone", "nothing.bin")
+    os.remove(tree / "scene" / "gone" / "nothing.bin")
+    with pytest.raises(ValueError, match=r"referenced file 'nothing.bin' not found"):
+        load_mesh_file(str(tree / "scene" / "gone" / "m.gltf"))
+
+
+def test_a_gltf_buffer_through_a_link_out_or_on_a_device_is_refused(tree):
+    from raycaster.meshes import load_mesh_file
+
+    os.symlink(tree / "outside" / "secret.txt", tree / "scene" / "link.bin")
+    path = gltf_with_buffer(tree / "scene", "link.bin")
+    with pytest.raises(ValueError, match="referenced file 'link.bin' is outside the scene's folder"):
+        load_mesh_file(path)
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(tree / "scene" / "sub" / "fifo.bin")
+        path = gltf_with_buffer(tree / "scene" / "sub", "fifo.bin")
+        with pytest.raises(ValueError, match="referenced file 'fifo.bin' is not a regular file"):
+            load_mesh_file(path)  # refused from its stat: opening it would block
+
+
+def test_an_obj_material_file_outside_is_a_warning_and_never_read(tree, monkeypatch):
+    import builtins
+
+    write(tree / "outside" / "m.mtl", "newmtl red\nKd 1 0 0\n")
+    write(tree / "scene" / "m.obj", "mtllib ../outside/m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n")
+    opened = []
+    real_open = builtins.open
+    monkeypatch.setattr(builtins, "open", lambda f, *a, **k: opened.append(str(f)) or real_open(f, *a, **k))
+    with pytest.warns(UserWarning, match=r"m.obj: referenced file '../outside/m.mtl' is outside the scene's "
+                                         r"folder .*: not read"):
+        scene = load_scene(str(tree / "scene" / "m.obj"))
+    assert scene.triangle_count == 1
+    assert not any("outside" in f for f in opened), opened
+    # a material file beside the mesh is read as before (and nothing is said)
+    write(tree / "scene" / "m.obj", "mtllib ok.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\n")
+    write(tree / "scene" / "ok.mtl", "newmtl red\nKd 1 0 0\n")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_scene(str(tree / "scene" / "m.obj")).triangle_count == 1
+    assert str(tree / "scene" / "ok.mtl") in opened
+
+
+def test_the_cli_prints_a_refused_material_as_one_warning(tree):
+    write(tree / "scene" / "m.obj", "mtllib /etc/passwd\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    r = run("info", "m.obj", cwd=tree / "scene")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("raycast: warning: m.obj: referenced file '/etc/passwd' is outside") == 1, r.stderr
