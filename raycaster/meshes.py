@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import threading
 import warnings
 
@@ -274,6 +275,152 @@ def _resolver_class():
 _ConfinedResolver = None
 
 
+# ------------------------------------------------------------ why a file is wrong
+#: what a mesh file's suffix is called in messages
+FORMATS = {"obj": "OBJ", "off": "OFF", "ply": "PLY", "stl": "STL", "glb": "GLB", "gltf": "glTF", "dae": "COLLADA",
+           "3mf": "3MF", "3dxml": "3DXML", "xaml": "XAML", "zip": "zip", "zae": "zipped COLLADA"}
+_ZIPPED = ("3mf", "3dxml", "zip", "zae")
+_HEAD = 1 << 16
+
+
+def _suffix(path: str) -> str:
+    name = os.path.basename(path).lower()
+    for two in ("tar.gz", "tar.bz2"):
+        if name.endswith("." + two):
+            return two
+    return os.path.splitext(name)[1][1:]
+
+
+def _one_line(text: str, limit: int = 200) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def _off_problem(data: bytes) -> str | None:
+    text = data.decode("utf-8", "replace")
+    lines = [ln.split("#", 1)[0].split() for ln in text.splitlines()]
+    lines = [ln for ln in lines if ln]
+    if not lines or not re.fullmatch(r"(ST)?C?N?4?n?OFF", lines[0][0]):
+        return "it does not begin with 'OFF'"
+    rest = lines[0][1:] or (lines[1] if len(lines) > 1 else [])
+    body = lines[1:] if lines[0][1:] else lines[2:]
+    try:
+        nv, nf = int(rest[0]), int(rest[1])
+    except (IndexError, ValueError):
+        return "the counts after 'OFF' (vertices, faces, edges) are missing or not whole numbers"
+    if nv < 0 or nf < 0:
+        return f"the counts after 'OFF' are negative ({nv} vertices, {nf} faces)"
+    if len(body) < nv + nf:
+        return (f"its header says {nv:,} vertices and {nf:,} faces, and the file ends after {len(body):,} of those "
+                f"{nv + nf:,} lines (truncated?)")
+    for k, ln in enumerate(body[:nv]):
+        try:
+            [float(x) for x in ln[:3]]
+        except ValueError:
+            return f"vertex {k} is not three numbers: {_one_line(' '.join(ln), 60)!r}"
+        if len(ln) < 3:
+            return f"vertex {k} is not three numbers: {_one_line(' '.join(ln), 60)!r}"
+    for k, ln in enumerate(body[nv:nv + nf]):
+        try:
+            n = int(ln[0])
+            idx = [int(x) for x in ln[1:n + 1]]
+        except ValueError:
+            return f"face {k} is not a count followed by vertex numbers: {_one_line(' '.join(ln), 60)!r}"
+        if n < 3 or len(idx) < n:
+            return f"face {k} does not list the {n} vertices it announces"
+        if min(idx) < 0 or max(idx) >= nv:
+            return f"face {k} names a vertex that does not exist (there are {nv:,})"
+    return None
+
+
+def _diagnosis(path: str, exc: BaseException | None, fallback: bool = True) -> str | None:
+    """Why the mesh file at ``path`` cannot be read, in words, from a look at the file
+    (``exc``: what trimesh raised, if anything; None: it read no triangles). Without
+    ``fallback``, only what the look finds; with it, trimesh's words where the look
+    finds nothing."""
+    import json
+    import struct
+    import zipfile
+
+    kind = _suffix(path)
+    fmt = FORMATS.get(kind, kind.upper() or "mesh")
+    size = os.path.getsize(path)
+    if size == 0:
+        return "the file is empty"
+    with open(path, "rb") as fh:
+        head = fh.read(_HEAD)
+    what = f"not a valid {fmt} file"
+    if isinstance(exc, ImportError):
+        return f"reading {fmt} files needs the Python package {exc.name or exc}, which is not installed"
+    if kind in _ZIPPED:
+        if not zipfile.is_zipfile(path):
+            return f"{what}: it is not a zip archive, as a {fmt} file is (truncated, or another kind of file)"
+        if isinstance(exc, zipfile.BadZipFile):
+            return f"{what}: a damaged zip archive ({_one_line(exc)})"
+    elif kind == "stl":
+        if head.lstrip().lower().startswith(b"solid") and (b"facet" in head or size < _HEAD):
+            with open(path, "rb") as fh:
+                fh.seek(max(0, size - 4096))
+                tail = fh.read()
+            if b"endsolid" not in tail.lower():
+                return f"{what}: an ASCII STL file ('solid …') that ends before its 'endsolid' (truncated?)"
+            return None if exc is None else f"{what}: an ASCII STL file that cannot be read ({_one_line(exc)})"
+        if size < 84:
+            return f"{what}: too short for a binary STL file (an 84-byte header), and not ASCII STL ('solid …')"
+        n = struct.unpack_from("<I", head, 80)[0]
+        if 84 + 50 * n != size:
+            return (f"{what}: as binary STL its header says {n:,} triangles ({84 + 50 * n:,} bytes), and the file "
+                    f"is {size:,} bytes (truncated, or not an STL file); it is not ASCII STL ('solid …') either")
+    elif kind == "ply":
+        if not head.startswith(b"ply"):
+            return f"{what}: it does not begin with 'ply'"
+        if b"end_header" not in head:
+            return f"{what}: its header is incomplete (no 'end_header')"
+        if exc is not None and "unexpected length" in str(exc):
+            return f"{what}: the file is shorter or longer than its header says (truncated?)"
+    elif kind == "off":
+        problem = _off_problem(open(path, "rb").read() if size <= MAX_OFF_CHECKED else head)
+        if problem:
+            return f"{what}: {problem}"
+    elif kind == "glb":
+        if size < 12 or head[:4] != b"glTF":
+            return f"{what}: it does not begin with 'glTF'"
+        version, length = struct.unpack_from("<II", head, 4)
+        if version != 2:
+            return f"{what}: glTF version {version}, where 2 is read"
+        if length != size:
+            return f"{what}: its header says {length:,} bytes, and the file is {size:,} (truncated?)"
+    elif kind == "gltf":
+        try:
+            doc = json.loads(open(path, "rb").read().decode("utf-8-sig"))
+        except UnicodeDecodeError:
+            return f"{what}: it is not UTF-8 text (a glTF file is JSON; a binary one ends in .glb)"
+        except json.JSONDecodeError as err:
+            return f"{what}: not JSON ({err.msg} at line {err.lineno}, column {err.colno})"
+        if not isinstance(doc, dict) or "asset" not in doc:
+            return f"{what}: JSON without the 'asset' object that a glTF file has"
+    elif kind == "obj":
+        if b"\0" in head:
+            return f"{what}: binary data, where an OBJ file is text"
+        if exc is None and fallback:
+            return "the file holds no faces ('f' lines)"
+    if not fallback:
+        return None
+    if exc is not None and kind in ("dae", "xaml", "3dxml", "3mf", "zae"):
+        if type(exc).__name__ in ("DaeMalformedError", "XMLSyntaxError", "ParseError"):
+            text = re.sub(r"DaeMalformedError:|XML Parsing Error:|\(<string>, line \d+\)", "", str(exc))
+            return f"{what}: XML error: {_one_line(text).rstrip(' ,')}"
+        if isinstance(exc, KeyError):
+            return f"{what}: a part or field it needs is missing: {_one_line(exc)}"
+    if exc is not None:
+        return f"{what}: {_one_line(exc) or type(exc).__name__}"
+    return None
+
+
+#: an OFF file up to this size is checked line by line when it cannot be read (64 MiB)
+MAX_OFF_CHECKED = 1 << 26
+
+
 def _raised_by(exc: BaseException, refused: list):
     """The refusal among ``refused`` that ``exc`` is or was raised from, or None."""
     seen = set()
@@ -335,10 +482,13 @@ def load_mesh_file(path: str, root: str | None = None,
     except Exception as exc:  # trimesh raises many kinds
         if budget.problem:
             raise MeshError(f"{path}: {budget.problem}") from None
+        found = _diagnosis(path, exc, fallback=False)
+        if found:
+            raise MeshError(f"{path}: {found}") from None
         refused = _raised_by(exc, resolver.refused)
         if refused is not None:  # a buffer the mesh needs (a material's refusal is caught by trimesh)
             raise MeshError(f"{path}: {_refusal_text(refused)}") from None
-        raise MeshError(f"{path}: cannot read mesh: {exc}") from exc
+        raise MeshError(f"{path}: {_diagnosis(path, exc)}") from None
     finally:
         _state.budget = outer
     if budget.problem:  # an archive member refused, the others read
@@ -358,7 +508,7 @@ def load_mesh_file(path: str, root: str | None = None,
         parts = []
     parts = [p for p in parts if len(p.faces)]
     if not parts:
-        raise MeshError(f"{path}: the file holds no triangles")
+        raise MeshError(f"{path}: {_diagnosis(path, None) or 'the file holds no triangles'}")
     count = sum(len(p.faces) for p in parts)
     if count > MAX_MESH_TRIANGLES:
         raise MeshError(_too_many(path, count))
