@@ -215,16 +215,6 @@ def _lattices(regions, step: int, first: bool) -> np.ndarray:
     return np.array(rows, np.int64).reshape(-1, 10)
 
 
-def _positions(lats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The image positions (pixel centres) of the lattices ``lats``, one after another,
-    each row-major."""
-    xs, ys = [], []
-    for x0, y0, dx, dy, nx, ny in lats[:, :6].tolist():
-        xs.append(np.tile(x0 + dx * np.arange(nx) + 0.5, ny))
-        ys.append(np.repeat(y0 + dy * np.arange(ny) + 0.5, nx))
-    return np.concatenate(xs), np.concatenate(ys)
-
-
 @jit
 def _scatter(lats, step, src_t, src_ids, src_n, src_rgb, t, ids, normals, rgb):  # pragma: no cover - compiled
     """Write the samples of the lattices ``lats`` (``_lattices``; the samples one
@@ -620,9 +610,8 @@ class ProgressiveRenderer:
         """Trace one tile of an exact pass and write it; True if it closed the pass."""
         g = task.gen
         step = g.steps[task.pass_index]
-        fast = g.view._fast  # meshes only: the compiled kernel takes the lattices as they are
         t0 = time.perf_counter()
-        s = fast.trace_lattices(task.lats) if fast is not None else g.view.trace(*_positions(task.lats))
+        s = g.view.tracer.trace_lattices(task.lats)
         busy = time.perf_counter() - t0
         n = len(s.t)
         with self._lock:

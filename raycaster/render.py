@@ -6,11 +6,9 @@ the options but not on the pixels (the eye in centred coordinates, the lights re
 for this camera); ``View.trace`` does one batch of samples. The progressive renderer
 uses the same ``View.trace``, so its finished image is the one-shot image bit for bit.
 
-A scene of meshes only is traced by one compiled kernel per tile
-(``raycaster.kernels.mesh``: rays, Embree in packets, surface, every mode and light,
-shadow rays); a scene with analytic shapes by the numpy path below: its primary and
-shadow rays through ``Scene.intersect`` and ``Scene.occluded``, which trace the shapes
-with the compiled walks of ``raycaster.kernels.walk`` and the meshes through Embree.
+Every scene is traced by one compiled kernel per tile (``raycaster.kernels.tile``: rays,
+the analytic shapes through their acceleration structure and the meshes through Embree
+in packets, the surface, every mode and light, shadow rays): ``View.tracer``.
 """
 from __future__ import annotations
 
@@ -19,6 +17,7 @@ import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,8 +26,7 @@ from .camera import Camera
 from .limits import image_size
 from .samples import Samples
 from .scene import Scene
-from .shading import check_mode, depth_grey, id_colors, phong, srgb_encode, to_u8
-from .shapes import dot
+from .shading import check_mode, depth_grey, srgb_encode, to_u8
 
 #: tiles of the one-shot render: >= 64×64 so that two threads scale (performance notes)
 TILE = 128
@@ -46,6 +44,24 @@ def pool() -> ThreadPoolExecutor:
     if _POOL is None:
         _POOL = ThreadPoolExecutor(max_workers=worker_count(), thread_name_prefix="raycast")
     return _POOL
+
+
+class ResolvedLight(NamedTuple):
+    """A light as a view sees it, in the scene's centred coordinates: ``kind``
+    ('directional', 'point' or 'spot'; an area light shades as a point light at its
+    centre), ``color``, ``position`` (None for a directional light), ``direction`` (unit,
+    the way the light travels; a headlight's is the camera's), ``attenuation`` (ca, la,
+    qa), ``cos_cut`` (the cosine of a spot's cutoff, −1 otherwise), ``dropoff`` and
+    ``casts`` (whether it casts shadow rays)."""
+
+    kind: str
+    color: np.ndarray
+    position: np.ndarray | None
+    direction: np.ndarray | None
+    attenuation: tuple[float, float, float]
+    cos_cut: float
+    dropoff: float
+    casts: bool
 
 
 class View:
@@ -78,7 +94,11 @@ class View:
         self.eye = camera.eye - scene.centre  # float64, centred
         self.lights = self._resolve_lights()
         self.background_rgb = to_u8(srgb_encode(scene.background) if mode == "shaded" else scene.background)
-        self._fast = _mesh_view(self)
+        from .kernels.tile import TileView
+
+        #: the compiled tracer of this view (``raycaster.kernels.tile.TileView``): every
+        #: sample, lattice and whole image of the view goes through it
+        self.tracer = TileView(self)
 
     # ------------------------------------------------------------- set-up
     @functools.cached_property
@@ -131,8 +151,8 @@ class View:
             pos = None if light.position is None else light.position - centre
             kind = "point" if light.kind == "area" else light.kind
             cos_cut = math.cos(min(light.cutoff, math.pi)) if kind == "spot" else -1.0
-            out.append((kind, light.color, pos, ldir, light.attenuation, cos_cut, light.dropoff,
-                        light.casts_shadows and not light.follows_camera))
+            out.append(ResolvedLight(kind, light.color, pos, ldir, light.attenuation, cos_cut, light.dropoff,
+                                     light.casts_shadows and not light.follows_camera))
         return out
 
     # ------------------------------------------------------------- tracing
@@ -164,68 +184,11 @@ class View:
         callers that know it and not needed: the walk finds the shapes per ray."""
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
-        if self._fast is not None:
-            return self._fast.trace(x, y)
-        n = len(x)
-        scene = self.scene
-        d = self.camera.directions(self.width, self.height, x, y)
-        o = self.eye
-        hits = scene.intersect(o, d, accel=self.accel)
-        rows = np.nonzero(hits.prim >= 0)[0]
-        normals = np.zeros((n, 3), dtype=np.float32)
-        value = None
-        rgb = None
-        ns = ng = p = None
-        if len(rows):
-            hr = _subset(hits, rows)
-            ns, ng = scene.normals(o, d[rows], hr, self.smooth)
-            # Turn the shading normal to face the viewer (N·V <= 0 with V the ray).
-            flip = dot(ns, d[rows]) > 0
-            ns[flip] *= -1.0
-            normals[rows] = ns
-        mode = self.mode
-        if mode == "ids":
-            rgb = np.empty((n, 3), np.uint8)
-            rgb[:] = self.background_rgb
-            rgb[rows] = id_colors(hits.prim[rows])
-        elif mode in ("flat", "normals", "shaded"):
-            val = np.empty((n, 3), np.float64)
-            val[:] = scene.background
-            if len(rows):
-                if mode == "flat":
-                    val[rows] = scene.mat_kd[scene.prim_material[hits.prim[rows]]]
-                elif mode == "normals":
-                    val[rows] = 0.5 * (ns + 1.0)
-                else:
-                    p = o + hits.t[rows, None] * d[rows]
-                    val[rows] = phong(scene, self.lights, o, d, hits, rows, p, ns, ng, self.shadows,
-                                      self.accel)
-            if mode == "shaded":
-                rgb = to_u8(srgb_encode(np.clip(val, 0.0, 1.0)))
-            else:
-                rgb = to_u8(val)
-            value = val.astype(np.float32)
-        return Samples(hits.t, hits.prim, normals, value, rgb)
+        return self.tracer.trace(x, y)
 
     def miss_rgb(self) -> np.ndarray:
         """The colour of a pixel that no ray hits in this mode."""
         return np.zeros(3, np.uint8) if self.mode == "depth" else self.background_rgb
-
-
-def _mesh_view(view: View):
-    """The compiled tile kernel's view (raycaster.kernels.mesh) for a scene of meshes
-    only, else None (the numpy path)."""
-    if view.scene.shapes or not view.scene.meshes:
-        return None
-    from .kernels.mesh import MeshView
-
-    return MeshView(view)
-
-
-def _subset(h, rows):
-    from .scene import Hits
-
-    return Hits(h.t[rows], h.prim[rows], h.face[rows], h.u[rows], h.v[rows])
 
 
 @dataclass
@@ -280,27 +243,7 @@ def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "s
     normals = np.empty((H, W, 3), np.float32)
     value = np.empty((H, W, 3), np.float32) if mode in ("flat", "normals", "shaded") else None
 
-    def run(tile):
-        x0, y0, w, h = tile
-        xs = np.arange(x0, x0 + w, dtype=np.float64) + 0.5
-        ys = np.arange(y0, y0 + h, dtype=np.float64) + 0.5
-        X, Y = np.meshgrid(xs, ys)
-        s = view.trace(X.ravel(), Y.ravel())
-        t[y0:y0 + h, x0:x0 + w] = s.t.reshape(h, w)
-        ids[y0:y0 + h, x0:x0 + w] = s.ids.reshape(h, w)
-        normals[y0:y0 + h, x0:x0 + w] = s.normals.reshape(h, w, 3)
-        if s.rgb is not None:
-            rgb[y0:y0 + h, x0:x0 + w] = s.rgb.reshape(h, w, 3)
-        if value is not None:
-            value[y0:y0 + h, x0:x0 + w] = s.value.reshape(h, w, 3)
-
-    work = tiles(W, H)
-    if view._fast is not None:  # meshes only: the kernel writes the framebuffers in place
-        view._fast.render_into(pool(), t, ids, normals, value, None if mode == "depth" else rgb)
-    elif len(work) == 1:
-        run(work[0])
-    else:
-        list(pool().map(run, work))
+    view.tracer.render_into(pool(), t, ids, normals, value, None if mode == "depth" else rgb)
     if mode == "depth":
         lo, hi = depth_range(t)
         g = depth_grey(t, lo, hi)

@@ -1,9 +1,10 @@
-"""The compiled mesh kernels (raycaster/kernels) against the numpy path.
+"""The compiled tile kernel (raycaster/kernels) against the numpy pipeline.
 
-The numpy path (View.trace with the kernel switched off: Scene.intersect, Scene.normals,
-shading.phong) is a separate implementation of the same scene-format formulas; the
-kernel must give the same samples bit for bit, in every mode, with every kind of light
-and shadows on and off, for jittered positions as well as pixel centres.
+The numpy pipeline (tests/numpy_path.py: Scene.intersect, Scene.normals and Phong over
+arrays) is a separate implementation of the same scene-format formulas; the kernel must
+give the same samples bit for bit, in every mode, with every kind of light and shadows
+on and off, for jittered positions as well as pixel centres, for scenes of meshes, of
+analytic shapes and of both, through every acceleration structure.
 """
 import math
 import os
@@ -11,6 +12,7 @@ import subprocess
 import sys
 
 import numpy as np
+import numpy_path
 import pytest
 import trimesh
 from numba import njit
@@ -20,7 +22,7 @@ from raycaster.kernels import camera as kcamera
 from raycaster.kernels import colour, maths
 from raycaster.scene import headlight
 from raycaster.shading import srgb_encode, to_u8
-from raycaster.shapes import Sphere
+from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
 
 MODES = ("shaded", "flat", "normals", "ids", "depth")
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -42,22 +44,29 @@ LIGHTS = {
 }
 
 
+def _meshes(far: float = 0.0) -> list:
+    ico = trimesh.creation.icosphere(subdivisions=3)
+    tor = trimesh.creation.torus(1.0, 0.3)
+    return [Mesh(ico.vertices + far, ico.faces), Mesh(tor.vertices + (2.0 + far, far, far), tor.faces, material=0)]
+
+
+_MATERIALS = [Material(ks=(0.9, 0.2, 0.0), n=37.5), Material(ks=(0.0, 0.0, 0.0))]
+
+
 def _scene(far: float = 0.0, lights: str = "directional") -> Scene:
     """An icosphere and a torus beside it (so each shadows the other under most lights),
     materials with and without a specular term, a coloured background."""
-    ico = trimesh.creation.icosphere(subdivisions=3)
-    tor = trimesh.creation.torus(1.0, 0.3)
-    return Scene(
-        [Mesh(ico.vertices + far, ico.faces), Mesh(tor.vertices + (2.0 + far, far, far), tor.faces, material=0)],
-        [Material(ks=(0.9, 0.2, 0.0), n=37.5), Material(ks=(0.0, 0.0, 0.0))],
-        LIGHTS[lights](), None, (0.1, 0.2, 0.3), (0.3, 0.3, 0.3))
+    return Scene(_meshes(far), _MATERIALS, LIGHTS[lights](), None, (0.1, 0.2, 0.3), (0.3, 0.3, 0.3))
 
 
-def _numpy_path(view: View) -> View:
-    slow = View(view.scene, view.camera, view.width, view.height, view.mode,
-                shadows=view.shadows, smooth=view.smooth)
-    slow._fast = None
-    return slow
+class _numpy_path:  # noqa: N801 - reads like the View it stands for
+    """The numpy pipeline's samples of a view."""
+
+    def __init__(self, view: View):
+        self.view = view
+
+    def trace(self, x, y):
+        return numpy_path.trace(self.view, x, y)
 
 
 def _same(a, b):
@@ -76,7 +85,6 @@ def test_samples_equal_the_numpy_path(mode, smooth):
     scene = _scene(lights="all")
     cam = scene.default_camera(97, 61).replace(towards=(0.1, -0.2, -1.0))
     view = View(scene, cam, 97, 61, mode, smooth=smooth)
-    assert view._fast is not None
     rng = np.random.default_rng(7)
     x = rng.uniform(0, 97, 5000)
     y = rng.uniform(0, 61, 5000)
@@ -114,23 +122,92 @@ def test_render_equals_the_numpy_path_far_from_origin(mode, size, monkeypatch):
     scene = _scene(far=1e4, lights="all")
     cam = scene.default_camera(W, H).replace(towards=(-0.1, 0.1, -1.0))
     fast = render(scene, cam, W, H, mode)
-    monkeypatch.setattr(sys.modules["raycaster.render"], "_mesh_view", lambda view: None)
-    slow = render(scene, cam, W, H, mode)
+    slow = numpy_path.render_arrays(View(scene, cam, W, H, mode))
+    _same_image(fast, slow)
+
+
+def _same_image(fast, slow):
+    """A RenderResult against the numpy pipeline's samples of every pixel (row-major)."""
+    H, W = fast.t.shape
     for name in ("rgb", "t", "ids", "normals", "value"):
         x, y = getattr(fast, name), getattr(slow, name)
-        assert (x is None and y is None) or np.array_equal(x, y), name
+        if name == "rgb" and fast.mode == "depth":
+            continue  # the grey of the whole image: render's, from t
+        assert (x is None and y is None) or np.array_equal(x.reshape(H * W, -1), y.reshape(H * W, -1)), name
 
 
-def test_every_scene_of_meshes_only_takes_the_kernel():
-    scene = _scene()
-    cam = scene.default_camera(32, 24)
-    for lights in LIGHTS:
-        lit = Scene(scene.meshes, scene.materials[:-1], LIGHTS[lights]())
-        for mode in MODES:
-            for shadows in (True, False):
-                assert View(lit, cam, 32, 24, mode, shadows=shadows)._fast is not None
-    mixed = Scene(list(scene.meshes) + [Sphere((0, 0, 0), 0.5)], scene.materials[:-1], [headlight()])
-    assert View(mixed, cam, 32, 24)._fast is None           # an analytic shape: the numpy path
+def _shapes(far: float = 0.0) -> list:
+    """Every analytic primitive, around the meshes of ``_scene`` (which they shadow and are
+    shadowed by): a ground plane, a sphere, box, cylinder, cone, ellipsoid, a triangle, a
+    concave polygon, a transformed (rotated, squashed) sphere, and a sphere at exactly
+    the icosphere's place (equal t: the lower id must win)."""
+    f = np.array([far, far, far])
+    c, s_ = math.cos(0.6), math.sin(0.6)
+    M = np.array([[c, 0, s_, 0.8], [0, 0.5, 0, -0.6], [-s_, 0, c, -0.9], [0, 0, 0, 1.0]])
+    M[:3, 3] += f
+    return [Plane(f + (0, -1.2, 0), (0, 1, 0), material=1),
+            Sphere(f + (-1.6, 0.0, 0.4), 0.55, material=0),
+            Box(f + (0.8, -1.2, -1.5), f + (1.6, -0.2, -0.7)),
+            Cylinder(f + (-0.9, -0.7, -1.2), 0.35, 1.0, material=0),
+            Cone(f + (2.6, -0.6, -0.8), 0.45, 1.2),
+            Ellipsoid(f + (-2.4, -0.5, -1.0), (0.3, 0.6, 0.4), material=0),
+            Triangle(f + (-3, -1, -2.5), f + (3, -1, -2.5), f + (0, 2.5, -2.6)),
+            Polygon([f + v for v in [(-1, 1.3, 0.2), (0, 1.1, 0.2), (1, 1.3, 0.2), (0.4, 1.9, 0.2),
+                                     (0, 1.5, 0.2), (-0.4, 1.9, 0.2)]], material=1),
+            Transformed(Sphere((0, 0, 0), 0.5, material=0), M),
+            Sphere(f, 1.0)]
+
+
+def _mixed(far: float = 0.0, lights: str = "all", meshes: bool = True) -> Scene:
+    """``_scene``'s meshes (or none) and ``_shapes``, the lights ``lights``."""
+    return Scene((_meshes(far) if meshes else []) + _shapes(far), _MATERIALS, LIGHTS[lights](), None,
+                 (0.1, 0.2, 0.3), (0.3, 0.3, 0.3))
+
+
+@pytest.mark.parametrize("meshes", [True, False], ids=["mixed", "shapes"])
+@pytest.mark.parametrize("lights", sorted(LIGHTS))
+def test_scenes_with_shapes_equal_the_numpy_path_with_every_light(meshes, lights):
+    scene = _mixed(lights=lights, meshes=meshes)
+    W, H = 110, 70
+    cam = Camera(scene.centre + (0.4, 2.0, 6.5), (-0.05, -0.3, -1.0), (0, 1, 0), 0.6)
+    for shadows in (True, False):
+        view = View(scene, cam, W, H, shadows=shadows)
+        ys, xs = np.mgrid[0:H, 0:W] + 0.5
+        a = view.trace(xs.ravel(), ys.ravel())
+        _same(a, numpy_path.trace(view, xs.ravel(), ys.ravel()))
+        # the test means something: most primitives are seen
+        assert len(np.unique(a.ids[a.ids >= 0])) >= (9 if meshes else 7)
+
+
+@pytest.mark.parametrize("accel", ["none", "bvh", "grid", "octree", "bsp"])
+@pytest.mark.parametrize("mode", MODES)
+def test_mixed_scene_far_from_origin_every_mode_and_structure(mode, accel):
+    scene = _mixed(far=1e4, lights="all")
+    W, H = 150, 90  # rectangles of 128: a short last column and row
+    cam = scene.default_camera(W, H).replace(towards=(-0.1, 0.1, -1.0))
+    _same_image(render(scene, cam, W, H, mode, accel=accel), numpy_path.render_arrays(View(scene, cam, W, H, mode,
+                                                                                             accel=accel)))
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(0, W, 3000), rng.uniform(0, H, 3000)
+    view = View(scene, cam, W, H, mode, accel=accel)
+    _same(view.trace(x, y), numpy_path.trace(view, x, y))
+
+
+def test_a_mesh_and_a_sphere_through_each_other_the_nearer_wins():
+    """A sphere and an icosphere cutting through it (the corners outside, the faces'
+    middles inside): each is nearer somewhere; the kernel's nearest is the numpy
+    pipeline's, whichever comes first in the scene."""
+    ico = trimesh.creation.icosphere(subdivisions=1)
+    for first in ("mesh", "sphere"):
+        prims = [Mesh(ico.vertices * 1.03, ico.faces), Sphere((0, 0, 0), 1.0, material=0)]
+        if first == "sphere":
+            prims.reverse()
+        scene = Scene(prims, [Material(kd=(1, 0, 0))], [headlight()])
+        view = View(scene, scene.default_camera(90, 90), 90, 90, "ids")
+        ys, xs = np.mgrid[0:90, 0:90] + 0.5
+        a = view.trace(xs.ravel(), ys.ravel())
+        _same(a, numpy_path.trace(view, xs.ravel(), ys.ravel()))
+        assert {0, 1} <= set(np.unique(a.ids).tolist())
 
 
 def test_coincident_meshes_lowest_id_wins_in_the_kernel():
@@ -219,10 +296,10 @@ def test_import_compiles_nothing_and_a_headlight_scene_compiles_no_shadow_rays()
     code = """
 import sys, numpy as np, trimesh
 import raycaster
-assert 'raycaster.kernels.mesh' not in sys.modules and 'raycaster.embree' not in sys.modules
+assert 'raycaster.kernels.tile' not in sys.modules and 'raycaster.embree' not in sys.modules
 from raycaster import Mesh, Scene, render
 from raycaster.scene import headlight
-from raycaster.kernels import mesh
+from raycaster.kernels import tile as mesh
 assert all(not d.signatures for d in (mesh.trace_rect, mesh.trace_samples, mesh._packet, mesh._shade))
 ico = trimesh.creation.icosphere(2)
 scene = Scene([Mesh(ico.vertices, ico.faces)], [], [headlight()])
@@ -238,7 +315,7 @@ print(len(mesh.trace_samples.signatures))
 
 
 _RENDER = """
-import numpy as np, trimesh, raycaster.kernels.mesh as m
+import numpy as np, trimesh, raycaster.kernels.tile as m
 assert m.__file__.startswith(%r), m.__file__
 from raycaster import Mesh, Scene, render
 from raycaster.kernels import maths
@@ -276,7 +353,7 @@ def test_a_read_only_install_caches_in_numba_cache_dir(tmp_path):
             os.chmod(folder, 0o755)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "8.0" and "Traceback" not in r.stderr
-    assert any(f.startswith("mesh.trace_rect") for f in _cache_files(cache))
+    assert any(f.startswith("tile.trace_rect") for f in _cache_files(cache))
     assert not _cache_files(src)
 
 

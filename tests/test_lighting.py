@@ -8,9 +8,8 @@ import pytest
 import trimesh
 from geometry import ray_grid, sphere_t, unit
 
-from raycaster import Camera, Light, Material, Mesh, Scene, render
+from raycaster import Camera, Light, Material, Mesh, Scene, View, render
 from raycaster.cli import main as cli_main
-from raycaster.scene import Scene as SceneClass
 from raycaster.shapes import Box, Plane, Sphere
 
 W, H = 64, 48
@@ -224,18 +223,10 @@ def test_cli_no_shadows(tmp_path):
     assert np.all(a[shadow] == 0) and np.all(b[shadow] > 0.05)
 
 
-class Counting:
-    """Wraps Scene.occluded, counting the shadow rays it is asked about."""
-
-    def __init__(self, monkeypatch):
-        self.rays = 0
-        inner = SceneClass.occluded
-
-        def occluded(scene, o, d, *args, **kwargs):
-            self.rays += len(d)
-            return inner(scene, o, d, *args, **kwargs)
-
-        monkeypatch.setattr(SceneClass, "occluded", occluded)
+def shadow_rays(scene) -> int:
+    """The shadow rays the tile kernel casts for every pixel of FLOOR_CAM's image."""
+    ys, xs = np.mgrid[0:H, 0:W] + 0.5
+    return View(scene, FLOOR_CAM, W, H).trace(xs.ravel(), ys.ravel()).shadow_rays
 
 
 @pytest.mark.parametrize("light", [
@@ -244,15 +235,13 @@ class Counting:
     Light("spot", (1, 1, 1), position=(0, 0, 2), direction=(1, 0, 0), cutoff=0.2),  # the cone misses
     Light("directional", (0, 0, 0), direction=(0, 0, -1)),                      # zero intensity
 ], ids=["behind", "grazing", "outside-cone", "black"])
-def test_no_shadow_ray_for_a_light_that_contributes_nothing(monkeypatch, light):
-    counter = Counting(monkeypatch)
+def test_no_shadow_ray_for_a_light_that_contributes_nothing(light):
+    assert shadow_rays(floor_scene([light])) == 0
     res = render(floor_scene([light]), FLOOR_CAM, W, H)
-    assert counter.rays == 0
     floor = res.ids == 0
     np.testing.assert_allclose(res.value[floor], np.broadcast_to(MAT.e + MAT.ka * AMB, (floor.sum(), 3)), rtol=1e-6)
     lit = Light("directional", (1, 1, 1), direction=(0, 0, -1))
-    render(floor_scene([lit]), FLOOR_CAM, W, H)
-    assert counter.rays > W * H / 2  # the counter does count
+    assert shadow_rays(floor_scene([lit])) > W * H / 2  # the counter does count
 
 
 # ----------------------------------------------------------- no acne

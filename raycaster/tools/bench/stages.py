@@ -1,5 +1,5 @@
 """Where the time of a frame of a mesh scene goes: the compiled tile kernel
-(``raycaster.kernels.mesh``) timed in modes that add one stage at a time, against the
+(``raycaster.kernels.tile``) timed in modes that add one stage at a time, against the
 same primary rays traced by a trivial loop through the same Embree binding, on one
 thread and on two; and what Embree's robust mode costs.
 
@@ -8,7 +8,7 @@ timings: rays only (``kernels.rays.intersect_packets``: packets of the kernel's 
 filled from arrays in the kernel's 4×2-pixel order, hits read back, nothing else), ids
 mode (ray generation, the trace, the face and its normal, the id colour), the shaded
 frame with the headlight, and with one point light with its shadow rays off and on.
-Every row is ``MeshView.render_into`` on a pool of that many threads, in the
+Every row is ``TileView.render_into`` on a pool of that many threads, in the
 rectangles that ``render()`` hands them, into framebuffers allocated once; a last row
 is ``render()`` as a user calls it (set-up and framebuffers included).
 """
@@ -20,8 +20,8 @@ import numpy as np
 
 from raycaster import embree as E
 from raycaster.camera import Camera
-from raycaster.kernels import mesh as K
 from raycaster.kernels import rays as R
+from raycaster.kernels import tile as K
 from raycaster.render import View, render
 from raycaster.scene import Scene
 
@@ -32,7 +32,7 @@ from .timing import ratio, rounds
 
 def kernel_order_rays(cam: Camera, centre: np.ndarray, W: int, H: int) -> list[np.ndarray]:
     """The pixel-centre primary rays (float32 directions, centred), one array per
-    rectangle that ``MeshView.render_into`` hands a thread, each in the order the
+    rectangle that ``TileView.render_into`` hands a thread, each in the order the
     kernel packs its packets (BLOCK_W × BLOCK_H pixels, row-major inside a block)."""
     out = []
     for y0 in range(0, H, K.RECT):
@@ -91,11 +91,11 @@ class _RaysOnly:
 
 
 class _Frame:
-    """``MeshView.render_into`` of a view, into framebuffers allocated once."""
+    """``TileView.render_into`` of a view, into framebuffers allocated once."""
 
     def __init__(self, view: View):
         W, H = view.width, view.height
-        self.mv = K.MeshView(view)
+        self.mv = K.TileView(view)
         self.t = np.empty((H, W), np.float64)
         self.ids = np.empty((H, W), np.int32)
         self.normals = np.empty((H, W, 3), np.float32)
