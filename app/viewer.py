@@ -60,6 +60,41 @@ DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": Fals
 INTERRUPT_WAIT_S = 1.0
 
 
+def decode_dropped(count: int, c_paths) -> list[str]:
+    """The paths of a GLFW drop (``count`` C strings at ``c_paths``) as file names,
+    decoded as Python decodes every file name (``os.fsdecode``): bytes that are not
+    UTF-8 are kept as surrogate escapes, so such a file opens like any other. A NULL
+    entry is skipped."""
+    paths = []
+    for i in range(int(count)):
+        raw = c_paths[i]
+        if raw is not None:
+            paths.append(os.fsdecode(raw))
+    return paths
+
+
+def set_drop_callback(window, on_drop) -> None:
+    """``glfw.set_drop_callback(window, on_drop)``, but with the paths decoded by
+    :func:`decode_dropped`: pyGLFW's own wrapper decodes them as UTF-8, and a file name
+    that is not UTF-8 raises in the callback (the exception ends the event loop at the
+    next GLFW call). The wrapper is kept where pyGLFW keeps its own, with the viewer's
+    function as its default argument as pyGLFW's has, so that ``glfw.set_drop_callback``
+    replaces and returns it as usual."""
+    fun_type = getattr(glfw, "_GLFWdropfun", None)
+    repository = getattr(glfw, "_window_drop_callback_repository", None)
+    if fun_type is None or repository is None:  # another pyGLFW: its own wrapper
+        glfw.set_drop_callback(window, on_drop)
+        return
+
+    def cb_wrapper(window, count, c_paths, cbfun=on_drop):
+        cbfun(window, decode_dropped(count, c_paths))
+
+    c_fun = fun_type(cb_wrapper)
+    address = ctypes.cast(ctypes.pointer(window), ctypes.POINTER(ctypes.c_long)).contents.value
+    repository[address] = (cb_wrapper, c_fun)  # keeps the C function alive with the window
+    glfw._glfw.glfwSetDropCallback(window, c_fun)
+
+
 class NoWindow(RuntimeError):
     """No display or no OpenGL 3.3 context: the viewer cannot open."""
 
@@ -305,7 +340,7 @@ class Viewer:
         glfw.set_cursor_pos_callback(w, self.on_cursor_pos)
         glfw.set_scroll_callback(w, self.on_scroll)
         glfw.set_framebuffer_size_callback(w, self.on_framebuffer_size)
-        glfw.set_drop_callback(w, self.on_drop)
+        set_drop_callback(w, self.on_drop)  # file names of any bytes (pyGLFW decodes UTF-8 only)
         glfw.set_window_focus_callback(w, self.on_focus)
         glfw.set_cursor_enter_callback(w, self.on_cursor_enter)
         glfw.set_window_refresh_callback(w, self.on_refresh)
