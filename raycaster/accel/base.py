@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 
+from ..kernels.jit import jit
+
 #: relative slack of pruning: item boxes are padded by REL_SLACK × the scene's size, and
 #: the walks widen every comparison against the best t by it, so that rounding can only
 #: add shape tests, never drop one
@@ -50,18 +52,10 @@ class Accel:
         start = time.perf_counter()
         lo, hi = check_boxes(lo, hi)
         self.count = len(lo)
-        bounded = np.isfinite(lo).all(axis=1) & np.isfinite(hi).all(axis=1)
+        bounded, self.scale = _bounded_and_scale(lo, hi)
         self.unbounded = np.flatnonzero(~bounded)
         self.items = np.flatnonzero(bounded)  # the row of each item in the structure
-        if len(self.items):
-            ilo, ihi = lo[self.items], hi[self.items]
-            scale = float(max(np.abs(ilo).max(), np.abs(ihi).max()) + (ihi - ilo).max())
-            pad = REL_SLACK * scale + 1e-300
-            self.item_lo, self.item_hi = ilo - pad, ihi + pad
-            self.scale = scale
-        else:
-            self.item_lo = self.item_hi = np.empty((0, 3))
-            self.scale = 1.0
+        self.item_lo, self.item_hi = _padded(lo, hi, self.items, REL_SLACK * self.scale + 1e-300)
         self.leaf_start = np.zeros(1, dtype=np.int64)
         self.leaf_items = np.empty(0, dtype=np.int64)
         if len(self.items):
@@ -77,3 +71,35 @@ class Accel:
 
     def describe(self) -> str:
         return f"{self.kind}: {len(self.items)} bounded + {len(self.unbounded)} unbounded shapes"
+
+
+@jit
+def _bounded_and_scale(lo, hi):
+    """(bounded (S,) bool: every coordinate of the row finite, the size of the bounded
+    boxes: their largest coordinate magnitude plus their largest extent; 1 for none)."""
+    n = lo.shape[0]
+    bounded = np.empty(n, np.bool_)
+    far = 0.0
+    ext = 0.0
+    for i in range(n):
+        ok = True
+        for q in range(3):
+            ok = ok and np.isfinite(lo[i, q]) and np.isfinite(hi[i, q])
+        bounded[i] = ok
+        if ok:
+            for q in range(3):
+                far = max(far, abs(lo[i, q]), abs(hi[i, q]))
+                ext = max(ext, hi[i, q] - lo[i, q])
+    return bounded, (far + ext) if bounded.any() else 1.0
+
+
+@jit
+def _padded(lo, hi, items, pad):
+    """The boxes of rows ``items``, each side moved out by ``pad``."""
+    out_lo = np.empty((items.shape[0], 3))
+    out_hi = np.empty((items.shape[0], 3))
+    for j in range(items.shape[0]):
+        for q in range(3):
+            out_lo[j, q] = lo[items[j], q] - pad
+            out_hi[j, q] = hi[items[j], q] + pad
+    return out_lo, out_hi
