@@ -228,6 +228,33 @@ def test_empty_and_unbounded_only():
     _check_nearest([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d)
 
 
+def test_non_finite_rows_are_outside_the_structure():
+    # build_boxes over arrays: a row with any inf or NaN is an unbounded shape, tested on
+    # every ray outside the structure; the others are the structure's items
+    rng = np.random.default_rng(23)
+    shapes = [Sphere(rng.uniform(-5, 5, 3), 0.5) for _ in range(60)]
+    shapes[10:10] = [Plane((0, -6, 0), (0, 1, 0))]
+    shapes.append(Plane((0, 0, -7), (0, 0, 1)))
+    lo, hi = shape_boxes(shapes)
+    assert not np.isfinite(lo[10]).all() and not np.isfinite(hi[-1]).all()
+    lo[30, 1] = np.nan  # a sphere whose box is unknown: tested on every ray too
+    o, d = _rays(rng, 2000, 6.0)
+    ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    assert np.isin([10, 30, len(shapes) - 1], ref_k).all()
+    table = K.shape_table(shapes)
+    for kind in STRUCTURES:
+        a = build_boxes(lo, hi, kind)
+        np.testing.assert_array_equal(a.unbounded, [10, 30, len(shapes) - 1])
+        assert a.count == len(shapes) and len(a.items) == len(shapes) - 3
+        t, k = _nearest(a, table, o, d)
+        np.testing.assert_array_equal(k, ref_k, err_msg=kind)
+        np.testing.assert_array_equal(t, ref_t, err_msg=kind)
+    assert build_boxes(lo, hi, "auto").kind == accel.AUTO_KIND
+    assert build_boxes(lo[5:11], hi[5:11], "auto").kind == "none"  # 5 bounded rows and a plane
+    assert build_boxes(lo[4:11], hi[4:11], "auto").kind == accel.AUTO_KIND  # 6 and a plane
+    assert build_boxes(np.empty((0, 3)), np.empty((0, 3)), "auto").kind == "none"
+
+
 def test_one_origin_for_all_rays():
     rng = np.random.default_rng(13)
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(200)]

@@ -87,8 +87,17 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
         assert any(ln.startswith("target: raycast render of 100,000 spheres") and "not measured" in ln
                    for ln in lines)
         assert (out / "povray" / "spheres_100.pov").stat().st_size > 0
+    # the acceleration structures through the compiled walks: every structure timed, the targets reported
+    with open(out / "accel.csv") as fh:
+        accel_rows = list(csv.DictReader(fh))
+    assert {r["structure"] for r in accel_rows} == {"none", "bvh", "grid", "octree", "bsp"}
+    assert all(float(r["primary Mrays/s"]) > 0 and float(r["primary + shadow Mrays/s"]) > 0 for r in accel_rows)
+    assert all(int(r["shadow rays"]) > 0 for r in accel_rows if r["spheres"] == "1000")
+    assert any(ln.startswith("target: BVH over 100,000 uniform spheres") and "not measured" in ln for ln in lines)
+    line = next(ln for ln in lines if ln.startswith("target: 100 spheres within 3 x one sphere") and "compiled" in ln)
+    assert line.endswith("met") or line.endswith("MISSED"), line
     for name in ("convergence", "analytic_vs_mesh", "antialiasing", "scaling_meshes", "scaling_largest",
-                 "scaling_images", "scaling_spheres", "work_skipped"):
+                 "scaling_images", "scaling_spheres", "work_skipped", "accel", "accel_spheres", "accel_povray_scene"):
         assert (out / f"{name}.csv").stat().st_size > 0
     pytest.importorskip("matplotlib")
     for png in ("convergence.png", "analytic_vs_mesh.png", "antialiasing.png", "scaling.png"):

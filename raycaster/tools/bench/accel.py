@@ -6,6 +6,7 @@ spheres against one sphere covering the same area."""
 from __future__ import annotations
 
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 
@@ -162,17 +163,58 @@ def spheres_rows(quick: bool) -> list[dict]:
             for name, n in (("many", count), ("one", 1))]
 
 
+def povray_rows(quick: bool) -> list[dict]:
+    """The BVH (``auto``'s choice) on the POV-Ray section's spheres scene (N spheres
+    placed uniformly on a ground plane, a point light above; N = 100,000, quick 1,000),
+    as ``load_scene`` reads it and ``Scene.compiled_walk`` builds it: the load and the
+    structure's build (the second of each in the process), and a whole image (1280×720,
+    quick 320×180) of primary rays and of primary + one shadow ray per hit, from the
+    scene's camera on two threads."""
+    import tempfile
+
+    from raycaster.scenefile import load_scene
+
+    from .povray import write_scenes
+
+    count = 1000 if quick else 100_000
+    w, h = (320, 180) if quick else (1280, 720)
+    with tempfile.TemporaryDirectory() as folder:
+        path, _ = write_scenes(count, folder, w, h)
+        load_scene(path).accelerator("auto")  # the reader's and the builder's compiled code loaded
+        t0 = time.perf_counter()
+        scene = load_scene(path)
+        t1 = time.perf_counter()
+        built = scene.accelerator("auto")
+        t2 = time.perf_counter()
+    s, table = scene.compiled_walk("auto")
+    cam = scene.camera
+    x, y = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    d = cam.directions(w, h, x.ravel(), y.ravel())
+    light = next(li.position for li in scene.lights if li.position is not None) - scene.centre
+    repeats = 3 if quick else 5
+    with ThreadPoolExecutor(THREADS) as pool:
+        image = Image(cam.eye - scene.centre, d, light, pool)
+        primary = median_time(partial(image.trace, s, table, False), repeats)
+        both = median_time(partial(image.trace, s, table, True), repeats)
+        n_both = image.trace(s, table, True)
+    return [{"spheres": count, "structure": built.kind, "load ms": round((t1 - t0) * 1e3, 1),
+             "build ms": round((t2 - t1) * 1e3, 1), "rays": len(d),
+             "primary Mrays/s": round(len(d) / primary / 1e6, 3), "shadow rays": n_both - len(d),
+             "primary + shadow Mrays/s": round(n_both / both / 1e6, 3)}]
+
+
 def section_accel(cfg: Config, ctx: dict) -> list[Table]:
     """The acceleration structures of the analytic shapes through the compiled walks, as
-    ``bench_rows`` and ``spheres_rows`` report them (in a child process, memory-capped),
-    with their targets."""
+    ``bench_rows``, ``spheres_rows`` and ``povray_rows`` report them (each in a child
+    process, memory-capped), with their targets."""
     try:
         rows = rows_in_child(__name__, f"bench_rows({cfg.quick})")
         many = rows_in_child(__name__, f"spheres_rows({cfg.quick})")
+        pov = rows_in_child(__name__, f"povray_rows({cfg.quick})")
     except RuntimeError as exc:
         raise Skipped(str(exc)) from None
-    if not rows or not many:
-        raise Skipped("bench_rows or spheres_rows returned nothing")
+    if not rows or not many or not pov:
+        raise Skipped("bench_rows, spheres_rows or povray_rows returned nothing")
     tab = Table.from_rows("accel", "acceleration structures of the analytic shapes, compiled walks, "
                           f"{THREADS} threads", rows)
     tab.notes.append("build: build_boxes over the shapes' box arrays; a whole image's rays from outside the "
@@ -189,8 +231,17 @@ def section_accel(cfg: Config, ctx: dict) -> list[Table]:
     st = Table.from_rows("accel_spheres", "N spheres against one sphere covering the same area, compiled walks, "
                          f"primary + shadow rays, {THREADS} threads", many)
     q = many[0]["x one sphere"]
+    quick = " (quick run: 100 spheres at 320x180; the target is set for 1,000 at 1280x720)" if cfg.quick else ""
     st.notes.append(f"target: {many[0]['spheres']:,} spheres within {TARGET_SPHERES:g} x one sphere of the same "
-                    f"area: {q:.2f} x -> {verdict(q <= TARGET_SPHERES)}"
-                    + (" (quick run: 100 spheres at 320x180; the target is set for 1,000 at 1280x720)"
-                       if cfg.quick else ""))
-    return [tab, st]
+                    f"area, compiled walks{quick}: {q:.2f} x -> {verdict(q <= TARGET_SPHERES)}")
+    pt = Table.from_rows("accel_povray_scene", "the BVH on the POV-Ray section's spheres scene (spheres on a "
+                         f"ground plane), as loaded, compiled walks, {THREADS} threads", pov)
+    p = pov[0]
+    what = (f"target, the same on this scene: BVH over {n:,} spheres on a ground plane, primary + shadow rays, "
+            f"{THREADS} threads, {w}x{h}")
+    if cfg.quick:
+        pt.notes.append(f"{what}: not measured (a quick run: {p['spheres']:,} spheres at 320x180)")
+    else:
+        v = p["primary + shadow Mrays/s"]
+        pt.notes.append(f"{what}: {v:.2f} Mrays/s >= {TARGET_MRAYS:g} -> {verdict(v >= TARGET_MRAYS)}")
+    return [tab, st, pt]
