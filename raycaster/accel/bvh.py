@@ -15,8 +15,10 @@ class BVH(BoxTree):
 
     kind = "bvh"
     MAX_LEAF = 8
-    #: cost of a node visit relative to one shape test (both compiled: a visit tests
-    #: two child boxes)
+    #: cost of a node visit relative to one shape test in the SAH. Measured through the
+    #: compiled walk (100,000 spheres, primary + shadow rays per CPU second): 0.2 with
+    #: leaves of one shape, 0.75 (a cube of spheres) and 4.10 (spheres on a ground
+    #: plane) Mrays/s; 4 with leaves up to 8: 0.81 and 4.27, and a quarter of the nodes
     TRAVERSAL_COST = 4.0
     BINS = 32
 

@@ -25,7 +25,7 @@ class Octree(BoxTree):
         box_lo = [(c - half)[None]]
         box_hi = [(c + half)[None]]
         links = []  # (parent ids, octant, child ids) per level and octant
-        leaf_nodes, leaves = [], []
+        leaf_nodes, leaf_counts, leaf_items = [], [], []  # per level, the leaves in node order
         # the level being split: its node ids, boxes and parents' counts, and its
         # (node, item) pairs with the node as an index into the level
         ids = np.zeros(1, dtype=np.int64)
@@ -40,16 +40,15 @@ class Octree(BoxTree):
             order = np.argsort(pn, kind="stable")
             pn, pi = pn[order], pi[order]
             cnt = np.bincount(pn, minlength=len(ids))
-            start = np.concatenate(([0], np.cumsum(cnt)))
             # Once a split copies its shapes into many children (cells down to the
             # shapes' size, or shapes all straddling the centre) splitting again only
             # multiplies references: those children are leaves.
             leaf = ((cnt <= self.MAX_LEAF) | (depth >= self.MAX_DEPTH)
                     | (parent_refs > self.MAX_COPIES * parent_cnt))
-            for j in np.nonzero(leaf)[0].tolist():
-                leaf_nodes.append(int(ids[j]))
-                leaves.append(self.items[pi[start[j]:start[j + 1]]])
+            leaf_nodes.append(ids[leaf])
+            leaf_counts.append(cnt[leaf])
             keep = ~leaf[pn]
+            leaf_items.append(self.items[pi[~keep]])  # grouped by node, as pn is sorted
             pn, pi = pn[keep], pi[keep]
             mid = 0.5 * (llo + lhi)
             n_lo, n_hi, n_pc, n_par, n_pn, n_pi = [], [], [], [], [], []
@@ -83,8 +82,9 @@ class Octree(BoxTree):
         children = np.full((total, 8), -1, dtype=np.int64)
         for parents, octant, kids in links:
             children[parents, octant] = kids
+        leaf_nodes = np.concatenate(leaf_nodes)
         leaf_of = np.full(total, -1, dtype=np.int64)
-        leaf_of[np.array(leaf_nodes, dtype=np.int64)] = np.arange(len(leaf_nodes))
-        leaf_start = np.concatenate(([0], np.cumsum([len(x) for x in leaves])))
+        leaf_of[leaf_nodes] = np.arange(len(leaf_nodes))
+        leaf_start = np.concatenate(([0], np.cumsum(np.concatenate(leaf_counts))))
         self._finish_tree(np.concatenate(box_lo), np.concatenate(box_hi), children, leaf_of, leaf_start,
-                          np.concatenate(leaves))
+                          np.concatenate(leaf_items))
