@@ -1,21 +1,29 @@
 """Scene: primitives (analytic shapes and meshes), materials, lights, background; the
 nearest hit over all of them and the any-hit test for shadow rays.
 
-Primitives keep their ids in file order (the scene format, Ids). Internally every
-primitive is stored in the scene's centred coordinates (world minus ``centre``,
-computed in float64): rays are made relative to the same centre.
+Primitives keep their ids in file order (the scene format, Ids). Rays are made in the
+scene's centred coordinates (world minus ``centre``, computed in float64), and every
+primitive is used in them: meshes are stored moved; the analytic shapes are held as
+runs of arrays (``raycaster.shapearrays``: a run of spheres is a few arrays, not an
+object per sphere), in world coordinates, and moved where they are used, each by the
+float64 operations of its ``raycaster.shapes`` class: the kernels' table
+(``Scene.table``), the boxes an acceleration structure is built from
+(``shape_boxes``), and the shapes as objects (``Scene.shapes``, each made when first
+asked for: a render needs none of them).
 """
 from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import shapearrays as A
 from .camera import Camera
 from .kernels import walk
-from .kernels.shapes import ShapeTable, scene_table
+from .kernels.shapes import ShapeTable
 from .meshes import EmbreeMeshes, Mesh
 from .shapes import Shape
 
@@ -27,7 +35,7 @@ def _rgb(value, name="colour") -> np.ndarray:
     if v.size == 1:
         v = np.repeat(v, 3)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name} must be three finite numbers, got {value!r}")
+        raise ValueError(f"{name} must be three finite numbers, got ({', '.join(f'{x:g}' for x in v)})")
     return v
 
 
@@ -130,6 +138,40 @@ class Hits:
         return self.prim >= 0
 
 
+class ShapeList(Sequence):
+    """A scene's analytic shapes as ``raycaster.shapes`` objects (centred coordinates,
+    id order), each made from the scene's arrays when first asked for and then kept."""
+
+    def __init__(self, scene: Scene):
+        self._scene = scene
+        self._made: dict[int, Shape] = {}
+
+    def __len__(self) -> int:
+        return int(self._scene._run_start[-1])
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        n = len(self)
+        k = int(k)
+        if k < 0:
+            k += n
+        if not 0 <= k < n:
+            raise IndexError("shape index out of range")
+        found = self._made.get(k)
+        if found is None:
+            run, j = self._scene._locate(k)
+            found = self._made[k] = run.shape(j, self._scene._shift)
+        return found
+
+    def __iter__(self):
+        for k in range(len(self)):
+            yield self[k]
+
+    def __repr__(self) -> str:
+        return f"<{len(self)} shapes>"
+
+
 class Scene:
     """A renderable scene.
 
@@ -157,48 +199,103 @@ class Scene:
         self.lights = list(lights) if lights else default_lights()
         self.lines = list(lines)
         self.notices = list(notices)
-        prims = list(primitives)
-        for p in prims:
-            if not (-1 <= p.material < default_index):
-                raise ValueError(f"{path}: material index {p.material} does not exist")
-        self.primitive_count = len(prims)
-        self.prim_material = np.array(
-            [p.material if p.material >= 0 else default_index for p in prims], dtype=np.int64
-        ).reshape(-1)
-        self.prim_kind = [p.kind for p in prims]
+
+        # Primitives in id order: meshes one by one, analytic shapes in runs (consecutive
+        # shape objects are gathered into one run of objects).
+        runs: list[A.ShapeRun] = []
+        run_ids: list[np.ndarray] = []
+        meshes, mesh_ids, materials_of, kinds = [], [], [], []
+        pending: list[Shape] = []
+        count = 0
+
+        def flush():
+            nonlocal count
+            if pending:
+                runs.append(A.Objects(pending))
+                run_ids.append(np.arange(count, count + len(pending), dtype=np.int64))
+                materials_of.append(runs[-1].material)
+                kinds.extend(runs[-1].kinds())
+                count += len(pending)
+                pending.clear()
+
+        for p in primitives:
+            if isinstance(p, A.ShapeRun):
+                flush()
+                if len(p):
+                    runs.append(p)
+                    run_ids.append(np.arange(count, count + len(p), dtype=np.int64))
+                    materials_of.append(p.material)
+                    kinds.extend(p.kinds())
+                    count += len(p)
+            elif isinstance(p, Mesh):
+                flush()
+                meshes.append(p)
+                mesh_ids.append(count)
+                materials_of.append(np.array([p.material], np.int64))
+                kinds.append(p.kind)
+                count += 1
+            else:
+                pending.append(p)
+        flush()
+        material = np.concatenate(materials_of) if materials_of else np.zeros(0, np.int64)
+        bad = np.flatnonzero((material < -1) | (material >= default_index))
+        if len(bad):
+            raise A.ShapeError(f"{path}: material index {int(material[bad[0]])} does not exist", int(bad[0]))
+        self.primitive_count = count
+        self.prim_material = np.where(material >= 0, material, default_index).astype(np.int64)
+        self.prim_kind = kinds
 
         # Bounds of the finite primitives; [-1, 1]^3 with nothing finite.
-        finite = [p.bounds() for p in prims if p.bounded]
-        if finite:
-            lo = np.min([b[0] for b in finite], axis=0)
-            hi = np.max([b[1] for b in finite], axis=0)
+        los, his = [], []
+        for r in runs:
+            lo, hi = r.bounds()
+            los.append(lo)
+            his.append(hi)
+        for m in meshes:
+            if m.bounded:
+                lo, hi = m.bounds()
+                los.append(lo[None])
+                his.append(hi[None])
+        if los:
+            lo_all, hi_all = np.concatenate(los), np.concatenate(his)
+            finite = np.isfinite(lo_all).all(axis=1) & np.isfinite(hi_all).all(axis=1)
+        else:
+            finite = np.zeros(0, bool)
+        if finite.any():
+            lo = np.min(lo_all[finite], axis=0)
+            hi = np.max(hi_all[finite], axis=0)
         else:
             lo, hi = -np.ones(3), np.ones(3)
         self.bounds_lo, self.bounds_hi = lo, hi
         self.centre = 0.5 * (lo + hi)
         self.radius = float(0.5 * np.linalg.norm(hi - lo)) or 1.0
         shift = -self.centre
+        self._shift = shift
 
-        self.shapes: list[Shape] = []
-        self.shape_ids = []
-        self.meshes: list[Mesh] = []
-        self.mesh_ids = []
-        for pid, p in enumerate(prims):
-            if isinstance(p, Mesh):
-                self.meshes.append(p.shifted(shift))
-                self.mesh_ids.append(pid)
-            else:
-                self.shapes.append(p.shifted(shift))
-                self.shape_ids.append(pid)
-        self.shape_ids = np.asarray(self.shape_ids, dtype=np.int32)
-        self.mesh_ids = np.asarray(self.mesh_ids, dtype=np.int32)
+        self._runs = runs
+        self._run_start = np.zeros(len(runs) + 1, np.int64)
+        np.cumsum([len(r) for r in runs], out=self._run_start[1:])
+        self.shape_ids = (np.concatenate(run_ids) if run_ids else np.zeros(0, np.int64)).astype(np.int32)
+        shape_count = int(self._run_start[-1])
+        self.bounded_shape_count = int(finite[:shape_count].sum())
+        for r, ids in zip(runs, run_ids, strict=True):  # a move may round a box's extent away
+            try:
+                if isinstance(r, A.Boxes):
+                    r.check_moved(shift)
+                elif isinstance(r, A.Objects):
+                    r.moved(shift)
+            except A.ShapeError as exc:
+                raise A.ShapeError(f"{path}: {exc}", int(ids[exc.index])) from None
+        self._shapes = ShapeList(self)
+        self.meshes: list[Mesh] = [m.shifted(shift) for m in meshes]
+        self.mesh_ids = np.asarray(mesh_ids, dtype=np.int32)
         self.triangle_count = int(sum(m.triangle_count for m in self.meshes))
         self._embree: EmbreeMeshes | None = None
         self._embree_lock = threading.Lock()
         self._accels: dict = {}  # acceleration structures over the shapes, built on first use
         self._walks: dict = {}  # their records for the compiled walks (kernels.walk), likewise
         self._table: ShapeTable | None = None  # the shapes as the kernels read them
-        self.bounded_shape_count = int(sum(1 for s in self.shapes if s.bounded))
+        self._boxes = None
 
         # Per-material tables for shading (index by prim_material[prim]).
         m = self.materials
@@ -208,6 +305,40 @@ class Scene:
         self.mat_e = np.array([x.e for x in m])
         self.mat_n = np.array([x.n for x in m])
         self.camera = camera
+
+    # ------------------------------------------------------------ the shapes
+    @property
+    def shapes(self) -> ShapeList:
+        """The analytic shapes in centred coordinates, in id order, as
+        ``raycaster.shapes`` objects: a sequence that makes each object when it is first
+        asked for (a render never needs them; the kernels read ``table``)."""
+        return self._shapes
+
+    def _locate(self, k: int) -> tuple[A.ShapeRun, int]:
+        r = int(np.searchsorted(self._run_start, k, side="right")) - 1
+        return self._runs[r], k - int(self._run_start[r])
+
+    @property
+    def table(self) -> ShapeTable:
+        """The analytic shapes as the kernels read them (``kernels.shapes.ShapeTable``,
+        centred coordinates), built from the arrays on first use."""
+        if self._table is None:
+            with self._embree_lock:
+                if self._table is None:
+                    self._table = A.table(self._runs, self._shift, self.shape_ids,
+                                          self.prim_material[self.shape_ids])
+        return self._table
+
+    def shape_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (S, 3) float64: the box of each analytic shape in centred
+        coordinates (``Shape.bounds()`` of ``shapes[k]``; ±inf for an unbounded one)."""
+        if self._boxes is None:
+            parts = [r.bounds(self._shift) for r in self._runs]
+            if parts:
+                self._boxes = (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+            else:
+                self._boxes = (np.empty((0, 3)), np.empty((0, 3)))
+        return self._boxes
 
     # ---------------------------------------------------------------- queries
     @property
@@ -227,16 +358,21 @@ class Scene:
 
     def accelerator(self, kind: str = "auto"):
         """The acceleration structure ``kind`` (raycaster.accel.CHOICES) over the analytic
-        shapes, built once on first use; None where ``kind`` resolves to ``none``."""
+        shapes, built once on first use from their boxes (``shape_boxes``); None where
+        ``kind`` resolves to ``none``."""
         from . import accel
 
         kind = accel.resolve_kind(kind, self.bounded_shape_count)
         if kind == "none":
             return None
         if kind not in self._accels:
+            boxes = self.shape_boxes() if hasattr(accel, "build_boxes") else None
             with self._embree_lock:
                 if kind not in self._accels:
-                    self._accels[kind] = accel.build(self.shapes, kind, self.shape_ids)
+                    if boxes is not None:
+                        self._accels[kind] = accel.build_boxes(*boxes, kind)
+                    else:  # the structure of shape objects (before raycaster.accel took boxes)
+                        self._accels[kind] = accel.build(list(self.shapes), kind, self.shape_ids)
         return self._accels[kind]
 
     def compiled_walk(self, kind: str = "auto") -> tuple[walk.Structure, ShapeTable]:
@@ -249,13 +385,12 @@ class Scene:
         kind = resolve_kind(kind, self.bounded_shape_count)
         found = self._walks.get(kind)
         if found is None:
+            table = self.table
             structure = self.accelerator(kind)  # takes the lock itself
             with self._embree_lock:
                 found = self._walks.get(kind)
                 if found is None:
-                    if self._table is None:
-                        self._table = scene_table(self)
-                    found = self._walks[kind] = (walk.structure(structure, len(self.shapes)), self._table)
+                    found = self._walks[kind] = (walk.structure(structure, len(self.shapes)), table)
         return found
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -382,15 +517,27 @@ class Scene:
             sorted_rows = shape_rows[order]
             uniq, starts = np.unique(pids[order], return_index=True)
             ends = np.append(starts[1:], len(order))
-            # shape index from primitive id
+            # shape index from primitive id, and the run each lies in
             kidx = np.searchsorted(self.shape_ids, uniq)
-            for k, a, b in zip(kidx, starts, ends, strict=True):
-                rows = sorted_rows[a:b]
+            run_of = np.searchsorted(self._run_start, kidx, side="right") - 1
+            for r in np.unique(run_of):
+                sel = np.flatnonzero(run_of == r)
+                run = self._runs[r]
+                rows = np.concatenate([sorted_rows[starts[i]:ends[i]] for i in sel])
+                local = np.repeat(kidx[sel] - self._run_start[r], ends[sel] - starts[sel])
                 oo = o[rows] if o.ndim == 2 else o
-                p = oo + hits.t[rows, None] * d[rows]
-                nk = self.shapes[k].normal(p)
-                ng[rows] = nk
-                ns[rows] = nk
+                nk = run.normals(local, oo + hits.t[rows, None] * d[rows], self._shift)
+                if nk is not None:  # the kind's normal over all its rows at once
+                    ng[rows] = nk
+                    ns[rows] = nk
+                    continue
+                for i in sel:
+                    rows = sorted_rows[starts[i]:ends[i]]
+                    oo = o[rows] if o.ndim == 2 else o
+                    p = oo + hits.t[rows, None] * d[rows]
+                    nk = self.shapes[int(kidx[i])].normal(p)
+                    ng[rows] = nk
+                    ns[rows] = nk
         return ns, ng
 
     def occluded(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray, from_prim: np.ndarray,

@@ -142,8 +142,9 @@ def shape_table(shapes, ids=None, material=None) -> ShapeTable:
 
 
 def scene_table(scene) -> ShapeTable:
-    """The table of ``scene.shapes``: their primitive ids and material rows."""
-    return shape_table(scene.shapes, scene.shape_ids, scene.prim_material[scene.shape_ids])
+    """The table of ``scene.shapes``: their primitive ids and material rows, built from
+    the scene's arrays (``Scene.table``, without making the shapes' objects)."""
+    return scene.table
 
 
 # ------------------------------------------------------ numpy's little helpers

@@ -1,0 +1,440 @@
+"""Runs of analytic shapes held as arrays: what the scene reader makes of many
+primitives of one kind in a row, and what ``Scene`` stores instead of one Python
+object per shape.
+
+A run is n shapes of one kind, in world coordinates, with one material index each
+(the scene's material rows, −1 for the default) and, for the shapes of a ``begin``
+group, the group's 4×4 matrix (object -> world), shared by the whole run. Every array
+operation here is the float64 operation of the matching ``raycaster.shapes`` class,
+element for element, so that
+
+* ``bounds(shift)`` is ``Shape.bounds()`` of each shape moved by ``shift``;
+* ``table(shift)`` is what ``kernels.shapes.shape_table`` makes of those moved shapes;
+* ``shape(k, shift)`` is the moved shape k as its ``raycaster.shapes`` object (the
+  numpy oracle), made only when something asks for it
+
+bit for bit (tests/test_shape_arrays.py checks each kind). ``shift`` None means no
+move at all (world coordinates), which is not the same as adding zeros: x + 0.0 turns
+−0.0 into +0.0.
+
+A run that breaks a rule of its kind (a zero radius, a box of zero extent) is refused
+by ``check`` with a ``ShapeError`` naming the first bad shape.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import shapes as S
+from .kernels import shapes as K
+
+
+class ShapeError(ValueError):
+    """A shape that cannot be made; ``index`` is its row in its run (or its primitive
+    id, where ``Scene`` raises it)."""
+
+    def __init__(self, message: str, index: int):
+        super().__init__(message)
+        self.index = int(index)
+
+
+def _first(bad: np.ndarray) -> int | None:
+    k = np.flatnonzero(bad)
+    return int(k[0]) if len(k) else None
+
+
+class ShapeRun:
+    """n shapes of one kind (subclasses: one a kind)."""
+
+    kind = "shape"
+    code = -1
+    convex = True
+
+    def __init__(self, material, matrix=None):
+        self.material = np.ascontiguousarray(material, dtype=np.int64).reshape(-1)
+        if matrix is not None:
+            M = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
+            if np.array_equal(M, np.eye(4)):  # as shapes.transformed: the identity is no transform
+                M = None
+        else:
+            M = None
+        self.matrix = M
+        self._inv = None
+
+    def __len__(self) -> int:
+        return len(self.material)
+
+    # -- to be given by a kind
+    def _base_bounds(self, shift):
+        """(lo, hi) of the base shapes (object coordinates), moved by ``shift``."""
+        raise NotImplementedError
+
+    def _base_rows(self, shift) -> np.ndarray:
+        """(n, PARAMS) table rows of the base shapes moved by ``shift``."""
+        raise NotImplementedError
+
+    def _base_shape(self, k: int, shift) -> S.Shape:
+        raise NotImplementedError
+
+    def _base_check(self) -> None:
+        """ShapeError for the first base shape its class would refuse."""
+
+    # -- the transform
+    @property
+    def inverse(self) -> np.ndarray:
+        """The inverse of the group's linear part (``Transformed.inv``)."""
+        if self._inv is None:
+            self._inv = np.linalg.inv(self.matrix[:3, :3])
+        return self._inv
+
+    def _offset(self, shift) -> np.ndarray:
+        """The translation of the (moved) transform, as ``Transformed.shifted`` makes it."""
+        t = self.matrix[:3, 3].copy()
+        if shift is not None:
+            t += shift
+        return t
+
+    def check(self) -> None:
+        """ShapeError (its ``index`` the row) if a shape breaks its kind's rules."""
+        self._base_check()
+        if self.matrix is not None and len(self):
+            try:
+                S.Transformed(self._base_shape(0, None), self.matrix)
+            except ValueError as exc:
+                raise ShapeError(str(exc), 0) from None
+
+    # -- what Scene asks
+    def bounds(self, shift=None) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (n, 3): ``Shape.bounds()`` of every shape moved by ``shift``."""
+        if self.matrix is None:
+            return self._base_bounds(shift)
+        lo, hi = self._base_bounds(None)
+        n = len(lo)
+        corners = np.empty((n, 8, 3))
+        for c in range(8):
+            for k in range(3):
+                corners[:, c, k] = (hi if (c >> k) & 1 else lo)[:, k]
+        w = (corners.reshape(-1, 3) @ self.matrix[:3, :3].T).reshape(n, 8, 3) + self._offset(shift)
+        return w.min(axis=1), w.max(axis=1)
+
+    def table(self, shift) -> dict:
+        """The run's part of a ``kernels.shapes.ShapeTable``, moved by ``shift``:
+        kind, params, xform (rows of the run's own ``transforms``), transforms,
+        vcount and verts (no polygon here), convex."""
+        n = len(self)
+        params = np.zeros((n, K.PARAMS))
+        rows = self._base_rows(shift if self.matrix is None else None)
+        params[:, :rows.shape[1]] = rows
+        if self.matrix is None:
+            xform = np.full(n, -1, np.int32)
+            transforms = np.empty((0, 3, 4))
+        else:
+            xform = np.zeros(n, np.int32)
+            transforms = np.concatenate([self.inverse, self._offset(shift)[:, None]], axis=1)[None]
+        return dict(kind=np.full(n, self.code, np.int8), params=params, xform=xform, transforms=transforms,
+                    vcount=np.zeros(n, np.int64), verts=np.empty((0, 2)), convex=np.full(n, self.convex))
+
+    def shape(self, k: int, shift=None) -> S.Shape:
+        """Shape k moved by ``shift`` as its ``raycaster.shapes`` object."""
+        if self.matrix is None:
+            return self._base_shape(k, shift)
+        M = self.matrix.copy()
+        if shift is not None:
+            M[:3, 3] += shift
+        return S.Transformed(self._base_shape(k, None), M)
+
+    def kinds(self) -> list[str]:
+        return [self.kind] * len(self)
+
+    def normals(self, k: np.ndarray, p: np.ndarray, shift) -> np.ndarray | None:
+        """The outward unit normals of shapes ``k`` (run rows) at points ``p`` (one
+        row each), as ``Shape.normal`` gives them; None where the kind has no
+        vectorised form (``Scene.normals`` then asks each shape's object)."""
+        return None
+
+
+def _moved(x: np.ndarray, shift) -> np.ndarray:
+    return x if shift is None else x + shift
+
+
+class Spheres(ShapeRun):
+    """``center`` (n, 3), ``radius`` (n,)."""
+
+    kind = "sphere"
+    code = K.SPHERE
+
+    def __init__(self, center, radius, material, matrix=None):
+        super().__init__(material, matrix)
+        self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
+        self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
+
+    def _base_check(self):
+        bad = _first(~(np.isfinite(self.center).all(axis=1) & np.isfinite(self.radius) & (self.radius > 0)))
+        if bad is not None:
+            raise ShapeError(_message(lambda: self._base_shape(bad, None)), bad)
+
+    def _base_bounds(self, shift):
+        c = _moved(self.center, shift)
+        r = self.radius[:, None]
+        return c - r, c + r
+
+    def _base_rows(self, shift):
+        return np.column_stack([_moved(self.center, shift), self.radius])
+
+    def _base_shape(self, k, shift):
+        return S.Sphere(_moved(self.center[k], shift), self.radius[k], self.material[k])
+
+    def normals(self, k, p, shift):
+        if self.matrix is not None:
+            return None
+        return S.normalize(p - _moved(self.center[k], shift))
+
+
+class Boxes(ShapeRun):
+    """``lo``, ``hi`` (n, 3): the min and max of the two corners."""
+
+    kind = "box"
+    code = K.BOX
+
+    def __init__(self, a, b, material, matrix=None):
+        super().__init__(material, matrix)
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+        self._corners = (a, b)
+        self.lo = np.minimum(a, b)
+        self.hi = np.maximum(a, b)
+
+    def _base_check(self):
+        a, b = self._corners
+        bad = _first(~(np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+                       & (self.hi > self.lo).all(axis=1)))
+        if bad is not None:
+            raise ShapeError(_message(lambda: S.Box(a[bad], b[bad], self.material[bad])), bad)
+
+    def check_moved(self, shift) -> None:
+        """ShapeError for the first box whose extent the move rounds away."""
+        if self.matrix is not None or shift is None:
+            return
+        lo, hi = self.lo + shift, self.hi + shift
+        bad = _first(~(hi > lo).all(axis=1))
+        if bad is not None:
+            raise ShapeError(_message(lambda: S.Box(lo[bad], hi[bad])), bad)
+
+    def _base_bounds(self, shift):
+        return _moved(self.lo, shift), _moved(self.hi, shift)
+
+    def _base_rows(self, shift):
+        lo, hi = _moved(self.lo, shift), _moved(self.hi, shift)
+        return np.column_stack([lo, hi, 0.5 * (lo + hi), 0.5 * (hi - lo)])
+
+    def _base_shape(self, k, shift):
+        return S.Box(_moved(self.lo[k], shift), _moved(self.hi[k], shift), self.material[k])
+
+    def normals(self, k, p, shift):
+        if self.matrix is not None:
+            return None
+        lo, hi = _moved(self.lo[k], shift), _moved(self.hi[k], shift)
+        q = (p - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
+        axis = np.argmax(np.abs(q), axis=-1)
+        n = np.zeros(p.shape)
+        sel = np.take_along_axis(q, axis[..., None], axis=-1)
+        np.put_along_axis(n, axis[..., None], np.where(sel >= 0, 1.0, -1.0), axis=-1)
+        return n
+
+
+class _Upright(ShapeRun):
+    """A cylinder or cone: ``center`` (n, 3), ``radius``, ``height`` (n,)."""
+
+    cls = S.Shape
+
+    def __init__(self, center, radius, height, material, matrix=None):
+        super().__init__(material, matrix)
+        self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
+        self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
+        self.height = np.ascontiguousarray(height, dtype=np.float64).reshape(-1)
+
+    def _base_check(self):
+        ok = np.isfinite(self.center).all(axis=1)
+        for v in (self.radius, self.height):
+            ok &= np.isfinite(v) & (v > 0)
+        bad = _first(~ok)
+        if bad is not None:
+            raise ShapeError(_message(lambda: self._base_shape(bad, None)), bad)
+
+    def _base_bounds(self, shift):
+        c = _moved(self.center, shift)
+        e = np.column_stack([self.radius, 0.5 * self.height, self.radius])
+        return c - e, c + e
+
+    def _base_shape(self, k, shift):
+        return self.cls(_moved(self.center[k], shift), self.radius[k], self.height[k], self.material[k])
+
+
+class Cylinders(_Upright):
+    kind = "cylinder"
+    code = K.CYLINDER
+    cls = S.Cylinder
+
+    def _base_rows(self, shift):
+        return np.column_stack([_moved(self.center, shift), self.radius, self.height])
+
+
+class Cones(_Upright):
+    kind = "cone"
+    code = K.CONE
+    cls = S.Cone
+
+    def _base_rows(self, shift):
+        c = _moved(self.center, shift)
+        up = np.zeros((len(self), 3))
+        up[:, 1] = 0.5 * self.height
+        apex = c + up
+        h, r = self.height, self.radius
+        return np.column_stack([apex, r / h, h, r, h / np.hypot(h, r)])
+
+
+class Ellipsoids(ShapeRun):
+    """``center``, ``radii`` (n, 3)."""
+
+    kind = "ellipsoid"
+    code = K.ELLIPSOID
+
+    def __init__(self, center, radii, material, matrix=None):
+        super().__init__(material, matrix)
+        self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
+        self.radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1, 3)
+
+    def _base_check(self):
+        ok = np.isfinite(self.center).all(axis=1) & np.isfinite(self.radii).all(axis=1) & (self.radii > 0).all(axis=1)
+        bad = _first(~ok)
+        if bad is not None:
+            raise ShapeError(_message(lambda: self._base_shape(bad, None)), bad)
+
+    def _base_bounds(self, shift):
+        c = _moved(self.center, shift)
+        return c - self.radii, c + self.radii
+
+    def _base_rows(self, shift):
+        return np.column_stack([_moved(self.center, shift), self.radii])
+
+    def _base_shape(self, k, shift):
+        return S.Ellipsoid(_moved(self.center[k], shift), self.radii[k], self.material[k])
+
+
+class Triangles(ShapeRun):
+    """``v`` (n, 3, 3): the vertices, in world coordinates (a group's matrix is applied
+    to the vertices when they are read, as for a single triangle)."""
+
+    kind = "tri"
+    code = K.TRIANGLE
+
+    def __init__(self, v, material):
+        super().__init__(material, None)
+        self.v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1, 3, 3)
+
+    def _base_check(self):
+        bad = _first(~np.isfinite(self.v).all(axis=(1, 2)))
+        if bad is not None:
+            raise ShapeError("triangle has a non-finite vertex", bad)
+
+    def _base_bounds(self, shift):
+        v = _moved(self.v, shift)
+        return v.min(axis=1), v.max(axis=1)
+
+    def _base_rows(self, shift):
+        v = _moved(self.v, shift)
+        n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        nn = np.sqrt(np.vecdot(n, n))  # BLAS's dot, as np.linalg.norm of each row
+        ok = nn > 0
+        unit = np.zeros_like(n)
+        unit[ok] = n[ok] / nn[ok, None]
+        return np.column_stack([v.reshape(-1, 9), unit, (~ok).astype(np.float64)])
+
+    def _base_shape(self, k, shift):
+        v = self.v[k]
+        if shift is not None:
+            return S.Triangle(v[0] + shift, v[1] + shift, v[2] + shift, self.material[k])
+        return S.Triangle(v[0], v[1], v[2], self.material[k])
+
+
+class Objects(ShapeRun):
+    """Shapes given as ``raycaster.shapes`` objects (planes, polygons, and any shape a
+    caller makes): the objects themselves, moved one by one."""
+
+    kind = "object"
+
+    def __init__(self, shapes):
+        shapes = list(shapes)
+        super().__init__([s.material for s in shapes], None)
+        self.objects = shapes
+        self._moved: dict = {}
+
+    def moved(self, shift) -> list[S.Shape]:
+        key = None if shift is None else tuple(np.asarray(shift).tolist())
+        if key not in self._moved:
+            if shift is None:
+                self._moved[key] = self.objects
+            else:
+                out = []
+                for k, s in enumerate(self.objects):
+                    try:
+                        out.append(s.shifted(shift))
+                    except ValueError as exc:
+                        raise ShapeError(str(exc), k) from None
+                self._moved[key] = out
+        return self._moved[key]
+
+    def bounds(self, shift=None):
+        n = len(self.objects)
+        lo = np.empty((n, 3))
+        hi = np.empty((n, 3))
+        for k, s in enumerate(self.moved(shift)):
+            lo[k], hi[k] = s.bounds()
+        return lo, hi
+
+    def table(self, shift):
+        t = K.shape_table(self.moved(shift))
+        return dict(kind=t.kind, params=t.params, xform=t.xform, transforms=t.transforms,
+                    vcount=np.diff(t.vstart), verts=t.verts, convex=t.convex)
+
+    def shape(self, k, shift=None):
+        return self.moved(shift)[k]
+
+    def kinds(self):
+        return [s.kind for s in self.objects]
+
+
+def _message(make) -> str:
+    """The ValueError a shape's class gives for a bad shape (made by ``make``)."""
+    try:
+        make()
+    except ValueError as exc:
+        return str(exc)
+    return "invalid shape"
+
+
+def table(runs, shift, ids, material) -> K.ShapeTable:
+    """The ``kernels.shapes.ShapeTable`` of ``runs`` moved by ``shift``, their shapes in
+    order, with primitive ids ``ids`` and material rows ``material`` (one each)."""
+    parts = [r.table(shift) for r in runs]
+    if not parts:
+        return K.shape_table([])
+    xforms, offset = [], 0
+    for p in parts:
+        x = p["xform"].copy()
+        x[x >= 0] += offset
+        xforms.append(x)
+        offset += len(p["transforms"])
+    vcount = np.concatenate([p["vcount"] for p in parts])
+    vstart = np.zeros(len(vcount) + 1, np.int64)
+    np.cumsum(vcount, out=vstart[1:])
+    n = len(vcount)
+    return K.ShapeTable(
+        kind=np.ascontiguousarray(np.concatenate([p["kind"] for p in parts]), dtype=np.int8),
+        params=np.ascontiguousarray(np.concatenate([p["params"] for p in parts])),
+        xform=np.ascontiguousarray(np.concatenate(xforms), dtype=np.int32),
+        transforms=np.ascontiguousarray(np.concatenate([p["transforms"] for p in parts]).reshape(-1, 3, 4)),
+        vstart=vstart,
+        verts=np.ascontiguousarray(np.concatenate([p["verts"] for p in parts]).reshape(-1, 2)),
+        ids=np.ascontiguousarray(ids, dtype=np.int64).reshape(n),
+        material=np.ascontiguousarray(material, dtype=np.int64).reshape(n),
+        convex=np.ascontiguousarray(np.concatenate([p["convex"] for p in parts]), dtype=np.bool_))
