@@ -27,9 +27,13 @@ def vec3(value, name: str) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be three numbers, all finite; got {value!r}") from None
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        shown = "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
-        raise ValueError(f"{name} must be three numbers, all finite; got {shown}")
+        raise ValueError(f"{name} must be three numbers, all finite; got {_plain(v)}")
     return v
+
+
+def _plain(v) -> str:
+    """A vector for messages, its numbers written plainly: (1, 2.5, 1e+300)."""
+    return "(" + ", ".join(f"{float(x):.6g}" for x in np.asarray(v).reshape(-1)) + ")"
 
 
 @dataclass(frozen=True)
@@ -72,7 +76,7 @@ class Camera:
         rn = np.linalg.norm(right)
         if rn <= 1e-12 * np.linalg.norm(up):
             raise ValueError(
-                f"camera up {tuple(up)} is parallel to towards {tuple(towards)}: no right direction"
+                f"camera up {_plain(up)} is parallel to towards {_plain(towards)}: no right direction"
             )
         right = right / rn
         up = np.cross(right, towards)

@@ -122,3 +122,29 @@ MAX_UNPACK_RATIO = 100
 UNPACK_RATIO_FLOOR = 2 ** 26
 #: the most triangles a mesh file may hold, every instance of a scene's node counted (2^26, 67,108,864)
 MAX_MESH_TRIANGLES = 2 ** 26
+
+
+# ------------------------------------------------------------------ scene files
+# Checked by raycaster.scenefile while it reads a .scn file, each with a message naming
+# the file, the line and the constant.
+
+#: every number in a scene file is 0 or has a magnitude of at most this ...
+MAX_COORDINATE = 1e30
+#: ... and at least this. Within the range, the squares and cubes of coordinates, sizes
+#: and their ratios that the intersection tests form stay finite and normal in float64
+#: (a sphere of radius 1e155 squares to infinity; one of radius 1e-200 to zero)
+MIN_MAGNITUDE = 1e-30
+#: a group's matrix, with those of the groups around it, may scale by at most this and
+#: by at least its inverse: the entries of its linear part and of that part's inverse
+#: are at most this in magnitude
+MAX_GROUP_SCALE = 1e10
+#: the deepest nesting of begin … end groups (in all the files of a scene)
+MAX_GROUP_DEPTH = 1000
+#: the deepest nesting of included files (the opened file including one is depth 1)
+MAX_INCLUDE_DEPTH = 50
+#: the most include commands a scene may carry out, in all its files (a file that
+#: includes another twice, which includes another twice, ... doubles at each level)
+MAX_INCLUDED_FILES = 10_000
+#: the most primitives a scene may hold: 200 times the benchmark's 100,000 spheres, or
+#: 5 times its 4M triangles written as one tri command each
+MAX_PRIMITIVES = 20_000_000

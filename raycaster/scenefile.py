@@ -1,28 +1,36 @@
 """Reading `.scn` scene files (the format of docs/scene-format.md) and mesh files into a Scene.
 
-The reader tokenises the whole file (commands and numbers may span lines, ``#``
-comments out the rest of a line), builds every primitive in world coordinates and
-only then makes the Scene: a file with an error loads nothing.
+The reader works on a whole file at once (``scenefile_tokens.Tokens``: the tokens,
+their numbers converted in bulk, their command names looked up in bulk). Consecutive
+commands of one simple kind (``sphere``, ``box``, ``cylinder``, ``cone``,
+``ellipsoid``, ``tri``, ``line``) are read as a block of numbers and become one run of
+arrays (``raycaster.shapearrays``), never an object per primitive; the other commands
+are read one by one. A block that breaks a rule anywhere is read in bulk up to the
+first bad command, which the one-by-one reader then reports, so every message is the
+same whichever way a command is read. Nothing is built into a Scene until the whole
+file (and what it includes) has been read: a file with an error loads nothing.
+
+Hostile input meets a limit, each a constant of ``raycaster.limits`` named in its
+message: the depth of nested ``begin`` groups and of includes, the number of files
+included, the number of primitives, and the range of every number (squares and cubes
+of coordinates must stay finite in float64 in the intersection tests).
 """
 from __future__ import annotations
 
-import math
 import os
-import re
 import stat
 from collections.abc import Iterable
-from dataclasses import dataclass
 
 import numpy as np
 
+from . import limits as L
+from . import shapearrays as A
 from . import shapes as S
 from .camera import Camera
 from .confine import PathRefused, confine, escaped, folders, shown
 from .meshes import Mesh, MeshError, load_mesh_file
 from .scene import Light, Material, Scene, headlight
-
-#: a C-style decimal number as strtod reads it (no inf, nan or Python's 1_000)
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+from .scenefile_tokens import Tokens
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".dae", ".3mf", ".xaml", ".3dxml")
 
@@ -37,25 +45,9 @@ class SceneError(ValueError):
         super().__init__(escaped(str(message)))
 
 
-@dataclass
-class _Token:
-    text: str
-    line: int
-
-
-def _tokens(text: str) -> list[_Token]:
-    out = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        for tok in line.split():
-            if tok.startswith("#"):
-                break
-            out.append(_Token(tok, lineno))
-    return out
-
-
-def _c_number(text: str) -> float | None:
-    """The value of a C-style number token, or None if it is not one."""
-    return float(text) if _NUMBER.fullmatch(text) else None
+def _plain(x: float) -> str:
+    """A number for a message, as it would be written: 1e+300, 0.5, -2."""
+    return f"{float(x):g}"
 
 
 def _regular_file(path: str) -> None:
@@ -73,103 +65,219 @@ def _regular_file(path: str) -> None:
         raise SceneError(f"{path}: not a regular file (a device, FIFO or socket), not a scene or mesh file")
 
 
-def _read_text(path: str) -> str:
+def _read_bytes(path: str) -> bytes:
     try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
+        with open(path, "rb") as fh:
             return fh.read()
     except OSError as exc:
         raise SceneError(f"{path}: cannot read scene file: {exc.strerror or exc}") from exc
+
+
+#: the commands a file may hold (what a scene file's first token must be)
+NAMES = ("camera", "background", "ambient", "material", "dir_light", "point_light", "spot_light",
+         "area_light", "sphere", "box", "cylinder", "cone", "ellipsoid", "tri", "polygon", "line", "plane",
+         "mesh", "begin", "end", "include")
+COMMANDS = frozenset(NAMES)
+_CODE = {name: k for k, name in enumerate(NAMES)}
+#: the commands read in blocks: the tokens that follow one (a material index and numbers)
+_BLOCK = {"sphere": 5, "box": 7, "cylinder": 6, "cone": 6, "ellipsoid": 7, "tri": 10, "line": 7}
+_ARITY = np.full(len(NAMES), -1, np.int64)
+for _name, _n in _BLOCK.items():
+    _ARITY[_CODE[_name]] = _n
+
+
+def _in_range(v: np.ndarray) -> np.ndarray:
+    """Whether each number is 0 or of a magnitude in [MIN_MAGNITUDE, MAX_COORDINATE]."""
+    a = np.abs(v)
+    return (v == 0) | ((a >= L.MIN_MAGNITUDE) & (a <= L.MAX_COORDINATE))
+
+
+class _Group:
+    """An open ``begin``: its world matrix, the inverse of its linear part, its material."""
+
+    __slots__ = ("matrix", "inverse", "material")
+
+    def __init__(self, matrix, inverse, material):
+        self.matrix, self.inverse, self.material = matrix, inverse, material
 
 
 class _Reader:
     """Reads one file's tokens; ``include`` makes a nested reader sharing the builder.
 
     ``path`` is the file as messages name it (for an included file, the includer's
-    folder joined with the name as written); ``text`` is its content."""
+    folder joined with the name as written)."""
 
-    def __init__(self, builder: _Builder, path: str, text: str):
+    def __init__(self, builder: _Builder, path: str, toks: Tokens):
         self.b = builder
         self.path = path
         self.dir = os.path.dirname(os.path.abspath(path))
-        self.toks = _tokens(text)
+        self.t = toks
         self.i = 0
         self.materials: list[int] = []  # this file's material numbers -> the scene's
+        self.begins: list[int] = []  # tokens of this file's open 'begin's
+        code = toks.code
+        self.cmd_pos = np.flatnonzero(code >= 0)
+        # where a block of one command kind ends: after command c unless the next is the
+        # same kind, exactly its arity later
+        if len(self.cmd_pos):
+            c = code[self.cmd_pos].astype(np.int64)
+            ar = _ARITY[c]
+            joins = (ar[:-1] >= 0) & (c[1:] == c[:-1]) & (np.diff(self.cmd_pos) == ar[:-1] + 1)
+            self.block_ends = np.flatnonzero(~joins)
+        else:
+            self.block_ends = np.zeros(0, np.int64)
 
     # -- token helpers
-    def at(self, line: int) -> str:
-        """``file:line`` of this file."""
-        return f"{self.path}:{line}"
+    def at(self, i: int) -> str:
+        """``file:line`` of token ``i`` of this file."""
+        return f"{self.path}:{self.t.line(i)}"
 
-    def error(self, tok: _Token | None, what: str) -> SceneError:
-        if tok is None:
-            line = self.toks[-1].line if self.toks else 1
-            return SceneError(f"{self.at(line)}: {what} (end of file)")
-        return SceneError(f"{self.at(tok.line)}: {what}: {shown(tok.text)}")
+    def error(self, i: int | None, what: str) -> SceneError:
+        if i is None:
+            line = self.t.line(len(self.t) - 1) if len(self.t) else 1
+            return SceneError(f"{self.path}:{line}: {what} (end of file)")
+        return SceneError(f"{self.at(i)}: {what}: {shown(self.t.text(i))}")
 
-    def next(self, cmd: _Token, what: str) -> _Token:
-        if self.i >= len(self.toks):
-            raise SceneError(f"{self.at(cmd.line)}: '{cmd.text}' is missing {what} (end of file)")
-        tok = self.toks[self.i]
+    def cmd(self, i: int) -> str:
+        return self.t.text(i)
+
+    def next(self, cmd: int, what: str) -> int:
+        if self.i >= len(self.t):
+            raise SceneError(f"{self.at(cmd)}: '{self.cmd(cmd)}' is missing {what} (end of file)")
         self.i += 1
-        return tok
+        return self.i - 1
 
-    def number(self, cmd: _Token, what: str = "a number") -> float:
-        tok = self.next(cmd, what)
-        v = _c_number(tok.text)
-        if v is None:
-            if hasattr(self, "cmd_" + tok.text):
-                raise self.error(tok, f"'{cmd.text}' (line {cmd.line}) has too few numbers: it expects "
-                                      f"{what}, and the next command begins")
-            raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number")
-        if not math.isfinite(v):
-            raise self.error(tok, f"'{cmd.text}' expects a finite number")
-        return v
+    def number(self, cmd: int, what: str = "a number") -> float:
+        j = self.next(cmd, what)
+        v = self.t.nums[j]
+        if np.isnan(v):
+            if self.t.code[j] >= 0:
+                raise self.error(j, f"'{self.cmd(cmd)}' (line {self.t.line(cmd)}) has too few numbers: it "
+                                    f"expects {what}, and the next command begins")
+            raise self.error(j, f"'{self.cmd(cmd)}' expects {what}, got a non-number")
+        if not np.isfinite(v):
+            raise self.error(j, f"'{self.cmd(cmd)}' expects a finite number")
+        if not _in_range(v):
+            raise self.error(j, f"'{self.cmd(cmd)}': numbers must be 0 or of a magnitude between "
+                                f"{_plain(L.MIN_MAGNITUDE)} and {_plain(L.MAX_COORDINATE)} "
+                                "(raycaster.limits.MIN_MAGNITUDE, MAX_COORDINATE)")
+        return float(v)
 
-    def numbers(self, cmd: _Token, n: int, what: str = "numbers") -> np.ndarray:
+    def numbers(self, cmd: int, n: int, what: str = "numbers") -> np.ndarray:
         return np.array([self.number(cmd, f"{n} {what}") for _ in range(n)])
 
-    def integer(self, cmd: _Token, what: str) -> tuple[int, _Token]:
-        tok = self.next(cmd, what)
-        v = _c_number(tok.text)
-        if v is None or not math.isfinite(v):
-            raise self.error(tok, f"'{cmd.text}' expects {what}, got a non-number")
+    def integer(self, cmd: int, what: str) -> tuple[int, int]:
+        j = self.next(cmd, what)
+        v = self.t.nums[j]
+        if not np.isfinite(v):
+            raise self.error(j, f"'{self.cmd(cmd)}' expects {what}, got a non-number")
         if v != int(v):
-            raise self.error(tok, f"'{cmd.text}' expects {what}, an integer")
-        return int(v), tok
+            raise self.error(j, f"'{self.cmd(cmd)}' expects {what}, an integer")
+        return int(v), j
 
-    def material(self, cmd: _Token) -> int:
+    def material(self, cmd: int) -> int:
         """A material index of this file, resolved to the scene's (−1: the group's)."""
-        m, tok = self.integer(cmd, "a material index")
+        m, j = self.integer(cmd, "a material index")
         if m == -1:
             return self.b.group_material()
         if m < -1 or m >= len(self.materials):
-            raise self.error(tok, f"material index {m} does not exist (this file has defined "
-                                  f"{len(self.materials)} material(s) so far)")
+            raise self.error(j, f"material index {m} does not exist (this file has defined "
+                                f"{len(self.materials)} material(s) so far)")
         return self.materials[m]
 
-    def word(self, cmd: _Token, what: str) -> _Token:
+    def word(self, cmd: int, what: str) -> int:
         return self.next(cmd, what)
 
     # -- the commands
     def run(self) -> None:
-        b = self.b
-        while self.i < len(self.toks):
-            cmd = self.toks[self.i]
+        code = self.t.code
+        n = len(self.t)
+        while self.i < n:
+            i = self.i
+            c = int(code[i])
+            if c < 0:
+                raise self.error(i, "unknown command")
+            if _ARITY[c] >= 0 and self.block(i, c):
+                continue
             self.i += 1
-            name = cmd.text
-            handler = getattr(self, "cmd_" + name, None)
-            if handler is None or name.startswith("_"):
-                raise self.error(cmd, "unknown command")
-            handler(cmd)
-        if b.depth_in(self) > 0:
-            raise self.error(b.open_begin(self), "'begin' without a matching 'end' before the end of the file")
+            getattr(self, "cmd_" + NAMES[c])(i)
+        if self.begins:
+            raise self.error(self.begins[-1], "'begin' without a matching 'end' before the end of the file")
+
+    def block(self, i: int, c: int) -> bool:
+        """Read the commands of kind ``c`` from token ``i`` on as one block, up to the
+        first that breaks a rule (left to the one-by-one reader); False if that is the
+        first."""
+        ci = int(np.searchsorted(self.cmd_pos, i))
+        e = int(np.searchsorted(self.block_ends, ci))
+        last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
+        arity = int(_ARITY[c])
+        pos = self.cmd_pos[ci:last + 1]
+        if pos[-1] + arity >= len(self.t):  # the last command runs out of tokens
+            pos = pos[:-1]
+        if not len(pos):
+            return False
+        v = self.t.nums[pos[:, None] + np.arange(1, arity + 1)]
+        m = v[:, 0]
+        ok = np.isfinite(v).all(axis=1) & _in_range(v).all(axis=1)
+        ok &= (m == np.trunc(m)) & (m >= -1) & (m < len(self.materials))
+        name = NAMES[c]
+        if name == "sphere":
+            ok &= v[:, 4] > 0
+        elif name == "box":
+            ok &= (v[:, 1:4] != v[:, 4:7]).all(axis=1)
+        elif name in ("cylinder", "cone"):
+            ok &= (v[:, 4] > 0) & (v[:, 5] > 0)
+        elif name == "ellipsoid":
+            ok &= (v[:, 4:7] > 0).all(axis=1)
+        bad = np.flatnonzero(~ok)
+        rows = int(bad[0]) if len(bad) else len(pos)
+        if rows == 0:
+            return False
+        v, pos = v[:rows], pos[:rows]
+        m = m[:rows].astype(np.int64)
+        if name != "line":
+            self.b.count_primitives(self, pos, rows)
+        material = np.where(m == -1, self.b.group_material(),
+                            np.asarray(self.materials, np.int64)[np.maximum(m, 0)] if self.materials else -1)
+        group = self.b.group()
+        matrix = None if group is None else group.matrix
+        if name in ("tri", "line"):
+            w = v[:, 1:].reshape(-1, 3)
+            M = np.eye(4) if matrix is None else matrix
+            w = w @ M[:3, :3].T + M[:3, 3]
+            if name == "tri":
+                run = A.Triangles(w.reshape(rows, 3, 3), material)
+            else:
+                self.b.lines.extend(w.reshape(rows, 2, 3))
+                run = None
+        elif name == "sphere":
+            run = A.Spheres(v[:, 1:4], v[:, 4], material, matrix)
+        elif name == "box":
+            run = A.Boxes(v[:, 1:4], v[:, 4:7], material, matrix)
+        elif name == "cylinder":
+            run = A.Cylinders(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
+        elif name == "cone":
+            run = A.Cones(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
+        else:
+            run = A.Ellipsoids(v[:, 1:4], v[:, 4:7], material, matrix)
+        if run is not None:
+            if run.matrix is not None:
+                run._inv = group.inverse
+            try:
+                run.check()
+            except A.ShapeError as exc:
+                raise SceneError(f"{self.at(int(pos[exc.index]))}: '{name}': {exc}") from None
+            self.b.add(run, self, pos)
+        self.i = int(pos[-1]) + arity + 1
+        return True
 
     def cmd_camera(self, cmd):
         v = self.numbers(cmd, 12)
         try:
             cam = Camera(v[0:3], v[3:6], v[6:9], v[9])
         except ValueError as exc:
-            raise SceneError(f"{self.at(cmd.line)}: 'camera': {exc}") from None
+            raise SceneError(f"{self.at(cmd)}: 'camera': {exc}") from None
         self.b.camera = cam
         self.b.near_far = (v[10], v[11])
 
@@ -182,7 +290,7 @@ class _Reader:
     def cmd_material(self, cmd):
         v = self.numbers(cmd, 17)
         tex = self.word(cmd, "a texture name (or 0)")
-        texture = None if tex.text == "0" else self.texture(tex)
+        texture = None if self.t.toks[tex] == b"0" else self.texture(tex)
         mat = Material(ka=v[0:3], kd=v[3:6], ks=v[6:9], kt=v[9:12], e=v[12:15], n=v[15], ir=v[16],
                        texture=texture)
         if np.any(mat.kt != 0) or mat.ir != 1.0:
@@ -190,25 +298,26 @@ class _Reader:
         self.b.materials.append(mat)
         self.materials.append(len(self.b.materials) - 1)
 
-    def texture(self, tok: _Token) -> str | None:
+    def texture(self, tok: int) -> str | None:
         """A material's texture path (kept, never read). A texture that is missing or
         refused is a notice, not an error; a refused one is dropped (None)."""
         self.b.note("textures are read but not rendered")
+        name = self.t.name(tok)
         try:
-            confine(tok.text, self.dir, self.b.root, self.b.allowed)
+            confine(name, self.dir, self.b.root, self.b.allowed)
         except PathRefused as exc:
             if exc.reason == "missing":
-                self.b.note(f"{self.at(tok.line)}: {exc.phrase('texture file')}")
-                return os.path.normpath(os.path.join(self.dir, tok.text))
-            self.b.note(f"{self.at(tok.line)}: {exc.phrase('texture file')}: not read")
+                self.b.note(f"{self.at(tok)}: {exc.phrase('texture file')}")
+                return os.path.normpath(os.path.join(self.dir, name))
+            self.b.note(f"{self.at(tok)}: {exc.phrase('texture file')}: not read")
             return None
-        return os.path.normpath(os.path.join(self.dir, tok.text))
+        return os.path.normpath(os.path.join(self.dir, name))
 
     def _light(self, cmd, **kw):
         try:
             self.b.lights.append(Light(**kw))
         except ValueError as exc:
-            raise SceneError(f"{self.at(cmd.line)}: '{cmd.text}': {exc}") from None
+            raise SceneError(f"{self.at(cmd)}: '{self.cmd(cmd)}': {exc}") from None
 
     def cmd_dir_light(self, cmd):
         v = self.numbers(cmd, 6)
@@ -229,10 +338,15 @@ class _Reader:
                     attenuation=v[10:13])
 
     def _add(self, cmd, make):
+        self.b.count_primitives(self, np.array([cmd]), 1)
         try:
-            self.b.add_shape(make())
+            shape = make()
+            group = self.b.group()
+            if group is not None and not isinstance(shape, (S.Triangle, S.Polygon)):
+                shape = S.transformed(shape, group.matrix)
         except ValueError as exc:
-            raise SceneError(f"{self.at(cmd.line)}: '{cmd.text}': {exc}") from None
+            raise SceneError(f"{self.at(cmd)}: '{self.cmd(cmd)}': {exc}") from None
+        self.b.add(shape, self, np.array([cmd]))
 
     def cmd_sphere(self, cmd):
         m = self.material(cmd)
@@ -274,23 +388,19 @@ class _Reader:
         v = self.numbers(cmd, 9)
         # A triangle maps to a triangle under an affine map: transform its vertices.
         w = self._world_points(v)
-        try:
-            self.b.primitives.append(S.Triangle(w[0], w[1], w[2], m))
-        except ValueError as exc:
-            raise SceneError(f"{self.at(cmd.line)}: 'tri': {exc}") from None
+        self._add(cmd, lambda: S.Triangle(w[0], w[1], w[2], m))
 
     def cmd_polygon(self, cmd):
         m = self.material(cmd)
         k, tok = self.integer(cmd, "a vertex count")
         if k < 3:
             raise self.error(tok, "'polygon' needs a vertex count of at least 3")
+        if 3 * k > len(self.t) - self.i:
+            raise self.error(tok, f"'polygon' of {k} vertices: the file has fewer numbers left than that")
         v = self.numbers(cmd, 3 * k, f"coordinates ({k} vertices)")
         # Like a triangle, a planar polygon stays one under an affine map.
         w = self._world_points(v)
-        try:
-            self.b.primitives.append(S.Polygon(w, m))
-        except ValueError as exc:
-            raise SceneError(f"{self.at(cmd.line)}: 'polygon': {exc}") from None
+        self._add(cmd, lambda: S.Polygon(w, m))
 
     def cmd_line(self, cmd):
         self.material(cmd)
@@ -300,13 +410,15 @@ class _Reader:
     def cmd_mesh(self, cmd):
         m = self.material(cmd)
         tok = self.word(cmd, "a mesh file name")
-        path = os.path.normpath(os.path.join(self.dir, tok.text))
+        name = self.t.name(tok)
+        path = os.path.normpath(os.path.join(self.dir, name))
         try:
-            real = confine(tok.text, self.dir, self.b.root, self.b.allowed)
+            real = confine(name, self.dir, self.b.root, self.b.allowed)
         except PathRefused as exc:
             if exc.reason == "missing":
                 raise self.error(tok, "cannot load mesh: file not found") from None
-            raise SceneError(f"{self.at(tok.line)}: {exc.phrase('mesh file')}") from None
+            raise SceneError(f"{self.at(tok)}: {exc.phrase('mesh file')}") from None
+        self.b.count_primitives(self, np.array([cmd]), 1)
         try:
             mesh = self.b.load_mesh(real, path)
         except MeshError as exc:
@@ -315,44 +427,73 @@ class _Reader:
         M = self.b.matrix()
         if not np.array_equal(M, np.eye(4)):
             mesh = mesh.transformed(M)
-        self.b.primitives.append(mesh)
+        self.b.add(mesh, self, np.array([cmd]))
 
     def cmd_begin(self, cmd):
         m = self.material(cmd)
         v = self.numbers(cmd, 16, "matrix entries")
         if not np.array_equal(v[12:], [0.0, 0.0, 0.0, 1.0]):
             raise self.error(cmd, "the matrix's last row must be 0 0 0 1 (an affine transform), got "
-                                  + " ".join(f"{x:g}" for x in v[12:]))
-        self.b.push(self, cmd, v.reshape(4, 4), m)
+                                  + " ".join(_plain(x) for x in v[12:]))
+        if len(self.b.stack) >= L.MAX_GROUP_DEPTH:
+            raise SceneError(f"{self.at(cmd)}: 'begin': groups nest more than {L.MAX_GROUP_DEPTH:,} deep "
+                             "(raycaster.limits.MAX_GROUP_DEPTH)")
+        M = self.b.matrix() @ v.reshape(4, 4)
+        A3 = M[:3, :3]
+        where = f"{self.at(cmd)}: 'begin'"
+        with np.errstate(all="ignore"):
+            try:
+                singular = abs(np.linalg.det(A3)) < 1e-300
+                inv = None if singular else np.linalg.inv(A3)
+            except np.linalg.LinAlgError:
+                singular, inv = True, None
+        if singular or not np.all(np.isfinite(inv)):
+            raise SceneError(f"{where}: the group's matrix is singular (it flattens what the group holds)")
+        limit = L.MAX_GROUP_SCALE
+        if np.abs(A3).max() > limit or np.abs(inv).max() > limit:
+            raise SceneError(f"{where}: the group's matrix (with those of the groups around it) scales by more "
+                             f"than {_plain(limit)} or less than {_plain(1 / limit)} "
+                             "(raycaster.limits.MAX_GROUP_SCALE)")
+        if np.abs(M[:3, 3]).max() > L.MAX_COORDINATE:
+            raise SceneError(f"{where}: the group moves its contents further than {_plain(L.MAX_COORDINATE)} "
+                             "(raycaster.limits.MAX_COORDINATE)")
+        self.b.stack.append(_Group(M, inv, m))
+        self.begins.append(cmd)
 
     def cmd_end(self, cmd):
-        if self.b.depth_in(self) == 0:
+        if not self.begins:
             raise self.error(cmd, "'end' without a matching 'begin'")
-        self.b.pop()
+        self.begins.pop()
+        self.b.stack.pop()
 
     def cmd_include(self, cmd):
         tok = self.word(cmd, "a file name")
-        path = os.path.normpath(os.path.join(self.dir, tok.text))
+        name = self.t.name(tok)
+        path = os.path.normpath(os.path.join(self.dir, name))
         try:
-            real = confine(tok.text, self.dir, self.b.root, self.b.allowed)
+            real = confine(name, self.dir, self.b.root, self.b.allowed)
         except PathRefused as exc:
             if exc.reason == "missing":
                 raise self.error(tok, "included file not found") from None
-            raise SceneError(f"{self.at(tok.line)}: {exc.phrase('included file')}") from None
+            raise SceneError(f"{self.at(tok)}: {exc.phrase('included file')}") from None
         if real in self.b.include_stack:
             raise self.error(tok, "include cycle")
-        reader = _Reader(self.b, path, _read_text(real))
-        if reader.toks and reader.toks[0].text not in COMMANDS:
+        if len(self.b.include_stack) > L.MAX_INCLUDE_DEPTH:
+            raise SceneError(f"{self.at(tok)}: includes nest more than {L.MAX_INCLUDE_DEPTH} deep "
+                             "(raycaster.limits.MAX_INCLUDE_DEPTH)")
+        self.b.included += 1
+        if self.b.included > L.MAX_INCLUDED_FILES:
+            raise SceneError(f"{self.at(tok)}: more than {L.MAX_INCLUDED_FILES:,} includes in one scene "
+                             "(raycaster.limits.MAX_INCLUDED_FILES; it may be raised from Python for a "
+                             "scene you trust)")
+        toks = self.b.tokens(real)
+        if len(toks) and toks.code[0] < 0:
             # Not a scene: say so without echoing a word of it.
-            raise SceneError(f"{self.at(tok.line)}: included file {shown(tok.text)} is not a scene file "
+            raise SceneError(f"{self.at(tok)}: included file {shown(name)} is not a scene file "
                              "(it does not begin with a scene command)")
         self.b.include_stack.append(real)
-        reader.run()
+        _Reader(self.b, path, toks).run()
         self.b.include_stack.pop()
-
-
-#: the format's commands (what a scene file's first token must be)
-COMMANDS = frozenset(name[4:] for name in vars(_Reader) if name.startswith("cmd_"))
 
 
 class _Builder:
@@ -364,6 +505,8 @@ class _Builder:
         self.root = os.path.realpath(os.path.dirname(os.path.abspath(path)))
         self.allowed = tuple(allow)
         self.primitives: list = []
+        self.sources: list[tuple[int, _Reader, np.ndarray]] = []  # (first id, reader, command tokens)
+        self.count = 0
         self.materials: list[Material] = []
         self.lights: list[Light] = []
         self.lines: list = []
@@ -372,41 +515,56 @@ class _Builder:
         self.background = np.zeros(3)
         self.ambient = np.zeros(3)
         self.notices: list[str] = []
-        self.stack: list[tuple[object, _Token, np.ndarray, int]] = []  # (reader, 'begin', matrix, material)
+        self.stack: list[_Group] = []
         self.include_stack = [os.path.realpath(path)]  # real paths: a cycle through links is one too
+        self.included = 0
         self._mesh_cache: dict[str, Mesh] = {}
+        self._tokens: dict[str, Tokens] = {}
+
+    def tokens(self, real: str) -> Tokens:
+        """The tokens of the file at real path ``real`` (read once per scene)."""
+        if real not in self._tokens:
+            self._tokens[real] = Tokens(_read_bytes(real), NAMES)
+        return self._tokens[real]
 
     def note(self, msg: str) -> None:
         msg = escaped(msg)
         if msg not in self.notices:
             self.notices.append(msg)
 
+    def group(self) -> _Group | None:
+        return self.stack[-1] if self.stack else None
+
     def matrix(self) -> np.ndarray:
-        return self.stack[-1][2] if self.stack else np.eye(4)
+        return self.stack[-1].matrix if self.stack else np.eye(4)
 
     def group_material(self) -> int:
-        return self.stack[-1][3] if self.stack else -1
+        return self.stack[-1].material if self.stack else -1
 
-    def push(self, reader, tok: _Token, local: np.ndarray, material: int) -> None:
-        self.stack.append((reader, tok, self.matrix() @ local, material))
+    def count_primitives(self, reader: _Reader, pos: np.ndarray, n: int) -> None:
+        """SceneError naming the command that takes the scene past MAX_PRIMITIVES."""
+        if self.count + n > L.MAX_PRIMITIVES:
+            over = int(pos[L.MAX_PRIMITIVES - self.count])
+            raise SceneError(f"{reader.at(over)}: more than {L.MAX_PRIMITIVES:,} primitives "
+                             "(raycaster.limits.MAX_PRIMITIVES; it may be raised from Python for a scene "
+                             "you trust and have the memory for)")
 
-    def pop(self) -> None:
-        self.stack.pop()
+    def add(self, prim, reader: _Reader, pos: np.ndarray) -> None:
+        self.sources.append((self.count, reader, pos))
+        self.primitives.append(prim)
+        self.count += len(pos)
 
-    def depth_in(self, reader) -> int:
-        return sum(1 for r, _, _, _ in self.stack if r is reader)
-
-    def open_begin(self, reader) -> _Token:
-        """The innermost 'begin' token of ``reader`` still open."""
-        return [tok for r, tok, _, _ in self.stack if r is reader][-1]
-
-    def add_shape(self, shape) -> None:
-        self.primitives.append(S.transformed(shape, self.matrix()))
+    def where(self, prim_id: int) -> str:
+        """``file:line`` of primitive ``prim_id``."""
+        firsts = [s[0] for s in self.sources]
+        k = int(np.searchsorted(firsts, prim_id, side="right")) - 1
+        first, reader, pos = self.sources[k]
+        return reader.at(int(pos[prim_id - first]))
 
     def load_mesh(self, real: str, name: str) -> Mesh:
         """The mesh at real path ``real`` (read once per scene); ``name`` is how it is shown."""
         if real not in self._mesh_cache:
-            v, f, vn = load_mesh_file(real)
+            v, f, vn = load_mesh_file(real, root=self.root, allowed=self.allowed)
             self._mesh_cache[real] = Mesh(v, f, vn, -1, name=name)
         return self._mesh_cache[real]
 
@@ -417,9 +575,13 @@ def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike |
     path = os.fspath(path)
     b = _Builder(path, folders(allow))
     _regular_file(path)
-    _Reader(b, path, _read_text(path)).run()
-    scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,
-                  lines=b.lines, notices=b.notices)
+    _Reader(b, path, b.tokens(os.path.realpath(path))).run()
+    try:
+        scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,
+                      lines=b.lines, notices=b.notices)
+    except A.ShapeError as exc:
+        message = str(exc).removeprefix(f"{path}: ")
+        raise SceneError(f"{b.where(exc.index)}: {message}") from None
     if scene.camera is None:
         scene.camera = scene.cos426_default_camera()
         r = scene.radius

@@ -276,7 +276,7 @@ ERRORS = [
     ("begin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n sphere -1 0 0 0 1\n", 1, "begin", "without a matching 'end'"),
     ("polygon -1 2 0 0 0 1 0 0\n", 1, "2", "at least 3"),
     ("\nbegin -1 1 0 0 0 0 1 0 0 0 0 1 0 0 0.5 0 1\nend\n", 2, "begin", "last row must be 0 0 0 1"),
-    ("begin -1 1 0 0 0 0 0 0 0 0 0 1 0 0 0 0 1\nsphere -1 0 0 0 1\nend\n", 2, "sphere", "singular"),
+    ("begin -1 1 0 0 0 0 0 0 0 0 0 1 0 0 0 0 1\nsphere -1 0 0 0 1\nend\n", 1, "begin", "singular"),
     ("polygon -1 3 0 0 0 1 1 1 2 2 2\n", 1, "polygon", "degenerate"),
     ("polygon -1 4\n 0 0 0 1 0 0 1 1 1 0 1 0\n", 1, "polygon", "not planar"),
     ("box -1 0 0 0 1 0 1\n", 1, "box", "zero extent"),
@@ -406,3 +406,208 @@ def test_the_committed_mesh_is_what_make_assets_makes(tmp_path):
     np.testing.assert_allclose(knot.vertices, committed.vertices, atol=1e-6)
     np.testing.assert_allclose(knot.vertex_normals, committed.vertex_normals, atol=1e-6)
     assert knot.is_watertight and knot.is_winding_consistent and knot.volume > 0  # outward
+
+
+# ------------------------------------------- the reader against a plain one
+
+def _plain_reader(path):
+    """An independent reading of a scene file without includes, the simplest way: one
+    command at a time, one raycaster.shapes object per primitive, as the format says
+    (groups: object shapes under the product of the matrices, triangles and polygons
+    by their transformed vertices). Returns the Scene made from those objects."""
+    from raycaster import shapes as S
+    from raycaster.camera import Camera
+    from raycaster.meshes import Mesh, load_mesh_file
+    from raycaster.scene import Light, Material, Scene
+
+    words = []
+    with open(path) as fh:
+        for line in fh:
+            words += line.split("#")[0].split() if not line.lstrip().startswith("#") else []
+    it = iter(words)
+    nums = lambda n: np.array([float(next(it)) for _ in range(n)])  # noqa: E731
+    prims, mats, lights, stack, cam = [], [], [], [(np.eye(4), -1)], None
+    folder = os.path.dirname(path)
+
+    def mat():
+        m = int(next(it))
+        return stack[-1][1] if m == -1 else m
+
+    def world(v):
+        M = stack[-1][0]
+        return v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+
+    for cmd in it:
+        if cmd == "camera":
+            v = nums(12)
+            cam = Camera(v[0:3], v[3:6], v[6:9], v[9])
+        elif cmd in ("background", "ambient"):
+            nums(3)
+        elif cmd == "material":
+            v = nums(17)
+            next(it)
+            mats.append(Material(ka=v[0:3], kd=v[3:6], ks=v[6:9], kt=v[9:12], e=v[12:15], n=v[15], ir=v[16]))
+        elif cmd.endswith("_light"):
+            v = nums({"dir_light": 6, "point_light": 9, "spot_light": 14, "area_light": 13}[cmd])
+            lights.append(Light("directional", v[0:3], direction=(0, 0, -1)))
+        elif cmd == "begin":
+            m = mat()
+            stack.append((stack[-1][0] @ nums(16).reshape(4, 4), m))
+        elif cmd == "end":
+            stack.pop()
+        elif cmd == "line":
+            mat(), nums(6)
+        elif cmd == "mesh":
+            m = mat()
+            v, f, vn = load_mesh_file(os.path.join(folder, next(it)))
+            mesh = Mesh(v, f, vn, m)
+            M = stack[-1][0]
+            prims.append(mesh if np.array_equal(M, np.eye(4)) else mesh.transformed(M))
+        elif cmd in ("tri", "polygon"):
+            m = mat()
+            k = 3 if cmd == "tri" else int(next(it))
+            w = world(nums(3 * k))
+            prims.append(S.Triangle(w[0], w[1], w[2], m) if cmd == "tri" else S.Polygon(w, m))
+        else:
+            m = mat()
+            make = {"sphere": lambda v: S.Sphere(v[0:3], v[3], m), "box": lambda v: S.Box(v[0:3], v[3:6], m),
+                    "cylinder": lambda v: S.Cylinder(v[0:3], v[3], v[4], m),
+                    "cone": lambda v: S.Cone(v[0:3], v[3], v[4], m),
+                    "ellipsoid": lambda v: S.Ellipsoid(v[0:3], v[3:6], m),
+                    "plane": lambda v: S.Plane(v[0:3], v[3:6], m)}[cmd]
+            n = {"sphere": 4, "cylinder": 5, "cone": 5}.get(cmd, 6)
+            prims.append(S.transformed(make(nums(n)), stack[-1][0]))
+    return Scene(prims, mats, lights, cam)
+
+
+def _same_scene(a, b):
+    def same(x, y):
+        assert np.shape(x) == np.shape(y)
+        np.testing.assert_array_equal(x, y)
+
+    assert a.primitive_count == b.primitive_count and a.prim_kind == b.prim_kind
+    same(a.prim_material, b.prim_material)
+    same(a.shape_ids, b.shape_ids)
+    same(a.mesh_ids, b.mesh_ids)
+    same(a.centre, b.centre)
+    same(a.bounds_lo, b.bounds_lo)
+    assert len(a.shapes) == len(b.shapes)
+    ta, tb = a.table, b.table
+    for name in ("kind", "params", "ids", "material", "convex", "vstart", "verts"):
+        same(getattr(ta, name), getattr(tb, name))
+    same(ta.transforms[ta.xform[ta.xform >= 0]], tb.transforms[tb.xform[tb.xform >= 0]])
+    same(ta.xform >= 0, tb.xform >= 0)
+    for k in range(len(a.shapes)):  # the objects made on demand are the plain reader's
+        assert type(a.shapes[k]) is type(b.shapes[k])
+
+
+def _scenes_to_compare(cos426_dir=None):
+    out = [os.path.join(ASSETS, "showcase.scn")]
+    if cos426_dir:
+        out += sorted(os.path.join(cos426_dir, f) for f in os.listdir(cos426_dir) if f.endswith(".scn"))
+    return out
+
+
+def test_the_reader_makes_the_plain_readers_scene_bit_for_bit(request):
+    try:
+        cos426 = request.getfixturevalue("cos426_dir")
+    except pytest.skip.Exception:
+        cos426 = None
+    for path in _scenes_to_compare(cos426):
+        s = load_scene(path)
+        _same_scene(s, _plain_reader(path))
+
+
+def test_the_reader_draws_the_showcase_as_the_reference_tracer_does():
+    from raycaster.tools import reference as ref
+
+    path = os.path.join(ASSETS, "showcase.scn")
+    s = load_scene(path)
+    W, H = 64, 40
+    fast = render(s, s.camera, W, H, "depth")
+    plain = _plain_reader(path)
+    slow = ref.render(plain, plain.camera, W, H)
+    # the reference's independent intersections on the plain reader's objects: the same
+    # primitive at (nearly) every pixel, at the same distance
+    agree = fast.ids == slow.ids
+    assert agree.mean() > 0.99, agree.mean()
+    both = agree & (fast.ids >= 0)
+    np.testing.assert_allclose(fast.t[both], slow.t[both], rtol=1e-6)
+    # and bit for bit the geometry of the plain reader's scene through the same kernels
+    # (the plain reader keeps no lights nor background)
+    for mode in ("ids", "normals", "depth"):
+        a, b = render(s, s.camera, W, H, mode), render(plain, plain.camera, W, H, mode)
+        np.testing.assert_array_equal(a.rgb, b.rgb)
+        np.testing.assert_array_equal(a.t, b.t)
+
+
+BLOCK_TEXT = """material 0 0 0  1 0 0  0 0 0  0 0 0  0 0 0  1 1 0
+material 0 0 0  0 1 0  0 0 0  0 0 0  0 0 0  1 1 0
+sphere 0  0 0 0 1
+sphere 1  2 0 0 .5
+sphere -1  4 0 0 .25
+box 1  0 0 0  1 1 1
+box 0  3 3 3  2 2 2
+cylinder 0  0 1 0  .5 2
+cylinder 1  5 1 0  .5 2
+cone 0  0 -1 0  1.5 3
+cone -1  0 -1 3  1.5 3
+ellipsoid 0  1 1 1  1 2 3
+ellipsoid 1  1 1 4  1 2 3
+tri 0  0 0 0  1 0 0  0 1 0
+tri 1  0 0 1  1 0 1  0 1 1
+line 0  0 0 0  1 1 1
+line 0  0 0 0  2 1 1
+"""
+
+
+@pytest.mark.parametrize("where", ["top level", "in a group"])
+def test_blocks_of_commands_read_as_the_same_commands_one_by_one(tmp_path, where):
+    """Runs of one kind are read as blocks; the same commands separated (so that no two
+    of a kind follow each other) are read one at a time: the scenes are the same."""
+    body = BLOCK_TEXT
+    if where == "in a group":
+        lines = body.splitlines()
+        body = "\n".join(lines[:2] + ["begin 1  0.5 0.1 0 1  0 2 0 -1  0.2 0 1 3  0 0 0 1"] + lines[2:] + ["end", ""])
+    blocks = load_text(tmp_path, body, "a.scn")
+    apart = body.replace("\nsphere", "\nplane 0  0 -9 0  0 1 0\nsphere").replace("\n", "\nbackground 0 0 0\n")
+    ones = load_text(tmp_path, apart, "b.scn")
+    keep = [k for k, kind in enumerate(ones.prim_kind) if kind != "plane"]
+    assert blocks.prim_kind == [ones.prim_kind[k] for k in keep]
+    np.testing.assert_array_equal(blocks.prim_material, ones.prim_material[keep])
+    assert len(blocks.lines) == len(ones.lines) == 2
+    for x, y in zip(blocks.lines, ones.lines, strict=True):
+        np.testing.assert_array_equal(x, y)
+    rows = [list(ones.shape_ids).index(k) for k in keep]
+    for k, j in enumerate(rows):
+        a = blocks.shapes[k].shifted(blocks.centre)
+        b = ones.shapes[j].shifted(ones.centre)
+        assert type(a) is type(b) and a.material == b.material
+        from raycaster.kernels.shapes import shape_table
+
+        np.testing.assert_array_equal(shape_table([a]).params, shape_table([b]).params)
+    _same_scene(blocks, _plain_reader(str(tmp_path / "a.scn")))
+
+
+@pytest.mark.parametrize("bad,line,words", [
+    ("sphere -1  9 9 9 0", 5, "positive radius"),
+    ("sphere 7  9 9 9 1", 5, "material index 7 does not exist"),
+    ("sphere -1  9 9 9 x", 5, "non-number"),
+    ("sphere -1  9 9 9 1e40", 5, "MAX_COORDINATE"),
+    ("sphere -1  9 9 9", 6, "too few numbers"),
+])
+def test_a_block_with_a_bad_command_names_that_command(tmp_path, bad, line, words):
+    text = "sphere -1 0 0 0 1\n" * 4 + bad + "\n" + "sphere -1 0 0 0 1\n" * 4
+    path = write(tmp_path / "bad.scn", text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    assert str(info.value).startswith(f"{path}:{line}:") and words in str(info.value), str(info.value)
+
+
+def test_a_box_flattened_by_the_scenes_centre_names_its_line(tmp_path):
+    # a box one rounding step thick, which moving to the scene's centre (3e19) rounds flat
+    path = write(tmp_path / "thin.scn", "sphere -1 5e19 0 0 1\nsphere -1 1e19 0 0 1\n\n"
+                                        "box -1  1e19 0 0  1.0000000000000002e19 1 1\n")
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    assert str(info.value).startswith(f"{path}:4: ") and "zero extent" in str(info.value), str(info.value)
