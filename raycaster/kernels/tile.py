@@ -93,7 +93,9 @@ def workspace():
             E.aligned_zeros(12 * _PW, np.uint32), E.aligned_zeros(_PW, np.int32),  # RTCRay8, valid
             np.empty((_ROWS, _PW)), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_), np.zeros(_PW, np.bool_),
             np.empty(_PW), np.empty(_PW), np.empty(_PW, np.int64), np.empty(_PW, np.int64),
-            np.empty(_PW, np.int64), np.empty(_PW), np.empty(_PW, np.int64), np.zeros(1, np.int64))
+            np.empty(_PW, np.int64), np.zeros(1, np.int64),
+            np.empty((3, _PW)), np.empty((3, _PW)), np.empty(_PW), np.full(_PW, walk.OFF, np.int64),  # walk lanes in
+            np.empty(_PW), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_))                          # and out
 
 
 @kernel(inline="always")
@@ -156,7 +158,8 @@ def _light_lanes(j, lights, face, ws, occl, swalk):  # pragma: no cover - compil
     shadow rays still to test against the meshes (``occl``) are filled in the shadow
     packet. Returns the number of those."""
     kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
-    ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, shape_t, shape_k, counts = ws
+    (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
+     wo, wd, wtmax, wskip, wt, wk, wblk) = ws
     su = shadow
     sf = shadow.view(np.float32)
     count = 0
@@ -213,21 +216,32 @@ def _light_lanes(j, lights, face, ws, occl, swalk):  # pragma: no cover - compil
             side = -1.0 if s < 0 else (1.0 if s >= 0 else np.nan)  # np.sign, with 0 -> 1
             so = lanes[_OFF, k] * side
             counts[0] += 1
-            o0 = lanes[_P, k] + so * g0
-            o1 = lanes[_P + 1, k] + so * g1
-            o2 = lanes[_P + 2, k] + so * g2
-            if swalk is not None:
-                # a convex shape cannot shadow its outer side; seen from inside (the light
-                # behind the outward normal) its far wall may hide the light
-                own = pids[k] if side > 0 else np.int64(-1)
-                if walk.occluded(swalk[0], swalk[1], (o0, o1, o2), (L0, L1, L2), dist, own, swalk[2]):
-                    live[k] = False
-                    continue
-            if occl is not None:
-                set_ray(su, sf, _PW, k, np.float32(o0), np.float32(o1), np.float32(o2),
-                        np.float32(L0), np.float32(L1), np.float32(L2), np.float32(min(dist, SHADOW_TFAR_MAX)))
-                svalid[k] = -1
-                count += 1
+            wo[0, k] = lanes[_P, k] + so * g0
+            wo[1, k] = lanes[_P + 1, k] + so * g1
+            wo[2, k] = lanes[_P + 2, k] + so * g2
+            wd[0, k] = L0
+            wd[1, k] = L1
+            wd[2, k] = L2
+            wtmax[k] = dist
+            # a convex shape cannot shadow its outer side; seen from inside (the light
+            # behind the outward normal) its far wall may hide the light
+            wskip[k] = pids[k] if side > 0 else np.int64(-1)
+    if swalk is not None:
+        walk.walk_lanes(swalk[0], swalk[1], swalk[2], wo, wd, wtmax, wskip, _PW, wt, wk, wblk)
+    for k in range(_PW):
+        if wskip[k] == walk.OFF:
+            continue
+        wskip[k] = walk.OFF
+        if swalk is not None:
+            if wblk[k]:
+                live[k] = False
+                continue
+        if occl is not None:
+            set_ray(su, sf, _PW, k, np.float32(wo[0, k]), np.float32(wo[1, k]), np.float32(wo[2, k]),
+                    np.float32(wd[0, k]), np.float32(wd[1, k]), np.float32(wd[2, k]),
+                    np.float32(min(wtmax[k], SHADOW_TFAR_MAX)))
+            svalid[k] = -1
+            count += 1
     return count
 
 
@@ -251,7 +265,8 @@ def _packet(isect, occl, scene, pwalk, swalk, sx, sy, lat, cam, a_tab, eye32, me
     mesh_ids, face_offset, first_copy, corner, face, prim_material = mesh
     mode, smooth, off_min, eye_max, bg, miss_rgb, thresholds, guess = opts
     t_out, ids_out, n_out, value_out, rgb_out = out
-    ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, shape_t, shape_k, counts = ws
+    (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
+     wo, wd, wtmax, wskip, wt, wk, wblk) = ws
     ru = ray
     rf = ray.view(np.float32)
     eye = (cam[EYE], cam[EYE + 1], cam[EYE + 2])
@@ -287,20 +302,29 @@ def _packet(isect, occl, scene, pwalk, swalk, sx, sy, lat, cam, a_tab, eye32, me
                 lanes[_D, k] = d0
                 lanes[_D + 1, k] = d1
                 lanes[_D + 2, k] = d2
-                ts = INF
-                sk = np.int64(-1)
+                wt[k] = INF
+                wk[k] = -1
                 if pwalk is not None:
-                    ts, sk = walk.nearest(pwalk[0], pwalk[1], eye, (d0, d1, d2), INF, pwalk[2])
-                shape_t[k] = ts
-                shape_k[k] = sk
-                if isect is not None:
-                    set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2],
-                            np.float32(d0), np.float32(d1), np.float32(d2), TFAR if ts == INF else _next_up(ts))
+                    for c in range(3):
+                        wo[c, k] = eye[c]
+                        wd[c, k] = lanes[_D + c, k]
+                    wtmax[k] = INF
+                    wskip[k] = walk.NEAREST
+        if pwalk is not None:
+            walk.walk_lanes(pwalk[0], pwalk[1], pwalk[2], wo, wd, wtmax, wskip, n, wt, wk, wblk)
+            for k in range(n):
+                wskip[k] = walk.OFF  # the shadow rays' walks set their own lanes
+        if isect is not None:
+            for k in range(_PW):
+                if k < n:
+                    ts = wt[k]
+                    set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2], np.float32(lanes[_D, k]),
+                            np.float32(lanes[_D + 1, k]), np.float32(lanes[_D + 2, k]),
+                            TFAR if ts == INF else _next_up(ts))
                     ru[E.HIT_GEOM_ID * _PW + k] = _INVALID
                     valid[k] = -1
-            elif isect is not None:
-                valid[k] = 0
-        if isect is not None:
+                else:
+                    valid[k] = 0
             isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
             if smooth:  # the hits' corner normals (36 bytes, up to two cache lines each) requested at once
                 for k in range(n):
@@ -312,8 +336,8 @@ def _packet(isect, occl, scene, pwalk, swalk, sx, sy, lat, cam, a_tab, eye32, me
 
         for k in range(n):
             i = dst[k]
-            t = shape_t[k]
-            sk = shape_k[k]
+            t = wt[k]
+            sk = wk[k]
             pid = np.int64(-1)
             if pwalk is not None:
                 if sk >= 0:
@@ -404,7 +428,8 @@ def _shade(occl, scene, swalk, mat, lights, face, ws):  # pragma: no cover - com
     ``lanes`` (which start at e + ka·ambient)."""
     base, kd, ks, shiny, spec = mat
     kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
-    ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, shape_t, shape_k, counts = ws
+    (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
+     wo, wd, wtmax, wskip, wt, wk, wblk) = ws
     sf = shadow.view(np.float32)
     for j in range(kind.shape[0]):
         for k in range(_PW):

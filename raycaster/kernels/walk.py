@@ -545,3 +545,37 @@ def trace_occluded(s: Structure, table, o, d, tmax, from_prim=None) -> np.ndarra
     out = np.empty(n, np.bool_)
     walk_rays(s, table, o, d, tmax, skip, np.empty(n), np.empty(n, np.int64), out, workspace(s))
     return out
+
+
+# ------------------------------------------------------ over a packet's lanes
+#: the ``skip`` of a lane that ``walk_lanes`` passes by
+OFF = -3
+
+
+def _walk_inline(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
+    """``walk``, inlined where it is called (only in ``walk_lanes``)."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(_walk_inline, inline="always", jit_options=dict(nogil=True, error_model="numpy", _nrt=False))
+def _walk_inline_by_kind(s, table, o, d, tmax, skip, ws):
+    return _walk_by_kind(s, table, o, d, tmax, skip, ws)
+
+
+@kernel
+def walk_lanes(s, table, ws, o, d, tmax, skip, n, t_out, k_out, blocked):  # pragma: no cover - compiled
+    """``walk`` of lanes k < n of a tile kernel's packet: the ray (o[:, k], d[:, k])
+    ((3, W) float64 rows), tmax[k], skip[k] (``NEAREST``, a primitive id or −1 as in
+    ``test_rows``; ``OFF``: the lane is passed by) into t_out[k], k_out[k], blocked[k].
+
+    One call per packet with the walk inlined here: called per ray instead, each call
+    passed the record's and the table's two dozen arrays, a quarter of a walk's time
+    (measured on the showcase's primary rays: 214 -> 155 ms on one thread)."""
+    for k in range(n):
+        sk = skip[k]
+        if sk == OFF:
+            continue
+        t, kk, b = _walk_inline(s, table, (o[0, k], o[1, k], o[2, k]), (d[0, k], d[1, k], d[2, k]), tmax[k], sk, ws)
+        t_out[k] = t
+        k_out[k] = kk
+        blocked[k] = b
