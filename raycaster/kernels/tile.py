@@ -227,7 +227,7 @@ def _light_lanes(j, lights, face, ws, occl, swalk):  # pragma: no cover - compil
             # behind the outward normal) its far wall may hide the light
             wskip[k] = pids[k] if side > 0 else np.int64(-1)
     if swalk is not None:
-        walk.walk_lanes(swalk[0], swalk[1], swalk[2], wo, wd, wtmax, wskip, _PW, wt, wk, wblk)
+        walk.walk_lanes(swalk[0], swalk[1], swalk[2], wo, wd, wtmax, wskip, np.int64(_PW), wt, wk, wblk)
     for k in range(_PW):
         if wskip[k] == walk.OFF:
             continue
@@ -311,7 +311,7 @@ def _packet(isect, occl, scene, pwalk, swalk, sx, sy, lat, cam, a_tab, eye32, me
                     wtmax[k] = INF
                     wskip[k] = walk.NEAREST
         if pwalk is not None:
-            walk.walk_lanes(pwalk[0], pwalk[1], pwalk[2], wo, wd, wtmax, wskip, n, wt, wk, wblk)
+            walk.walk_lanes(pwalk[0], pwalk[1], pwalk[2], wo, wd, wtmax, wskip, np.int64(n), wt, wk, wblk)
             for k in range(n):
                 wskip[k] = walk.OFF  # the shadow rays' walks set their own lanes
         if isect is not None:
