@@ -54,6 +54,15 @@ STRETCH_SHADOWS_MITSUBA = 0.5
 #: milliseconds, and its finished image within this many (medians of restarts),
 TARGET_COARSE_MS = 16.0
 TARGET_PROGRESSIVE_MS = 60.0
+#: the showcase finished at 1280×720 within this many milliseconds; and while it is
+#: orbited at 1024×720 (ORBIT_DEGREES every ORBIT_PERIOD_MS), the finest pass complete
+#: over the whole image just before each next turn with blocks of at most this many
+#: pixels (medians of the turns)
+TARGET_SHOWCASE_MS = 250.0
+ORBIT_SIZE = (1024, 720)
+ORBIT_DEGREES = 1.0
+ORBIT_PERIOD_MS = 33.0
+TARGET_ORBIT_BLOCK = 4
 #: the largest scaling mesh at ``scale_target_size``: the finished image within this
 #: many milliseconds, the peak memory above the level before the mesh was made
 #: within this many MB,

@@ -1,8 +1,10 @@
 """1. Convergence of the progressive renderer: error against its finished image at each
-pass and at elapsed times, and its speed targets on the bench's mesh (the first pass
-within a frame, the finished image; medians of restarts)."""
+pass and at elapsed times, and its speed targets: on the bench's mesh (the first pass
+within a frame, the finished image; medians of restarts), on the showcase (finished
+at 1280×720; and orbited, the finest pass complete before each next turn)."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -10,7 +12,17 @@ import numpy as np
 from raycaster.render import View, render
 
 from ..table import Table
-from .config import TARGET_COARSE_MS, TARGET_PROGRESSIVE_MS, Config, verdict
+from .config import (
+    ORBIT_DEGREES,
+    ORBIT_PERIOD_MS,
+    ORBIT_SIZE,
+    TARGET_COARSE_MS,
+    TARGET_ORBIT_BLOCK,
+    TARGET_PROGRESSIVE_MS,
+    TARGET_SHOWCASE_MS,
+    Config,
+    verdict,
+)
 from .scenes import image_error, mesh_camera, progressive_module, showcase
 
 
@@ -24,9 +36,11 @@ def section_convergence(cfg: Config, ctx: dict) -> list[Table]:
     mesh = ctx["peer_scene"]
     for name, scene, cam in (("mesh", mesh, mesh_camera(mesh)), ("showcase.scn", showcase(), None)):
         cam = cam or scene.camera_or_default(W, H)
-        # build Embree and compile the kernels (render()'s and View.trace's) outside the timing
+        # build Embree and compile the kernels (render()'s, View.trace's and the passes') outside the timing
         render(scene, cam, W, H)
         View(scene, cam, W, H).trace(np.array([0.5]), np.array([0.5]))
+        with prog.ProgressiveRenderer(scene, cam, W, H) as warm:
+            warm.wait()
         snaps = []
         t0 = time.perf_counter()
         with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
@@ -51,7 +65,82 @@ def section_convergence(cfg: Config, ctx: dict) -> list[Table]:
         curves[name] = curve
     ctx["plots"]["convergence"] = curves
     restart_targets(cfg, prog, mesh, mesh_camera(mesh), W, H, tab.notes)
+    sc = showcase()
+    showcase_targets(cfg, prog, sc, tab.notes)
+    orbit_target(cfg, prog, sc, tab.notes)
     return [tab]
+
+
+def showcase_targets(cfg: Config, prog, scene, notes: list[str]) -> None:
+    """The showcase finished at 1280×720 (1280×720 whatever the run's size): the
+    progressive renderer's finished image after a restart and ``render()``, medians of
+    ``cfg.repeats`` rounds."""
+    W, H = 1280, 720
+    cam = scene.camera_or_default(W, H)
+    render(scene, cam, W, H)  # compiled and built outside the timing
+    finished, one_shot = [], []
+    with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
+        pr.wait()
+        for _ in range(cfg.repeats):
+            pr.restart(cam)
+            pr.wait()
+            finished.append(pr.stats.finished_seconds)
+            t0 = time.perf_counter()
+            render(scene, cam, W, H)
+            one_shot.append(time.perf_counter() - t0)
+    d_ms = float(np.median(finished)) * 1e3
+    r_ms = float(np.median(one_shot)) * 1e3
+    notes.append(f"showcase.scn at {W}x{H}: progressive finished image {d_ms:.1f} ms (anti-aliasing included), "
+                 f"render() {r_ms:.1f} ms (medians of {cfg.repeats})")
+    notes.append(f"target: showcase.scn finished at {W}x{H} <= {TARGET_SHOWCASE_MS:.0f} ms: {d_ms:.1f} ms -> "
+                 f"{verdict(d_ms <= TARGET_SHOWCASE_MS)}")
+
+
+def turned(camera, centre: np.ndarray, degrees: float):
+    """``camera`` orbited about the vertical (+y) axis through ``centre`` by ``degrees``."""
+    a = math.radians(degrees)
+    c, s = math.cos(a), math.sin(a)
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return camera.replace(eye=centre + R @ (camera.eye - centre), towards=R @ camera.towards, up=R @ camera.up)
+
+
+def finest_complete(stats) -> int | None:
+    """The block side of the finest pass complete over the whole image (1 once every
+    pixel is exact), None before the first pass has ended."""
+    if stats.done or stats.step == 0:
+        return 1
+    if stats.pass_index == 0:
+        return None
+    return 2 * stats.step  # the passes halve the block side
+
+
+def orbit_target(cfg: Config, prog, scene, notes: list[str]) -> None:
+    """The showcase orbited at ORBIT_SIZE, ORBIT_DEGREES every ORBIT_PERIOD_MS (the
+    first-pass budget unchanged): the finest pass complete just before each next turn,
+    median and worst of the turns."""
+    W, H = ORBIT_SIZE
+    cam = scene.camera_or_default(W, H)
+    centre = 0.5 * (scene.bounds_lo + scene.bounds_hi)
+    period = ORBIT_PERIOD_MS / 1e3
+    turns = 30 if cfg.quick else 120
+    blocks = []
+    with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
+        pr.wait()
+        t_next = time.perf_counter()
+        for k in range(1, turns + 1):
+            pr.restart(turned(cam, centre, k * ORBIT_DEGREES))
+            t_next += period
+            time.sleep(max(0.0, t_next - time.perf_counter()))
+            pr.poll()  # as the viewer does each frame
+            blocks.append(finest_complete(pr.stats))
+    sizes = np.array([64 if b is None else b for b in blocks])  # not even the first pass: as bad as it gets
+    med = float(np.median(sizes))
+    hist = ", ".join(f"{b if b else 'none'}: {blocks.count(b)}" for b in sorted(set(blocks), key=lambda b: b or 1e9))
+    notes.append(f"showcase.scn orbited at {W}x{H}, {ORBIT_DEGREES:g} degree every {ORBIT_PERIOD_MS:g} ms, {turns} "
+                 f"turns: the finest pass complete before each next turn has blocks of {med:g} px (median; "
+                 f"turns by block: {hist})")
+    notes.append(f"target: showcase.scn orbited, finest complete pass <= {TARGET_ORBIT_BLOCK} px blocks: {med:g} px -> "
+                 f"{verdict(med <= TARGET_ORBIT_BLOCK)}")
 
 
 def restart_targets(cfg: Config, prog, scene, cam, W: int, H: int, notes: list[str]) -> None:
