@@ -12,7 +12,6 @@ in packets, the surface, every mode and light, shadow rays): ``View.tracer``.
 """
 from __future__ import annotations
 
-import functools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -27,9 +26,6 @@ from .limits import image_size
 from .samples import Samples
 from .scene import Scene
 from .shading import check_mode, depth_grey, srgb_encode, to_u8
-
-#: tiles of the one-shot render: >= 64×64 so that two threads scale (performance notes)
-TILE = 128
 
 _POOL: ThreadPoolExecutor | None = None
 
@@ -101,48 +97,6 @@ class View:
         self.tracer = TileView(self)
 
     # ------------------------------------------------------------- set-up
-    @functools.cached_property
-    def rects(self) -> np.ndarray:
-        """(S, 4) [x0, x1, y0, y1] image-position rectangles that contain each shape's
-        projection (conservative: from the projected corners of its bounding box, with
-        a pixel of margin); the whole image for a shape that straddles the eye's plane
-        or is unbounded, and an empty rectangle for a shape wholly behind the eye."""
-        shapes = self.scene.shapes
-        s = len(shapes)
-        rects = np.empty((s, 4))
-        full = np.array([-np.inf, np.inf, -np.inf, np.inf])
-        if s == 0:
-            return rects
-        lo = np.array([sh.bounds()[0] for sh in shapes])
-        hi = np.array([sh.bounds()[1] for sh in shapes])
-        finite = np.all(np.isfinite(lo), axis=1) & np.all(np.isfinite(hi), axis=1)
-        cam = self.camera
-        corners = np.empty((s, 8, 3))
-        for c in range(8):
-            for k in range(3):
-                corners[:, c, k] = np.where((c >> k) & 1, hi[:, k], lo[:, k])
-        rel = np.where(finite[:, None, None], corners, 0.0) - self.eye
-        z = rel @ cam.towards
-        tx, ty = cam.tan_half_angles(self.width, self.height)
-        # A box within a relative hair of the eye's plane counts as straddling it.
-        zeps = 1e-9 * (np.max(np.abs(rel), axis=(1, 2)) + 1e-300)
-        front = z > zeps[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = (rel @ cam.right) / (z * tx)
-            b = (rel @ cam.up) / (z * ty)
-        x = (a + 1.0) * 0.5 * self.width
-        y = (1.0 - b) * 0.5 * self.height
-        rects[:, 0] = x.min(axis=1) - 1.0
-        rects[:, 1] = x.max(axis=1) + 1.0
-        rects[:, 2] = y.min(axis=1) - 1.0
-        rects[:, 3] = y.max(axis=1) + 1.0
-        all_front = front.all(axis=1)
-        none_front = ~front.any(axis=1) & finite
-        straddle = ~all_front | ~finite
-        rects[straddle] = full
-        rects[none_front] = np.array([np.inf, -np.inf, np.inf, -np.inf])  # never hit by a primary ray
-        return rects
-
     def _resolve_lights(self):
         out = []
         centre = self.scene.centre
@@ -156,32 +110,9 @@ class View:
         return out
 
     # ------------------------------------------------------------- tracing
-    def candidates(self, x: np.ndarray, y: np.ndarray, bbox=None):
-        """The (shape index, sample rows or None) pairs that screen-space culling would
-        test for samples at image positions x, y: only shapes whose screen rectangle
-        meets the samples'. Tracing does not cull (the compiled walk finds the shapes
-        per ray); the bench counts the work culling alone would skip."""
-        r = self.rects
-        if len(r) == 0:
-            return []
-        if bbox is None:
-            bbox = (x.min(), x.max(), y.min(), y.max())
-        x0, x1, y0, y1 = bbox
-        meet = (r[:, 0] <= x1) & (r[:, 1] >= x0) & (r[:, 2] <= y1) & (r[:, 3] >= y0)
-        out = []
-        for k in np.nonzero(meet)[0]:
-            rx0, rx1, ry0, ry1 = r[k]
-            if rx0 <= x0 and rx1 >= x1 and ry0 <= y0 and ry1 >= y1:
-                out.append((int(k), None))
-            else:
-                inside = (x >= rx0) & (x <= rx1) & (y >= ry0) & (y <= ry1)
-                out.append((int(k), np.nonzero(inside)[0]))
-        return out
-
-    def trace(self, x: np.ndarray, y: np.ndarray, bbox=None) -> Samples:
+    def trace(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """Trace samples at image positions (x, y) in pixel units (pixel centres at
-        i + 0.5, j + 0.5). ``bbox``, the samples' (x0, x1, y0, y1), is accepted from
-        callers that know it and not needed: the walk finds the shapes per ray."""
+        i + 0.5, j + 0.5), through the view's compiled tracer."""
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
         return self.tracer.trace(x, y)
@@ -216,12 +147,6 @@ class RenderResult:
         if self.mode == "normals":
             return self.normals
         return self.value
-
-
-def tiles(width: int, height: int, size: int = TILE):
-    """(x, y, w, h) tiles covering a W×H image, row-major."""
-    return [(x, y, min(size, width - x), min(size, height - y))
-            for y in range(0, height, size) for x in range(0, width, size)]
 
 
 def depth_range(t: np.ndarray) -> tuple[float, float]:

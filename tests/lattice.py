@@ -1,6 +1,6 @@
 """A lattice scene whose shapes' faces lie on the structures' cell and split planes, and
 rays that run exactly along those planes: the hardest case for a walk's boundary rules
-(shared by the tests of the numpy structures and of the compiled walks)."""
+(shared by the tests of the structures and of the compiled walks)."""
 import numpy as np
 
 from raycaster.accel import build

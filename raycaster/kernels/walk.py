@@ -8,7 +8,7 @@ from ``kernels.shapes.hit`` (``Shape.intersect`` bit for bit), the nearest is th
 smallest t with the lower primitive id at equal t, and pruning is conservative in the
 manner of ``raycaster.accel`` (boxes padded there; here every comparison against the
 best t so far carries the same relative slack, so rounding can only add tests). The
-answers are therefore brute force's, and ``Accel.nearest``/``Accel.occluded``'s.
+answers are therefore brute force's, whichever structure is walked.
 
 Per ray, front to back:
 
@@ -537,7 +537,8 @@ def trace_nearest(s: Structure, table, o, d, tmax=np.inf) -> tuple[np.ndarray, n
 
 
 def trace_occluded(s: Structure, table, o, d, tmax, from_prim=None) -> np.ndarray:
-    """``occluded`` over arrays (``Accel.occluded``'s arguments); returns (N,) bool."""
+    """``occluded`` over arrays: o (3,) or (N, 3), d (N, 3) unit, tmax scalar or (N,),
+    from_prim None, a scalar or (N,); returns (N,) bool."""
     o, d = _ray_arrays(o, d)
     n = len(d)
     tmax = _per_ray(tmax, n, np.float64)
