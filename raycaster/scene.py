@@ -58,6 +58,21 @@ class Material:
         self.n = float(self.n)
         self.ir = float(self.ir)
 
+    @classmethod
+    def of_rows(cls, v: np.ndarray) -> list[Material]:
+        """Materials without texture from (n, 17) rows of finite numbers, in the order
+        of the ``material`` command (ka, kd, ks, kt, e, n, ir): the checks of the
+        constructor need not run again."""
+        v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1, 17)
+        out = []
+        new = object.__new__
+        for row, n, ir in zip(v, v[:, 15].tolist(), v[:, 16].tolist(), strict=True):
+            m = new(cls)
+            m.ka, m.kd, m.ks, m.kt, m.e = row[0:3], row[3:6], row[6:9], row[9:12], row[12:15]
+            m.n, m.ir, m.texture = n, ir, None
+            out.append(m)
+        return out
+
 
 DEFAULT_MATERIAL = Material()
 
@@ -138,6 +153,15 @@ class Hits:
         return self.prim >= 0
 
 
+def _index(names: list[str], name: str) -> int:
+    """The index of ``name`` in ``names``, appended if it is not there yet."""
+    try:
+        return names.index(name)
+    except ValueError:
+        names.append(name)
+        return len(names) - 1
+
+
 class ShapeList(Sequence):
     """A scene's analytic shapes as ``raycaster.shapes`` objects (centred coordinates,
     id order), each made from the scene's arrays when first asked for and then kept."""
@@ -147,7 +171,7 @@ class ShapeList(Sequence):
         self._made: dict[int, Shape] = {}
 
     def __len__(self) -> int:
-        return int(self._scene._run_start[-1])
+        return len(self._scene.shape_ids)
 
     def __getitem__(self, k):
         if isinstance(k, slice):
@@ -201,49 +225,66 @@ class Scene:
         self.notices = list(notices)
 
         # Primitives in id order: meshes one by one, analytic shapes in runs (consecutive
-        # shape objects are gathered into one run of objects).
+        # shape objects are gathered into one run of objects). A run may carry its own
+        # ``ids`` (increasing): the reader's runs of one kind interleave with the runs of
+        # other kinds read in the same block of commands.
         runs: list[A.ShapeRun] = []
         run_ids: list[np.ndarray] = []
-        meshes, mesh_ids, materials_of, kinds = [], [], [], []
+        meshes, mesh_ids = [], []
         pending: list[Shape] = []
         count = 0
 
-        def flush():
+        def add_run(run, ids=None):
             nonlocal count
+            if ids is None:
+                ids = np.arange(count, count + len(run), dtype=np.int64)
+            runs.append(run)
+            run_ids.append(ids)
+            if len(ids):
+                count = max(count, int(ids[-1]) + 1)
+
+        def flush():
             if pending:
-                runs.append(A.Objects(pending))
-                run_ids.append(np.arange(count, count + len(pending), dtype=np.int64))
-                materials_of.append(runs[-1].material)
-                kinds.extend(runs[-1].kinds())
-                count += len(pending)
+                add_run(A.Objects(pending))
                 pending.clear()
 
         for p in primitives:
             if isinstance(p, A.ShapeRun):
                 flush()
                 if len(p):
-                    runs.append(p)
-                    run_ids.append(np.arange(count, count + len(p), dtype=np.int64))
-                    materials_of.append(p.material)
-                    kinds.extend(p.kinds())
-                    count += len(p)
+                    add_run(p, getattr(p, "ids", None))
             elif isinstance(p, Mesh):
                 flush()
                 meshes.append(p)
                 mesh_ids.append(count)
-                materials_of.append(np.array([p.material], np.int64))
-                kinds.append(p.kind)
                 count += 1
             else:
                 pending.append(p)
         flush()
-        material = np.concatenate(materials_of) if materials_of else np.zeros(0, np.int64)
+        material = np.full(count, -1, np.int64)
+        kind_of = np.full(count, -1, np.int64)
+        seen = np.zeros(count, np.int64)
+        kind_names: list[str] = []
+        for r, ids in zip(runs, run_ids, strict=True):
+            material[ids] = r.material
+            seen[ids] += 1
+            names = r.kinds()
+            if isinstance(r, A.Objects):
+                kind_of[ids] = [_index(kind_names, k) for k in names]
+            else:
+                kind_of[ids] = _index(kind_names, r.kind)
+        for m, pid in zip(meshes, mesh_ids, strict=True):
+            material[pid] = m.material
+            seen[pid] += 1
+            kind_of[pid] = _index(kind_names, m.kind)
+        if np.any(seen != 1):
+            raise ValueError(f"{path}: primitive ids must number the primitives from 0 without a gap or a repeat")
         bad = np.flatnonzero((material < -1) | (material >= default_index))
         if len(bad):
             raise A.ShapeError(f"{path}: material index {int(material[bad[0]])} does not exist", int(bad[0]))
         self.primitive_count = count
         self.prim_material = np.where(material >= 0, material, default_index).astype(np.int64)
-        self.prim_kind = kinds
+        self.prim_kind = np.array(kind_names + [""], dtype=object)[kind_of].tolist()
 
         # Bounds of the finite primitives; [-1, 1]^3 with nothing finite.
         los, his = [], []
@@ -272,12 +313,19 @@ class Scene:
         shift = -self.centre
         self._shift = shift
 
+        # The shapes in id order: row k of the table and of shape_boxes, shapes[k], is
+        # shape ``row_local[k]`` of run ``row_run[k]``.
         self._runs = runs
-        self._run_start = np.zeros(len(runs) + 1, np.int64)
-        np.cumsum([len(r) for r in runs], out=self._run_start[1:])
-        self.shape_ids = (np.concatenate(run_ids) if run_ids else np.zeros(0, np.int64)).astype(np.int32)
-        shape_count = int(self._run_start[-1])
-        self.bounded_shape_count = int(finite[:shape_count].sum())
+        all_ids = np.concatenate(run_ids) if run_ids else np.zeros(0, np.int64)
+        row_run = np.repeat(np.arange(len(runs)), [len(r) for r in runs])
+        row_local = np.concatenate([np.arange(len(r)) for r in runs]) if runs else np.zeros(0, np.int64)
+        self._order = None
+        if len(all_ids) > 1 and np.any(all_ids[1:] < all_ids[:-1]):
+            self._order = np.argsort(all_ids, kind="stable")
+            all_ids, row_run, row_local = all_ids[self._order], row_run[self._order], row_local[self._order]
+        self._row_run, self._row_local = row_run, row_local
+        self.shape_ids = all_ids.astype(np.int32)
+        self.bounded_shape_count = int(finite[:len(all_ids)].sum())
         for r, ids in zip(runs, run_ids, strict=True):  # a move may round a box's extent away
             try:
                 if isinstance(r, A.Boxes):
@@ -315,8 +363,7 @@ class Scene:
         return self._shapes
 
     def _locate(self, k: int) -> tuple[A.ShapeRun, int]:
-        r = int(np.searchsorted(self._run_start, k, side="right")) - 1
-        return self._runs[r], k - int(self._run_start[r])
+        return self._runs[int(self._row_run[k])], int(self._row_local[k])
 
     @property
     def table(self) -> ShapeTable:
@@ -326,7 +373,7 @@ class Scene:
             with self._embree_lock:
                 if self._table is None:
                     self._table = A.table(self._runs, self._shift, self.shape_ids,
-                                          self.prim_material[self.shape_ids])
+                                          self.prim_material[self.shape_ids], self._order)
         return self._table
 
     def shape_boxes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -335,7 +382,10 @@ class Scene:
         if self._boxes is None:
             parts = [r.bounds(self._shift) for r in self._runs]
             if parts:
-                self._boxes = (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+                lo, hi = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+                if self._order is not None:
+                    lo, hi = lo[self._order], hi[self._order]
+                self._boxes = (lo, hi)
             else:
                 self._boxes = (np.empty((0, 3)), np.empty((0, 3)))
         return self._boxes
@@ -519,12 +569,12 @@ class Scene:
             ends = np.append(starts[1:], len(order))
             # shape index from primitive id, and the run each lies in
             kidx = np.searchsorted(self.shape_ids, uniq)
-            run_of = np.searchsorted(self._run_start, kidx, side="right") - 1
+            run_of = self._row_run[kidx]
             for r in np.unique(run_of):
                 sel = np.flatnonzero(run_of == r)
                 run = self._runs[r]
                 rows = np.concatenate([sorted_rows[starts[i]:ends[i]] for i in sel])
-                local = np.repeat(kidx[sel] - self._run_start[r], ends[sel] - starts[sel])
+                local = np.repeat(self._row_local[kidx[sel]], ends[sel] - starts[sel])
                 oo = o[rows] if o.ndim == 2 else o
                 nk = run.normals(local, oo + hits.t[rows, None] * d[rows], self._shift)
                 if nk is not None:  # the kind's normal over all its rows at once

@@ -80,7 +80,8 @@ NAMES = ("camera", "background", "ambient", "material", "dir_light", "point_ligh
 COMMANDS = frozenset(NAMES)
 _CODE = {name: k for k, name in enumerate(NAMES)}
 #: the commands read in blocks: the tokens that follow one (a material index and numbers)
-_BLOCK = {"sphere": 5, "box": 7, "cylinder": 6, "cone": 6, "ellipsoid": 7, "tri": 10, "line": 7}
+_BLOCK = {"sphere": 5, "box": 7, "cylinder": 6, "cone": 6, "ellipsoid": 7, "tri": 10, "line": 7, "material": 18}
+_MATERIAL, _LINE = _CODE["material"], _CODE["line"]
 _ARITY = np.full(len(NAMES), -1, np.int64)
 for _name, _n in _BLOCK.items():
     _ARITY[_CODE[_name]] = _n
@@ -114,15 +115,15 @@ class _Reader:
         self.t = toks
         self.i = 0
         self.materials: list[int] = []  # this file's material numbers -> the scene's
+        self._map = np.zeros(16, np.int64)  # the same as an array (its first len(materials) entries)
         self.begins: list[int] = []  # tokens of this file's open 'begin's
         code = toks.code
         self.cmd_pos = np.flatnonzero(code >= 0)
-        # where a block of one command kind ends: after command c unless the next is the
-        # same kind, exactly its arity later
+        # where a block ends: after command c unless c and the next may both be read in
+        # blocks and the next comes exactly c's numbers later
         if len(self.cmd_pos):
-            c = code[self.cmd_pos].astype(np.int64)
-            ar = _ARITY[c]
-            joins = (ar[:-1] >= 0) & (c[1:] == c[:-1]) & (np.diff(self.cmd_pos) == ar[:-1] + 1)
+            ar = _ARITY[code[self.cmd_pos].astype(np.int64)]
+            joins = (ar[:-1] >= 0) & (ar[1:] >= 0) & (np.diff(self.cmd_pos) == ar[:-1] + 1)
             self.block_ends = np.flatnonzero(~joins)
         else:
             self.block_ends = np.zeros(0, np.int64)
@@ -197,80 +198,123 @@ class _Reader:
             c = int(code[i])
             if c < 0:
                 raise self.error(i, "unknown command")
-            if _ARITY[c] >= 0 and self.block(i, c):
+            if _ARITY[c] >= 0 and self.block(i):
                 continue
             self.i += 1
             getattr(self, "cmd_" + NAMES[c])(i)
         if self.begins:
             raise self.error(self.begins[-1], "'begin' without a matching 'end' before the end of the file")
 
-    def block(self, i: int, c: int) -> bool:
-        """Read the commands of kind ``c`` from token ``i`` on as one block, up to the
-        first that breaks a rule (left to the one-by-one reader); False if that is the
-        first."""
+    def block(self, i: int) -> bool:
+        """Read the commands from token ``i`` on as one block (consecutive commands of the
+        kinds of ``_BLOCK``, each followed by exactly its numbers), kind by kind as
+        arrays, up to the first command that breaks a rule, which is left to the
+        one-by-one reader; False if that is the first."""
         ci = int(np.searchsorted(self.cmd_pos, i))
         e = int(np.searchsorted(self.block_ends, ci))
         last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
-        arity = int(_ARITY[c])
         pos = self.cmd_pos[ci:last + 1]
-        if pos[-1] + arity >= len(self.t):  # the last command runs out of tokens
-            pos = pos[:-1]
+        codes = self.t.code[pos].astype(np.int64)
+        if pos[-1] + _ARITY[codes[-1]] >= len(self.t):  # the last command runs out of tokens
+            pos, codes = pos[:-1], codes[:-1]
         if not len(pos):
             return False
-        v = self.t.nums[pos[:, None] + np.arange(1, arity + 1)]
-        m = v[:, 0]
-        ok = np.isfinite(v).all(axis=1) & _in_range(v).all(axis=1)
-        ok &= (m == np.trunc(m)) & (m >= -1) & (m < len(self.materials))
-        name = NAMES[c]
-        if name == "sphere":
-            ok &= v[:, 4] > 0
-        elif name == "box":
-            ok &= (v[:, 1:4] != v[:, 4:7]).all(axis=1)
-        elif name in ("cylinder", "cone"):
-            ok &= (v[:, 4] > 0) & (v[:, 5] > 0)
-        elif name == "ellipsoid":
-            ok &= (v[:, 4:7] > 0).all(axis=1)
-        bad = np.flatnonzero(~ok)
-        rows = int(bad[0]) if len(bad) else len(pos)
-        if rows == 0:
+        # the materials each command may name: this file's so far, and those of the block before it
+        is_mat = codes == _MATERIAL
+        known = len(self.materials) + np.cumsum(is_mat) - is_mat
+        cut = len(pos)
+        kinds = {}
+        for c in np.unique(codes):
+            rows = np.flatnonzero(codes == c)
+            name = NAMES[c]
+            v = self.t.nums[pos[rows, None] + np.arange(1, _ARITY[c] + 1)]
+            ok = np.isfinite(v).all(axis=1) & _in_range(v).all(axis=1)
+            if name == "material":
+                tex = pos[rows] + _ARITY[c]
+                ok &= (v[:, -1] == 0) & self.t.is_zero(tex)  # no texture: '0' itself
+            else:
+                m = v[:, 0]
+                ok &= (m == np.trunc(m)) & (m >= -1) & (m < known[rows])
+                if name == "sphere":
+                    ok &= v[:, 4] > 0
+                elif name == "box":
+                    ok &= (v[:, 1:4] != v[:, 4:7]).all(axis=1)
+                elif name in ("cylinder", "cone"):
+                    ok &= (v[:, 4] > 0) & (v[:, 5] > 0)
+                elif name == "ellipsoid":
+                    ok &= (v[:, 4:7] > 0).all(axis=1)
+            bad = np.flatnonzero(~ok)
+            if len(bad):
+                cut = min(cut, int(rows[bad[0]]))
+            kinds[name] = (rows, v)
+        if cut == 0:
             return False
-        v, pos = v[:rows], pos[:rows]
-        m = m[:rows].astype(np.int64)
-        if name != "line":
-            self.b.count_primitives(self, pos, rows)
-        material = np.where(m == -1, self.b.group_material(),
-                            np.asarray(self.materials, np.int64)[np.maximum(m, 0)] if self.materials else -1)
+        pos, codes = pos[:cut], codes[:cut]
+        is_prim = (codes != _MATERIAL) & (codes != _LINE)
+        self.b.count_primitives(self, pos[is_prim], int(is_prim.sum()))
+        ids = self.b.count + np.cumsum(is_prim) - 1  # the id of each primitive command
         group = self.b.group()
         matrix = None if group is None else group.matrix
-        if name in ("tri", "line"):
-            w = v[:, 1:].reshape(-1, 3)
-            M = np.eye(4) if matrix is None else matrix
-            w = w @ M[:3, :3].T + M[:3, 3]
-            if name == "tri":
-                run = A.Triangles(w.reshape(rows, 3, 3), material)
+        group_material = self.b.group_material()
+        if "material" in kinds:
+            rows, v = kinds.pop("material")
+            keep = rows < cut
+            self._materials_block(v[keep])
+        fm = self._map
+        for name, (rows, v) in kinds.items():
+            keep = rows < cut
+            rows, v = rows[keep], v[keep]
+            if not len(rows):
+                continue
+            m = v[:, 0].astype(np.int64)
+            material = np.where(m == -1, group_material, fm[np.maximum(m, 0)])
+            if name in ("tri", "line"):
+                M = np.eye(4) if matrix is None else matrix
+                w = v[:, 1:].reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+                if name == "line":
+                    self.b.lines.extend(w.reshape(len(rows), 2, 3))
+                    continue
+                run = A.Triangles(w.reshape(len(rows), 3, 3), material)
+            elif name == "sphere":
+                run = A.Spheres(v[:, 1:4], v[:, 4], material, matrix)
+            elif name == "box":
+                run = A.Boxes(v[:, 1:4], v[:, 4:7], material, matrix)
+            elif name == "cylinder":
+                run = A.Cylinders(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
+            elif name == "cone":
+                run = A.Cones(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
             else:
-                self.b.lines.extend(w.reshape(rows, 2, 3))
-                run = None
-        elif name == "sphere":
-            run = A.Spheres(v[:, 1:4], v[:, 4], material, matrix)
-        elif name == "box":
-            run = A.Boxes(v[:, 1:4], v[:, 4:7], material, matrix)
-        elif name == "cylinder":
-            run = A.Cylinders(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
-        elif name == "cone":
-            run = A.Cones(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
-        else:
-            run = A.Ellipsoids(v[:, 1:4], v[:, 4:7], material, matrix)
-        if run is not None:
+                run = A.Ellipsoids(v[:, 1:4], v[:, 4:7], material, matrix)
             if run.matrix is not None:
                 run._inv = group.inverse
             try:
                 run.check()
             except A.ShapeError as exc:
-                raise SceneError(f"{self.at(int(pos[exc.index]))}: '{name}': {exc}") from None
-            self.b.add(run, self, pos)
-        self.i = int(pos[-1]) + arity + 1
+                raise SceneError(f"{self.at(int(pos[rows[exc.index]]))}: '{name}': {exc}") from None
+            run.ids = ids[rows]
+            self.b.add(run, self, pos[rows], run.ids)
+        self.b.count += int(is_prim.sum())
+        self.i = int(pos[-1]) + int(_ARITY[codes[-1]]) + 1
         return True
+
+    def _materials_block(self, v: np.ndarray) -> None:
+        """The materials of a block: (n, 18) numbers, the texture 0 (none)."""
+        if np.any(v[:, 9:12] != 0) or np.any(v[:, 16] != 1.0):
+            self.b.note("transmission (kt) and refraction (ir) are read but not rendered")
+        first = len(self.b.materials)
+        self.b.materials.extend(Material.of_rows(v[:, :17]))
+        self._mapped(range(first, len(self.b.materials)))
+
+    def _mapped(self, scene_indices) -> None:
+        """Number the scene's materials ``scene_indices`` as this file's next ones."""
+        new = np.asarray(scene_indices, np.int64).reshape(-1)
+        n = len(self.materials)
+        if n + len(new) > len(self._map):
+            grown = np.zeros(2 * (n + len(new)), np.int64)
+            grown[:n] = self._map[:n]
+            self._map = grown
+        self._map[n:n + len(new)] = new
+        self.materials.extend(new.tolist())
 
     def cmd_camera(self, cmd):
         v = self.numbers(cmd, 12)
@@ -296,7 +340,7 @@ class _Reader:
         if np.any(mat.kt != 0) or mat.ir != 1.0:
             self.b.note("transmission (kt) and refraction (ir) are read but not rendered")
         self.b.materials.append(mat)
-        self.materials.append(len(self.b.materials) - 1)
+        self._mapped([len(self.b.materials) - 1])
 
     def texture(self, tok: int) -> str | None:
         """A material's texture path (kept, never read). A texture that is missing or
@@ -549,17 +593,22 @@ class _Builder:
                              "(raycaster.limits.MAX_PRIMITIVES; it may be raised from Python for a scene "
                              "you trust and have the memory for)")
 
-    def add(self, prim, reader: _Reader, pos: np.ndarray) -> None:
-        self.sources.append((self.count, reader, pos))
+    def add(self, prim, reader: _Reader, pos: np.ndarray, ids: np.ndarray | None = None) -> None:
+        """Add a primitive (or a run of them, read from command tokens ``pos``); a run
+        with ``ids`` has its ids given, and the block that read it counts them."""
+        if ids is None:
+            ids = np.arange(self.count, self.count + len(pos))
+            self.count += len(pos)
+        self.sources.append((ids, reader, pos))
         self.primitives.append(prim)
-        self.count += len(pos)
 
     def where(self, prim_id: int) -> str:
         """``file:line`` of primitive ``prim_id``."""
-        firsts = [s[0] for s in self.sources]
-        k = int(np.searchsorted(firsts, prim_id, side="right")) - 1
-        first, reader, pos = self.sources[k]
-        return reader.at(int(pos[prim_id - first]))
+        for ids, reader, pos in self.sources:
+            k = np.flatnonzero(ids == prim_id)
+            if len(k):
+                return reader.at(int(pos[k[0]]))
+        return self.path
 
     def load_mesh(self, real: str, name: str) -> Mesh:
         """The mesh at real path ``real`` (read once per scene); ``name`` is how it is shown."""

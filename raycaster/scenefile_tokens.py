@@ -156,6 +156,10 @@ class Tokens:
             return 1
         return int(self._lines[min(i, len(self._lines) - 1)])
 
+    def is_zero(self, idx: np.ndarray) -> np.ndarray:
+        """Whether each token of ``idx`` is the one character ``0``."""
+        return np.fromiter((self.toks[i] == b"0" for i in idx), bool, len(idx))
+
     def text(self, i: int) -> str:
         """Token ``i`` as text for a message (undecodable bytes replaced)."""
         return self.toks[i].decode("utf-8", "replace")

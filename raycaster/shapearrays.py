@@ -49,6 +49,10 @@ class ShapeRun:
     code = -1
     convex = True
 
+    #: the primitive ids of the run's shapes, increasing, where the run's shapes are not
+    #: consecutive primitives (None: ``Scene`` numbers them in turn)
+    ids = None
+
     def __init__(self, material, matrix=None):
         self.material = np.ascontiguousarray(material, dtype=np.int64).reshape(-1)
         if matrix is not None:
@@ -412,9 +416,10 @@ def _message(make) -> str:
     return "invalid shape"
 
 
-def table(runs, shift, ids, material) -> K.ShapeTable:
+def table(runs, shift, ids, material, order=None) -> K.ShapeTable:
     """The ``kernels.shapes.ShapeTable`` of ``runs`` moved by ``shift``, their shapes in
-    order, with primitive ids ``ids`` and material rows ``material`` (one each)."""
+    order (or, given ``order``, row k the shape ``order[k]`` of that order), with
+    primitive ids ``ids`` and material rows ``material`` (one each, in the table's order)."""
     parts = [r.table(shift) for r in runs]
     if not parts:
         return K.shape_table([])
@@ -424,17 +429,30 @@ def table(runs, shift, ids, material) -> K.ShapeTable:
         x[x >= 0] += offset
         xforms.append(x)
         offset += len(p["transforms"])
-    vcount = np.concatenate([p["vcount"] for p in parts])
+
+    def cat(name):
+        return np.concatenate([p[name] for p in parts])
+
+    kind, params, xform, convex = cat("kind"), cat("params"), np.concatenate(xforms), cat("convex")
+    vcount, verts = cat("vcount"), cat("verts").reshape(-1, 2)
+    if order is not None:
+        first = np.zeros(len(vcount) + 1, np.int64)
+        np.cumsum(vcount, out=first[1:])
+        kind, params, xform, convex, vcount = kind[order], params[order], xform[order], convex[order], vcount[order]
+        # each row's polygon vertices, gathered in the new order
+        starts = first[order]
+        offsets = np.repeat(starts - np.concatenate([[0], np.cumsum(vcount)[:-1]]), vcount)
+        verts = verts[np.arange(int(vcount.sum())) + offsets]
     vstart = np.zeros(len(vcount) + 1, np.int64)
     np.cumsum(vcount, out=vstart[1:])
     n = len(vcount)
     return K.ShapeTable(
-        kind=np.ascontiguousarray(np.concatenate([p["kind"] for p in parts]), dtype=np.int8),
-        params=np.ascontiguousarray(np.concatenate([p["params"] for p in parts])),
-        xform=np.ascontiguousarray(np.concatenate(xforms), dtype=np.int32),
-        transforms=np.ascontiguousarray(np.concatenate([p["transforms"] for p in parts]).reshape(-1, 3, 4)),
+        kind=np.ascontiguousarray(kind, dtype=np.int8),
+        params=np.ascontiguousarray(params),
+        xform=np.ascontiguousarray(xform, dtype=np.int32),
+        transforms=np.ascontiguousarray(cat("transforms").reshape(-1, 3, 4)),
         vstart=vstart,
-        verts=np.ascontiguousarray(np.concatenate([p["verts"] for p in parts]).reshape(-1, 2)),
+        verts=np.ascontiguousarray(verts),
         ids=np.ascontiguousarray(ids, dtype=np.int64).reshape(n),
         material=np.ascontiguousarray(material, dtype=np.int64).reshape(n),
-        convex=np.ascontiguousarray(np.concatenate([p["convex"] for p in parts]), dtype=np.bool_))
+        convex=np.ascontiguousarray(convex, dtype=np.bool_))

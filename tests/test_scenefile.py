@@ -470,13 +470,14 @@ def _plain_reader(path):
             prims.append(S.Triangle(w[0], w[1], w[2], m) if cmd == "tri" else S.Polygon(w, m))
         else:
             m = mat()
-            make = {"sphere": lambda v: S.Sphere(v[0:3], v[3], m), "box": lambda v: S.Box(v[0:3], v[3:6], m),
-                    "cylinder": lambda v: S.Cylinder(v[0:3], v[3], v[4], m),
-                    "cone": lambda v: S.Cone(v[0:3], v[3], v[4], m),
-                    "ellipsoid": lambda v: S.Ellipsoid(v[0:3], v[3:6], m),
-                    "plane": lambda v: S.Plane(v[0:3], v[3:6], m)}[cmd]
+            make = {"sphere": lambda v, m: S.Sphere(v[0:3], v[3], m),
+                    "box": lambda v, m: S.Box(v[0:3], v[3:6], m),
+                    "cylinder": lambda v, m: S.Cylinder(v[0:3], v[3], v[4], m),
+                    "cone": lambda v, m: S.Cone(v[0:3], v[3], v[4], m),
+                    "ellipsoid": lambda v, m: S.Ellipsoid(v[0:3], v[3:6], m),
+                    "plane": lambda v, m: S.Plane(v[0:3], v[3:6], m)}[cmd]
             n = {"sphere": 4, "cylinder": 5, "cone": 5}.get(cmd, 6)
-            prims.append(S.transformed(make(nums(n)), stack[-1][0]))
+            prims.append(S.transformed(make(nums(n), m), stack[-1][0]))
     return Scene(prims, mats, lights, cam)
 
 
@@ -558,6 +559,13 @@ tri 0  0 0 0  1 0 0  0 1 0
 tri 1  0 0 1  1 0 1  0 1 1
 line 0  0 0 0  1 1 1
 line 0  0 0 0  2 1 1
+sphere 1  -3 0 0 1
+box 0  -5 0 0  -4 1 1
+material 0 0 0  0 0 1  0 0 0  0 0 0  0 0 0  1 1 0
+sphere 2  -6 0 0 1
+tri 2  -7 0 0  -6 0 0  -7 1 0
+line 2  0 0 0  3 1 1
+box 1  -9 0 0  -8 1 1
 """
 
 
@@ -575,7 +583,7 @@ def test_blocks_of_commands_read_as_the_same_commands_one_by_one(tmp_path, where
     keep = [k for k, kind in enumerate(ones.prim_kind) if kind != "plane"]
     assert blocks.prim_kind == [ones.prim_kind[k] for k in keep]
     np.testing.assert_array_equal(blocks.prim_material, ones.prim_material[keep])
-    assert len(blocks.lines) == len(ones.lines) == 2
+    assert len(blocks.lines) == len(ones.lines) == 3
     for x, y in zip(blocks.lines, ones.lines, strict=True):
         np.testing.assert_array_equal(x, y)
     rows = [list(ones.shape_ids).index(k) for k in keep]
@@ -587,6 +595,7 @@ def test_blocks_of_commands_read_as_the_same_commands_one_by_one(tmp_path, where
 
         np.testing.assert_array_equal(shape_table([a]).params, shape_table([b]).params)
     _same_scene(blocks, _plain_reader(str(tmp_path / "a.scn")))
+    assert len(blocks.materials) == 4 and blocks.materials[2].kd.tolist() == [0, 0, 1]
 
 
 @pytest.mark.parametrize("bad,line,words", [
@@ -611,3 +620,17 @@ def test_a_box_flattened_by_the_scenes_centre_names_its_line(tmp_path):
     with pytest.raises(SceneError) as info:
         load_scene(path)
     assert str(info.value).startswith(f"{path}:4: ") and "zero extent" in str(info.value), str(info.value)
+
+
+def test_alternating_kinds_and_materials_are_read_as_one_block(tmp_path):
+    # a material for each sphere, spheres and boxes in turn: one block, not a command at a time
+    rows = []
+    for k in range(2000):
+        rows.append(f"material 0 0 0  {k / 2000:.4f} 0 0  0 0 0  0 0 0  0 0 0  1 1 0")
+        rows.append(f"sphere {k}  {k} 0 0 0.4" if k % 2 else f"box {k}  {k} 0 0  {k + 0.5} 1 1")
+    s = load_text(tmp_path, "\n".join(rows) + "\n")
+    assert s.prim_kind == ["box", "sphere"] * 1000
+    np.testing.assert_array_equal(s.prim_material, np.arange(2000))
+    np.testing.assert_array_equal(s.shape_ids, np.arange(2000))
+    assert [type(x).__name__ for x in s.shapes[:2]] == ["Box", "Sphere"]
+    _same_scene(s, _plain_reader(str(tmp_path / "s.scn")))
