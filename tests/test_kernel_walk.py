@@ -259,3 +259,79 @@ def test_a_compiled_caller_walks_with_the_records_as_arguments():
     for r in results[1:]:
         np.testing.assert_array_equal(r, results[0])
     assert 0 < results[0].sum() < len(d)
+
+
+# ------------------------------------------------ the packed rows of a tree of boxes
+@njit(error_model="numpy")
+def _both_entries(lo, hi, f, o, d, out):
+    """Per ray and box: box_entry on (lo, hi) and _child_entry on the packed row."""
+    for i in range(d.shape[0]):
+        oi = (o[i, 0], o[i, 1], o[i, 2])
+        inv = (1.0 / d[i, 0], 1.0 / d[i, 1], 1.0 / d[i, 2])
+        near = (0 if inv[0] >= 0 else 3, 0 if inv[1] >= 0 else 3, 0 if inv[2] >= 0 else 3)
+        for j in range(lo.shape[0]):
+            out[i, j, 0], out[i, j, 1] = W.box_entry(lo, hi, j, oi, inv)
+            out[i, j, 2], out[i, j, 3] = W._child_entry(f, j, 0, near, oi, inv)
+
+
+def test_packed_slab_test_is_box_entry_bit_for_bit():
+    """The sign-selected slab test on the packed boxes (lo <= hi, NaN axes opened) gives
+    box_entry's entry and exit t on the boxes as built, swapped axes, flat boxes, NaN and
+    infinite sides included, for rays parallel to axes starting on the boxes' planes."""
+    rng = np.random.default_rng(3)
+    planes = np.array([-1.0, 0.0, 0.5, 2.0])
+    lo = rng.choice(planes, (40, 3))
+    hi = rng.choice(planes, (40, 3))  # some axes inverted, some flat
+    lo[0, 1], hi[1, 2], lo[2, 0], hi[3, 0] = np.nan, np.nan, -np.inf, np.inf
+    f = np.zeros((40, 6))
+    nan = np.isnan(lo) | np.isnan(hi)
+    f[:, :3] = np.where(nan, -np.inf, np.minimum(lo, hi))
+    f[:, 3:] = np.where(nan, np.inf, np.maximum(lo, hi))
+    o = rng.choice(planes, (600, 3))
+    o[::3] += rng.uniform(-1, 1, (200, 3))
+    d = rng.normal(size=(600, 3))
+    d[rng.random((600, 3)) < 0.4] = 0.0
+    d[np.all(d == 0, axis=1), 0] = -1.0
+    d[::5] = np.where(d[::5] == 0, -0.0, d[::5])  # negative zeros: inv −inf
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    out = np.empty((600, 40, 4))
+    _both_entries(lo, hi, f, o, d, out)
+    hit_old = out[..., 0] <= out[..., 1]
+    hit_new = out[..., 2] <= out[..., 3]
+    np.testing.assert_array_equal(hit_new, hit_old)
+    np.testing.assert_array_equal(out[..., 2][hit_old], out[..., 0][hit_old])
+    np.testing.assert_array_equal(out[..., 3][hit_old], out[..., 1][hit_old])
+
+
+@pytest.mark.parametrize("kind", ["bvh", "octree"])
+def test_packed_tree_rows_are_the_trees_children(kind):
+    """Row 0 holds the root; every other row an inner node in node order, its children's
+    boxes (lo <= hi) and references: a row, −1 − leaf, or NULL with an inverted box."""
+    rng = np.random.default_rng(4)
+    shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(300)]
+    a = build(shapes, kind)
+    s = W.structure(a)
+    f, refs = s.tree_f, s.tree_i
+    assert f.ctypes.data % 128 == 0 and np.shares_memory(f, refs)
+    arity = a.children.shape[1]
+    inner = np.flatnonzero((a.node_leaf < 0) & (a.children >= 0).any(axis=1))
+    assert f.shape == (len(inner) + 1, -(-7 * arity // 8) * 8)
+    row_of = {int(n): r + 1 for r, n in enumerate(inner)}
+
+    def ref(n):
+        if n < 0:
+            return W.NULL
+        if a.node_leaf[n] >= 0:
+            return -1 - a.node_leaf[n]
+        return row_of.get(int(n), W.NULL)
+
+    for r, kids in [(0, [0] + [-1] * (arity - 1))] + [(row_of[int(n)], list(a.children[n])) for n in inner]:
+        for c, n in enumerate(kids):
+            assert refs[r, 6 * arity + c] == ref(n)
+            box = f[r, 6 * c:6 * c + 6]
+            if ref(n) == W.NULL:
+                np.testing.assert_array_equal(box, [np.inf] * 3 + [-np.inf] * 3)
+            else:
+                np.testing.assert_array_equal(box[:3], np.minimum(a.node_lo[n], a.node_hi[n]))
+                np.testing.assert_array_equal(box[3:], np.maximum(a.node_lo[n], a.node_hi[n]))
+    assert len(W.workspace(s)[0]) >= (a.depth + 1) * (arity - 1) + 2

@@ -57,6 +57,13 @@ class Structure(NamedTuple):
         leaf_items[leaf_start[j]:leaf_start[j + 1]].
     grid_lo, grid_hi, grid_h : (3,) float64 the grid's bounds and cell size.
     grid_res : (3,) int64 cells per axis; a cell's index is (i·res1 + j)·res2 + k.
+    tree_f, tree_i : (R, C) float64 and int64, one buffer seen twice (``packed_tree``):
+        a tree of boxes as the walk reads it, a row per inner node holding its children's
+        boxes and references, so that one row (two cache lines for the BVH) gives a node's
+        whole visit; row 0 holds the root alone. Child c of a row: its box lo0 lo1 lo2 hi0
+        hi1 hi2 at tree_f[r, 6c:6c + 6] (lo <= hi per axis), its reference at
+        tree_i[r, 6A + c]: the child's row (> 0), −1 − leaf for a leaf, or ``NULL`` (an
+        empty child, its box inverted: +inf..−inf, never entered).
     stack_size : entries of the traversal stack a ray may need.
     """
 
@@ -74,6 +81,8 @@ class Structure(NamedTuple):
     grid_hi: np.ndarray
     grid_h: np.ndarray
     grid_res: np.ndarray
+    tree_f: np.ndarray
+    tree_i: np.ndarray
     stack_size: int
 
 
@@ -115,6 +124,7 @@ def structure(accel, count: int | None = None) -> Structure:
                  split_pos=None, leaf_start=None, leaf_items=None, grid_lo=None, grid_hi=None,
                  grid_h=None, grid_res=None)
     kind, stack = NONE, 1
+    tree_f, tree_i = _packed_views(np.empty((0, 16)))
     if accel is None:
         if count is None:
             raise ValueError("structure(None) needs the number of shapes")
@@ -131,9 +141,12 @@ def structure(accel, count: int | None = None) -> Structure:
             kind = KD if isinstance(accel, BSP) else TREE
             parts.update(node_lo=accel.node_lo, node_hi=accel.node_hi, children=accel.children,
                          node_leaf=accel.node_leaf)
-            stack = accel.depth + 2 if kind == KD else accel.stack_depth
             if kind == KD:
+                stack = accel.depth + 2
                 parts.update(split_axis=accel.split_axis, split_pos=accel.split_pos)
+            else:  # one level more than the tree's: the row of the root
+                tree_f, tree_i = packed_tree(accel.node_lo, accel.node_hi, accel.children, accel.node_leaf)
+                stack = (accel.depth + 1) * (accel.children.shape[1] - 1) + 2
         else:
             raise TypeError(f"no compiled walk for {type(accel).__name__}")
     p = parts
@@ -145,7 +158,68 @@ def structure(accel, count: int | None = None) -> Structure:
         leaf_start=_i64(p["leaf_start"], (1,)) if p["leaf_start"] is None else _i64(p["leaf_start"]),
         leaf_items=_i64(p["leaf_items"]),
         grid_lo=_f64(p["grid_lo"], (3,)), grid_hi=_f64(p["grid_hi"], (3,)), grid_h=_f64(p["grid_h"], (3,)),
-        grid_res=_i64(p["grid_res"], (3,)), stack_size=int(stack))
+        grid_res=_i64(p["grid_res"], (3,)), tree_f=tree_f, tree_i=tree_i, stack_size=int(stack))
+
+#: the reference of an empty child in ``Structure.tree_i``
+NULL = -(2 ** 62)
+#: the tree walk's reference of the shapes outside the structure
+_UNBOUNDED = NULL + 1
+
+
+def _packed_views(buf):
+    """(float64, int64) views of one (R, C) float64 buffer."""
+    return buf, buf.view(np.int64)
+
+
+def packed_tree(node_lo, node_hi, children, node_leaf) -> tuple[np.ndarray, np.ndarray]:
+    """``Structure.tree_f``/``tree_i`` of a tree of boxes (``BoxTree``'s arrays): a row
+    per inner node (a node without a leaf and with a child) in node order after row 0,
+    the root's, holding each child's box and reference. A node with a leaf is a leaf (its
+    children, if any, never walked, as before); an empty node is a ``NULL`` child. Each
+    box is stored with lo <= hi per axis (the slab test of a box and of its axes swapped
+    give the same t), and an axis where either side is NaN as −inf..+inf (that axis
+    imposes no limit, as in ``box_entry``). Rows are 128-byte aligned."""
+    lo = np.asarray(node_lo, dtype=np.float64).reshape(-1, 3)
+    hi = np.asarray(node_hi, dtype=np.float64).reshape(-1, 3)
+    children = np.asarray(children, dtype=np.int64).reshape(len(lo), -1)
+    node_leaf = np.asarray(node_leaf, dtype=np.int64).reshape(len(lo))
+    m, arity = children.shape
+    nan = np.isnan(lo) | np.isnan(hi)
+    blo = np.where(nan, -np.inf, np.minimum(lo, hi))
+    bhi = np.where(nan, np.inf, np.maximum(lo, hi))
+    leaf = node_leaf >= 0
+    inner = ~leaf & (children >= 0).any(axis=1)
+    rows = np.flatnonzero(inner)
+    ref = np.full(m + 1, NULL, np.int64)  # ref[m]: a missing child (−1)
+    ref[rows] = np.arange(1, len(rows) + 1)
+    ref[:m][leaf] = -1 - node_leaf[leaf]
+    width = -(-7 * arity // 8) * 8
+    buf = _aligned((len(rows) + 1, width))
+    f, i = _packed_views(buf)
+    f[:] = 0.0
+    # per row, its children as nodes (m: none); row 0 the root's parent
+    kids = np.full((len(rows) + 1, arity), m, np.int64)
+    kids[0, 0] = 0
+    kids[1:] = np.where(children[rows] >= 0, children[rows], m)
+    cref = ref[kids]
+    empty = cref == NULL
+    box = np.empty((len(rows) + 1, arity, 6))
+    box[..., :3] = np.concatenate([blo, np.full((1, 3), np.inf)])[kids]
+    box[..., 3:] = np.concatenate([bhi, np.full((1, 3), -np.inf)])[kids]
+    box[empty, :3] = np.inf
+    box[empty, 3:] = -np.inf
+    f[:, :6 * arity] = box.reshape(len(rows) + 1, 6 * arity)
+    i[:, 6 * arity:7 * arity] = cref
+    return f, i
+
+
+def _aligned(shape, align=128):
+    """A C-contiguous float64 array of ``shape`` whose data starts at a multiple of
+    ``align`` bytes."""
+    n = int(np.prod(shape))
+    raw = np.empty(n + align // 8)
+    skip = (-raw.ctypes.data % align) // 8
+    return raw[skip:skip + n].reshape(shape)
 
 
 def workspace(s: Structure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -183,8 +257,7 @@ def box_entry(lo, hi, j, o, inv):  # pragma: no cover - compiled
     return tn, tf
 
 
-@kernel
-def test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: no cover - compiled
+def _test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: no cover - compiled
     """Test the shapes rows[a:b] on the ray. Nearest (``skip`` is ``NEAREST``): fold hits
     at t <= tmax into (best_t, best_k), smaller t first, at equal t the lower id.
     Any-hit: stop at a hit at t < tmax, a convex shape whose id is ``skip`` passed by (it
@@ -209,49 +282,92 @@ def test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: n
     return best_t, best_k, False
 
 
+test_rows = kernel(_test_rows)
+#: the same inlined, where a walk has one call site for all its rows (the tree walk): a
+#: call passes the table's arrays, which cost more than a few sphere tests
+_test_rows_inline = inline(_test_rows)
+
+
 # -------------------------------------------------------------------- walks
+@inline
+def _child_entry(f, r, b, near, o, inv):  # pragma: no cover - compiled
+    """Entry and exit t of the ray (o, 1/d) into the box at tree_f[r, b:b + 6], the entry
+    clipped to 0: ``box_entry`` with the near and far plane of each axis chosen by the
+    sign of d beforehand (``near``: 0 or 3 per axis), so that no t needs a swap; a NaN t
+    (0·inf: the origin on a slab plane of a ray parallel to it) imposes no limit, the
+    other t of that axis being then ±inf on the side that imposes none."""
+    n0, n1, n2 = near
+    t0 = (f[r, b + n0] - o[0]) * inv[0]
+    t1 = (f[r, b + 3 - n0] - o[0]) * inv[0]
+    u0 = (f[r, b + 1 + n1] - o[1]) * inv[1]
+    u1 = (f[r, b + 4 - n1] - o[1]) * inv[1]
+    v0 = (f[r, b + 2 + n2] - o[2]) * inv[2]
+    v1 = (f[r, b + 5 - n2] - o[2]) * inv[2]
+    tn = 0.0
+    tf = INF
+    if t0 > tn:
+        tn = t0
+    if u0 > tn:
+        tn = u0
+    if v0 > tn:
+        tn = v0
+    if t1 < tf:
+        tf = t1
+    if u1 < tf:
+        tf = u1
+    if v1 < tf:
+        tf = v1
+    return tn, tf
+
+
 def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
-    """Ordered stack traversal of a tree of boxes: of the children a ray enters before
-    the limit, the nearest is visited next and the others are stacked, nearest on top;
-    a stacked node whose entry now lies beyond the limit is passed by."""
+    """Ordered stack traversal of a tree of boxes through its packed rows
+    (``Structure.tree_f``): at a row, of the children the ray enters before the limit,
+    the nearest is visited next and the others are stacked, nearest on top; a stacked
+    child whose entry now lies beyond the limit is passed by. A reference < 0 is a leaf."""
     anyhit = skip != NEAREST
-    best_t, best_k, blocked = _unbounded(s, table, o, d, tmax, skip)
-    if blocked:
-        return best_t, best_k, True
+    best_t = INF
+    best_k = np.int64(-1)
     inv, onorm = _ray_constants(o, d)
+    near = (0 if inv[0] >= 0 else 3, 0 if inv[1] >= 0 else 3, 0 if inv[2] >= 0 else 3)
     stack_n, stack_t, _ = ws
     lim = slacked(min(best_t, tmax), onorm)
-    tn, tf = box_entry(s.node_lo, s.node_hi, 0, o, inv)
-    if not (tn <= tf and tn <= lim):
-        return best_t, best_k, False
-    children = s.children
-    arity = children.shape[1]
-    node = 0
+    f = s.tree_f
+    refs = s.tree_i
+    arity = s.children.shape[1]
+    at = 6 * arity  # the references' column
+    node = np.int64(_UNBOUNDED if s.unbounded.shape[0] else 0)  # the shapes outside first, then row 0
     sp = 0
     while True:
-        leaf = s.node_leaf[node]
-        if leaf >= 0:
-            best_t, best_k, blocked = test_rows(table, s.leaf_items, s.leaf_start[leaf], s.leaf_start[leaf + 1],
-                                                o, d, tmax, skip, best_t, best_k)
+        if node < 0:  # rows of shapes, at one call site (the dispatch inlined once)
+            if node == _UNBOUNDED:
+                rows = s.unbounded
+                a = np.int64(0)
+                b = np.int64(rows.shape[0])
+                node = 0
+            else:
+                rows = s.leaf_items
+                a = s.leaf_start[-1 - node]
+                b = s.leaf_start[-node]
+                node = NULL
+            best_t, best_k, blocked = _test_rows_inline(table, rows, a, b, o, d, tmax, skip, best_t, best_k)
             if blocked:
                 return best_t, best_k, True
             if not anyhit:
                 lim = slacked(min(best_t, tmax), onorm)
-            node = -1
         elif arity == 2:
-            a = children[node, 0]
-            b = children[node, 1]
-            node = -1
+            r = node
+            node = NULL
             ta = tb = INF
-            if a >= 0:
-                tn, tf = box_entry(s.node_lo, s.node_hi, a, o, inv)
-                if tn <= tf and tn <= lim:
-                    ta = tn
-            if b >= 0:
-                tn, tf = box_entry(s.node_lo, s.node_hi, b, o, inv)
-                if tn <= tf and tn <= lim:
-                    tb = tn
+            tn, tf = _child_entry(f, r, 0, near, o, inv)
+            if tn <= tf and tn <= lim:
+                ta = tn
+            tn, tf = _child_entry(f, r, 6, near, o, inv)
+            if tn <= tf and tn <= lim:
+                tb = tn
             if ta < INF and tb < INF:  # both: the far one waits
+                a = refs[r, at]
+                b = refs[r, at + 1]
                 if tb < ta:
                     a, b, ta, tb = b, a, tb, ta
                 stack_n[sp] = b
@@ -259,16 +375,17 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                 sp += 1
                 node = a
             elif ta < INF:
-                node = a
+                node = refs[r, at]
             elif tb < INF:
-                node = b
+                node = refs[r, at + 1]
         else:
+            r = node
             base = sp
             for j in range(arity):
-                c = children[node, j]
-                if c < 0:
+                c = refs[r, at + j]
+                if c == NULL:
                     continue
-                tn, tf = box_entry(s.node_lo, s.node_hi, c, o, inv)
+                tn, tf = _child_entry(f, r, 6 * j, near, o, inv)
                 if tn <= tf and tn <= lim:
                     m = sp  # insert, keeping stack_t[base:] descending
                     while m > base and stack_t[m - 1] < tn:
@@ -278,14 +395,14 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                     stack_t[m] = tn
                     stack_n[m] = c
                     sp += 1
-            node = -1
-        if node < 0:  # the next stacked node still worth entering
+            node = NULL
+        if node == NULL:  # the next stacked node still worth entering
             while sp > 0:
                 sp -= 1
                 if stack_t[sp] <= lim:
                     node = stack_n[sp]
                     break
-            if node < 0:
+            if node == NULL:
                 return best_t, best_k, False
 
 
