@@ -34,7 +34,7 @@ def _half_area(lo0, lo1, lo2, hi0, hi1, hi2):
     return e0 * e1 + e1 * e2 + e2 * e0
 
 
-@jit
+@jit(error_model="numpy")
 def _bvh_build(lo, hi, max_leaf, trav_cost, bins):
     """Binary BVH by binned SAH, top-down with a stack.
 
@@ -194,7 +194,9 @@ def _bvh_build(lo, hi, max_leaf, trav_cost, bins):
         child[node, 1] = m + 1
         if top + 2 > stack.shape[0]:
             grown = np.empty((2 * stack.shape[0], 3), np.int64)
-            grown[:top] = stack[:top]
+            for r in range(top):  # a loop, not a slice copy: that compiles a shape-mismatch error path
+                for q in range(3):
+                    grown[r, q] = stack[r, q]
             stack = grown
         stack[top, 0], stack[top, 1], stack[top, 2] = m + 1, mid, b
         stack[top + 1, 0], stack[top + 1, 1], stack[top + 1, 2] = m, a, mid
