@@ -300,18 +300,18 @@ assert 'raycaster.kernels.tile' not in sys.modules and 'raycaster.embree' not in
 from raycaster import Mesh, Scene, render
 from raycaster.scene import headlight
 from raycaster.kernels import tile as mesh
-assert all(not d.signatures for d in (mesh.trace_rect, mesh.trace_samples, mesh._packet, mesh._shade))
+assert all(not d.signatures for d in (mesh.trace, mesh._packet, mesh._shade))
 ico = trimesh.creation.icosphere(2)
 scene = Scene([Mesh(ico.vertices, ico.faces)], [], [headlight()])
 render(scene, scene.default_camera(40, 30), 40, 30)
-print([str(s[1]) for s in mesh.trace_rect.signatures])
-print(len(mesh.trace_samples.signatures))
+view = raycaster.View(scene, scene.default_camera(40, 30), 40, 30)
+view.trace(np.array([3.5]), np.array([2.5]))                          # samples, and
+view.tracer.trace_lattices(np.array([[0, 0, 8, 8, 5, 4]], np.int64))  # lattices: the same variant
+print([str(s[1]) for s in mesh.trace.signatures])
 """
     r = _run(code)
     assert r.returncode == 0, r.stderr
-    occl, others = r.stdout.split("\n")[:2]
-    assert occl == "['none']"  # one variant, its occluded function None: no shadow-ray code
-    assert others == "0"       # the kernel of image positions is not needed by render()
+    assert r.stdout.split("\n")[0] == "['none']"  # one variant, its occluded function None: no shadow-ray code
 
 
 _RENDER = """
@@ -353,7 +353,7 @@ def test_a_read_only_install_caches_in_numba_cache_dir(tmp_path):
             os.chmod(folder, 0o755)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "8.0" and "Traceback" not in r.stderr
-    assert any(f.startswith("tile.trace_rect") for f in _cache_files(cache))
+    assert any(f.startswith("tile.trace-") for f in _cache_files(cache))
     assert not _cache_files(src)
 
 

@@ -70,8 +70,8 @@ SHADOW_TFAR_MAX = float(F32_MAX)
 #: the pixels of a packet of primary rays in a rectangle: BLOCK_W × BLOCK_H = WIDTH
 BLOCK_W, BLOCK_H = 4, WIDTH // 4
 _INVALID = E.INVALID_GEOMETRY_ID
-_NO_SAMPLES = np.empty(0, np.float64)  # trace_rect's x, y
-_NO_LATTICE = (0, 0, 0, 0, 0, 0, 0, 0)  # trace_samples' lattice
+_NO_SAMPLES = np.empty(0, np.float64)  # the x, y of lattices
+_NO_LATTICES = np.empty((0, 8), np.int64)  # the lattices of samples
 _PW = WIDTH
 INF = np.inf
 
@@ -81,6 +81,8 @@ INF = np.inf
 # for the light at hand L, N·L and its scale, and the geometric normal of a shape hit
 _D, _N, _P, _C, _OFF, _L, _NL, _SC, _G = 0, 3, 6, 9, 12, 13, 16, 17, 18
 _ROWS = 21
+#: the workspace's count of shadow rays (see ``workspace``)
+_COUNTS = 13
 
 
 def workspace():
@@ -471,41 +473,24 @@ def _shade(occl, scene, swalk, mat, lights, face, ws):  # pragma: no cover - com
 
 
 @kernel
-def trace_samples(isect, occl, scene, pwalk, swalk, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+def trace(isect, occl, scene, pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
-    """Samples at image positions x[i], y[i] (not empty) into row i of the outputs,
-    WIDTH consecutive samples to a packet; ``ws`` from ``workspace()``."""
-    pwalk, swalk, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
-        (pwalk, swalk, x, y, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    _packet(isect, occl, scene, pwalk, swalk, x, y, _NO_LATTICE, cam, a_tab, eye32, mesh, mat, lights, opts, out,
-            ws)
-
-
-@kernel
-def trace_rect(isect, occl, scene, pwalk, swalk, x0, y0, w, h, width, cam, a_tab, eye32, mesh, mat, lights, opts,
-               out, ws):
-    # pragma: no cover - compiled
-    """The pixels of the rectangle [x0, x0 + w) × [y0, y0 + h) of an image ``width``
-    pixels wide into row-major framebuffers (flat: pixel (i, j) is row j·width + i), in
-    packets of BLOCK_W × BLOCK_H pixels; ``ws`` from ``workspace()``."""
-    pwalk, swalk, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
-        (pwalk, swalk, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    _packet(isect, occl, scene, pwalk, swalk, _NO_SAMPLES, _NO_SAMPLES, (x0, y0, 1, 1, w, h, y0 * width + x0, width),
-            cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
-
-
-@kernel
-def trace_lattices(isect, occl, scene, pwalk, swalk, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
-    # pragma: no cover - compiled
-    """The lattices ``lats`` (rows (x0, y0, dx, dy, nx, ny, dst0, stride), see
-    ``_packet``) one after another, each in packets of BLOCK_W × BLOCK_H lattice points;
-    ``ws`` from ``workspace()``."""
-    pwalk, swalk, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
-        (pwalk, swalk, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
+    """The one entry of the kernel: with samples (``x`` not empty), the image positions
+    x[i], y[i] into row i of the outputs, WIDTH consecutive samples to a packet; else
+    the lattices ``lats`` (rows (x0, y0, dx, dy, nx, ny, dst0, stride), see ``_packet``)
+    one after another, each in packets of BLOCK_W × BLOCK_H lattice points (a rectangle
+    of a W-pixel-wide image is the lattice (x0, y0, 1, 1, w, h, y0·W + x0, W)); ``ws``
+    from ``workspace()``. One entry for the three uses (one-shot images, progressive
+    passes, samples), so that a scene compiles the kernel once."""
+    pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
+        (pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
+    if x.shape[0]:
+        _packet(isect, occl, scene, pwalk, swalk, x, y, (0, 0, 0, 0, 0, 0, 0, 0), cam, a_tab, eye32, mesh, mat,
+                lights, opts, out, ws)
+        return
     for r in range(lats.shape[0]):
         lat = (lats[r, 0], lats[r, 1], lats[r, 2], lats[r, 3], lats[r, 4], lats[r, 5], lats[r, 6], lats[r, 7])
-        _packet(isect, occl, scene, pwalk, swalk, _NO_SAMPLES, _NO_SAMPLES, lat, cam, a_tab, eye32, mesh, mat, lights,
-                opts, out, ws)
+        _packet(isect, occl, scene, pwalk, swalk, x, y, lat, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
 # ------------------------------------------------------------------- the view
@@ -572,7 +557,6 @@ class TileView:
         self.structure = self.table = None
         if scene.shapes:
             self.structure, self.table = scene.compiled_walk(view.accel)
-        self.shadow_shapes = shadow_rays and self.structure is not None
         self.isect = E.intersect_function(WIDTH) if emb is not None else None
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
@@ -593,7 +577,9 @@ class TileView:
         if self.structure is None:
             return None, None
         w = (self.structure, self.table, stack)
-        return w, (w if self.shadow_shapes else None)
+        # the shadow rays' walk is passed even where none is cast (the lights' ``casts``
+        # say so at run time): one compiled variant for every view of a scene's shapes
+        return w, w
 
     def _buffers(self):
         """Fresh kernel workspace and walk stack (for one call on one thread)."""
@@ -621,8 +607,9 @@ class TileView:
         if len(x):
             ws, stack = self._buffers()
             pwalk, swalk = self._walkers(stack)
-            trace_samples(self.isect, self.occl, self._handle(), pwalk, swalk, x, y, *self._args(), self._out(*out), ws)
-            return Samples(*out, shadow_rays=int(ws[-1][0]))
+            trace(self.isect, self.occl, self._handle(), pwalk, swalk, x, y, _NO_LATTICES, *self._args(),
+                  self._out(*out), ws)
+            return Samples(*out, shadow_rays=int(ws[_COUNTS][0]))
         return Samples(*out)
 
     def trace_lattices(self, lats: np.ndarray) -> Samples:
@@ -647,8 +634,8 @@ class TileView:
         if n:
             ws, stack = self._thread_buffers()
             pwalk, swalk = self._walkers(stack)
-            trace_lattices(self.isect, self.occl, self._handle(), pwalk, swalk, rows, *self._args(), self._out(*out),
-                           ws)
+            trace(self.isect, self.occl, self._handle(), pwalk, swalk, _NO_SAMPLES, _NO_SAMPLES, rows, *self._args(),
+                  self._out(*out), ws)
         return Samples(*out)
 
     def render_into(self, executor, t, ids, normals, value, rgb) -> None:
@@ -664,8 +651,8 @@ class TileView:
             x0, y0 = rect
             ws, stack = self._buffers()
             pwalk, swalk = self._walkers(stack)
-            trace_rect(self.isect, self.occl, handle, pwalk, swalk, x0, y0, min(RECT, W - x0), min(RECT, H - y0), W,
-                       *args, out, ws)
+            lat = np.array([[x0, y0, 1, 1, min(RECT, W - x0), min(RECT, H - y0), y0 * W + x0, W]], np.int64)
+            trace(self.isect, self.occl, handle, pwalk, swalk, _NO_SAMPLES, _NO_SAMPLES, lat, *args, out, ws)
 
         rects = [(x, y) for y in range(0, H, RECT) for x in range(0, W, RECT)]
         if len(rects) == 1:
