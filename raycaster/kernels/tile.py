@@ -485,7 +485,8 @@ def trace(isect, occl, scene, pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh,
     pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
         (pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
     if x.shape[0]:
-        _packet(isect, occl, scene, pwalk, swalk, x, y, (0, 0, 0, 0, 0, 0, 0, 0), cam, a_tab, eye32, mesh, mat,
+        z = np.int64(0)  # the lattice's type is the rows' (a literal tuple would compile _packet again)
+        _packet(isect, occl, scene, pwalk, swalk, x, y, (z, z, z, z, z, z, z, z), cam, a_tab, eye32, mesh, mat,
                 lights, opts, out, ws)
         return
     for r in range(lats.shape[0]):
