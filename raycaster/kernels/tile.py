@@ -36,10 +36,12 @@ points; ``TileView.trace`` (anti-aliasing samples, picks) gives image positions,
 its packet (Embree's, tests/test_embree.py; the walk is per ray), so all give the same
 pixels.
 
-Compiled lazily, in variants by what a view needs: a scene without meshes passes no
-Embree function and one without shapes no structure, a mode without lighting passes no
-lights, and a view whose lights cast no shadow ray no shadow functions, so numba drops
-that code (a headlight scene never compiles the shadow rays).
+Compiled lazily, in variants by what a scene needs, and only those (each variant costs
+seconds to compile): a scene without meshes passes no Embree function, one without
+shapes no structure (the structure's kind picks the walk), and a scene of meshes whose
+view casts no shadow ray no occluded function, so numba drops that code (a headlight
+scene never compiles the shadow rays). The mode, the lights and whether shadows are on
+are read at run time.
 """
 from __future__ import annotations
 
@@ -413,7 +415,7 @@ def _packet(isect, occl, scene, pwalk, swalk, sx, sy, lat, cam, a_tab, eye32, me
                 off = scale * (po + eye_max + t)
                 lanes[_OFF, k] = max(off, off_min)
         if mode == 0:
-            if lights is not None:
+            if lights[0].shape[0]:
                 _shade(occl, scene, swalk, mat, lights, face, ws)
             for k in range(n):
                 if hit[k]:
@@ -516,14 +518,13 @@ def _mesh_tables(scene, emb):
 
 
 def light_tables(view):
-    """(tables, casts any shadow ray) of the view's lights for the kernel: None where the
-    mode has no lighting or every light is black (Phong skips black lights)."""
-    lights = [lt for lt in view.lights if np.any(lt.color > 0)]
-    if MODE_CODES[view.mode] != 0 or not lights:
-        return None, False
+    """(tables, casts any shadow ray) of the view's lights for the kernel: no light where
+    the mode has no lighting, and none that is black (Phong skips black lights). Tables
+    of no light rather than None: one compiled variant for every mode."""
+    lights = [lt for lt in view.lights if np.any(lt.color > 0)] if MODE_CODES[view.mode] == 0 else []
     vec = lambda name: np.array([np.zeros(3) if getattr(lt, name) is None else getattr(lt, name)  # noqa: E731
                                  for lt in lights], dtype=np.float64).reshape(-1, 3)
-    casts = np.array([bool(lt.casts) and view.shadows for lt in lights])
+    casts = np.array([bool(lt.casts) and view.shadows for lt in lights], dtype=np.bool_)
     tables = (np.array([LIGHT_CODES[lt.kind] for lt in lights], dtype=np.int64),
               vec("color"), vec("position"), vec("direction"),
               np.array([lt.attenuation for lt in lights], dtype=np.float64).reshape(-1, 3),
