@@ -310,8 +310,6 @@ def gltf_with_buffer(folder, uri: str) -> str:
     return path
 
 
-@pytest.mark.xfail(reason="the .scn reader does not yet pass its root and allowed folders to "
-                          "load_mesh_file(path, root=..., allowed=...)", strict=False)
 def test_a_mesh_named_by_a_scene_may_name_files_anywhere_under_the_scenes_folder(tree):
     gltf_with_buffer(tree / "scene" / "sub", "../buffers/m.bin")  # inside the scene's folder
     scn = write(tree / "scene" / "s.scn", "mesh -1 sub/m.gltf\n")
