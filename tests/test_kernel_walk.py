@@ -304,34 +304,45 @@ def test_packed_slab_test_is_box_entry_bit_for_bit():
 
 
 @pytest.mark.parametrize("kind", ["bvh", "octree"])
-def test_packed_tree_rows_are_the_trees_children(kind):
-    """Row 0 holds the root; every other row an inner node in node order, its children's
-    boxes (lo <= hi) and references: a row, −1 − leaf, or NULL with an inverted box."""
+def test_packed_tree_rows_are_the_trees_nodes(kind):
+    """Walked from row 0, the packed rows reach every leaf of the tree once, each child's
+    box the box (lo <= hi) of a node of the tree with the same leaves below it; an empty
+    child NULL with an inverted box. The BVH's rows are four-wide (two levels a row), the
+    octree's its own eight."""
     rng = np.random.default_rng(4)
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(300)]
     a = build(shapes, kind)
     s = W.structure(a)
     f, refs = s.tree_f, s.tree_i
     assert f.ctypes.data % 128 == 0 and np.shares_memory(f, refs)
-    arity = a.children.shape[1]
-    inner = np.flatnonzero((a.node_leaf < 0) & (a.children >= 0).any(axis=1))
-    assert f.shape == (len(inner) + 1, -(-7 * arity // 8) * 8)
-    row_of = {int(n): r + 1 for r, n in enumerate(inner)}
+    arity = {"bvh": 4, "octree": 8}[kind]
+    assert s.tree_arity == arity and f.shape[1] == -(-7 * arity // 8) * 8 and len(f) < len(a.node_lo)
 
-    def ref(n):
-        if n < 0:
-            return W.NULL
+    def leaves(n):  # the tree's leaves below node n
         if a.node_leaf[n] >= 0:
-            return -1 - a.node_leaf[n]
-        return row_of.get(int(n), W.NULL)
+            return frozenset([int(a.node_leaf[n])])
+        return frozenset().union(*[leaves(c) for c in a.children[n] if c >= 0])
 
-    for r, kids in [(0, [0] + [-1] * (arity - 1))] + [(row_of[int(n)], list(a.children[n])) for n in inner]:
-        for c, n in enumerate(kids):
-            assert refs[r, 6 * arity + c] == ref(n)
-            box = f[r, 6 * c:6 * c + 6]
-            if ref(n) == W.NULL:
+    box_of = {}
+    for n in range(len(a.node_lo)):
+        box_of.setdefault(leaves(n), []).append(np.concatenate([np.minimum(a.node_lo[n], a.node_hi[n]),
+                                                                np.maximum(a.node_lo[n], a.node_hi[n])]))
+    seen = []
+
+    def below(ref):  # the leaves below a packed reference, checking the rows on the way
+        if ref < 0:
+            seen.append(-1 - int(ref))
+            return frozenset([-1 - int(ref)])
+        found = frozenset()
+        for c in range(arity):
+            box, cref = f[ref, 6 * c:6 * c + 6], refs[ref, 6 * arity + c]
+            if cref == W.NULL:
                 np.testing.assert_array_equal(box, [np.inf] * 3 + [-np.inf] * 3)
-            else:
-                np.testing.assert_array_equal(box[:3], np.minimum(a.node_lo[n], a.node_hi[n]))
-                np.testing.assert_array_equal(box[3:], np.maximum(a.node_lo[n], a.node_hi[n]))
+                continue
+            got = below(cref)
+            assert any(np.array_equal(box, b) for b in box_of[got])
+            found |= got
+        return found
+
+    assert sorted(below(0)) == sorted(seen) == list(range(len(a.leaf_start) - 1))
     assert len(W.workspace(s)[0]) >= (a.depth + 1) * (arity - 1) + 2

@@ -59,11 +59,14 @@ class Structure(NamedTuple):
     grid_res : (3,) int64 cells per axis; a cell's index is (i·res1 + j)·res2 + k.
     tree_f, tree_i : (R, C) float64 and int64, one buffer seen twice (``packed_tree``):
         a tree of boxes as the walk reads it, a row per inner node holding its children's
-        boxes and references, so that one row (two cache lines for the BVH) gives a node's
-        whole visit; row 0 holds the root alone. Child c of a row: its box lo0 lo1 lo2 hi0
-        hi1 hi2 at tree_f[r, 6c:6c + 6] (lo <= hi per axis), its reference at
-        tree_i[r, 6A + c]: the child's row (> 0), −1 − leaf for a leaf, or ``NULL`` (an
-        empty child, its box inverted: +inf..−inf, never entered).
+        boxes and references, so that one row gives a node's whole visit; row 0 holds the
+        root alone. A binary tree (the BVH) is walked four-wide: a row per inner node at
+        an even depth, its children's children in place of its inner children.
+    tree_arity : A, the children of a row (4 for a binary tree, 8 for the octree).
+        Child c of row r: its box lo0 lo1 lo2 hi0 hi1 hi2 at tree_f[r, 6c:6c + 6]
+        (lo <= hi per axis), its reference at tree_i[r, 6A + c]: the child's row (> 0),
+        −1 − leaf for a leaf, or ``NULL`` (no child, its box inverted: +inf..−inf, never
+        entered).
     stack_size : entries of the traversal stack a ray may need.
     """
 
@@ -83,6 +86,7 @@ class Structure(NamedTuple):
     grid_res: np.ndarray
     tree_f: np.ndarray
     tree_i: np.ndarray
+    tree_arity: int
     stack_size: int
 
 
@@ -123,8 +127,8 @@ def structure(accel, count: int | None = None) -> Structure:
     parts = dict(node_lo=None, node_hi=None, children=None, node_leaf=None, split_axis=None,
                  split_pos=None, leaf_start=None, leaf_items=None, grid_lo=None, grid_hi=None,
                  grid_h=None, grid_res=None)
-    kind, stack = NONE, 1
-    tree_f, tree_i = _packed_views(np.empty((0, 16)))
+    kind, stack, arity = NONE, 1, 4
+    tree_f, tree_i = _packed_views(np.empty((0, 32)))
     if accel is None:
         if count is None:
             raise ValueError("structure(None) needs the number of shapes")
@@ -145,8 +149,9 @@ def structure(accel, count: int | None = None) -> Structure:
                 stack = accel.depth + 2
                 parts.update(split_axis=accel.split_axis, split_pos=accel.split_pos)
             else:  # one level more than the tree's: the row of the root
-                tree_f, tree_i = packed_tree(accel.node_lo, accel.node_hi, accel.children, accel.node_leaf)
-                stack = (accel.depth + 1) * (accel.children.shape[1] - 1) + 2
+                tree_f, tree_i, arity = packed_tree(accel.node_lo, accel.node_hi, accel.children, accel.node_leaf)
+                # a row's visit stacks at most A − 1 more entries; a path has at most depth + 1 rows
+                stack = (accel.depth + 1) * (arity - 1) + 2
         else:
             raise TypeError(f"no compiled walk for {type(accel).__name__}")
     p = parts
@@ -158,7 +163,8 @@ def structure(accel, count: int | None = None) -> Structure:
         leaf_start=_i64(p["leaf_start"], (1,)) if p["leaf_start"] is None else _i64(p["leaf_start"]),
         leaf_items=_i64(p["leaf_items"]),
         grid_lo=_f64(p["grid_lo"], (3,)), grid_hi=_f64(p["grid_hi"], (3,)), grid_h=_f64(p["grid_h"], (3,)),
-        grid_res=_i64(p["grid_res"], (3,)), tree_f=tree_f, tree_i=tree_i, stack_size=int(stack))
+        grid_res=_i64(p["grid_res"], (3,)), tree_f=tree_f, tree_i=tree_i, tree_arity=int(arity),
+        stack_size=int(stack))
 
 #: the reference of an empty child in ``Structure.tree_i``
 NULL = -(2 ** 62)
@@ -171,14 +177,19 @@ def _packed_views(buf):
     return buf, buf.view(np.int64)
 
 
-def packed_tree(node_lo, node_hi, children, node_leaf) -> tuple[np.ndarray, np.ndarray]:
-    """``Structure.tree_f``/``tree_i`` of a tree of boxes (``BoxTree``'s arrays): a row
-    per inner node (a node without a leaf and with a child) in node order after row 0,
-    the root's, holding each child's box and reference. A node with a leaf is a leaf (its
-    children, if any, never walked, as before); an empty node is a ``NULL`` child. Each
-    box is stored with lo <= hi per axis (the slab test of a box and of its axes swapped
-    give the same t), and an axis where either side is NaN as −inf..+inf (that axis
-    imposes no limit, as in ``box_entry``). Rows are 128-byte aligned."""
+def packed_tree(node_lo, node_hi, children, node_leaf) -> tuple[np.ndarray, np.ndarray, int]:
+    """(``Structure.tree_f``, ``tree_i``, ``tree_arity``) of a tree of boxes (``BoxTree``'s
+    arrays): after row 0, the root's, a row per inner node (a node without a leaf and
+    with a child) in node order, holding each child's box and reference. A binary tree
+    is made four-wide: rows for the inner nodes at even depths only (the root at 0), an
+    inner child replaced by its two children (a row visits the boxes of two levels at
+    once: half the rows along a path, four independent box tests a row). A node with a
+    leaf is a leaf (its children, if any, never walked, as before); an empty node is a
+    ``NULL`` child. Each box is stored with lo <= hi per axis (the slab test of a box and
+    of its axes swapped give the same t), and an axis where either side is NaN as
+    −inf..+inf (that axis imposes no limit, as in ``box_entry``). Rows are 128-byte
+    aligned. The walk's answers do not depend on the layout: which boxes a ray enters
+    is decided by the same t, only the order of the visits may change."""
     lo = np.asarray(node_lo, dtype=np.float64).reshape(-1, 3)
     hi = np.asarray(node_hi, dtype=np.float64).reshape(-1, 3)
     children = np.asarray(children, dtype=np.int64).reshape(len(lo), -1)
@@ -189,7 +200,27 @@ def packed_tree(node_lo, node_hi, children, node_leaf) -> tuple[np.ndarray, np.n
     bhi = np.where(nan, np.inf, np.maximum(lo, hi))
     leaf = node_leaf >= 0
     inner = ~leaf & (children >= 0).any(axis=1)
-    rows = np.flatnonzero(inner)
+    if arity == 2:
+        depth = np.zeros(m, np.int64)  # level by level from the root (a tree: each node met once)
+        front = np.zeros(1, np.int64)
+        level = 0
+        while front.size:
+            depth[front] = level
+            below = children[front[inner[front]]].ravel()
+            front = below[below >= 0]
+            level += 1
+        rows = np.flatnonzero(inner & (depth % 2 == 0))
+        kids = np.full((len(rows), 4), -1, np.int64)
+        for side in range(2):
+            c = children[rows, side]
+            cc = np.maximum(c, 0)
+            expand = (c >= 0) & inner[cc]
+            kids[:, 2 * side] = np.where(expand, children[cc, 0], c)
+            kids[:, 2 * side + 1] = np.where(expand, children[cc, 1], -1)
+        arity = 4
+    else:
+        rows = np.flatnonzero(inner)
+        kids = children[rows]
     ref = np.full(m + 1, NULL, np.int64)  # ref[m]: a missing child (−1)
     ref[rows] = np.arange(1, len(rows) + 1)
     ref[:m][leaf] = -1 - node_leaf[leaf]
@@ -198,9 +229,8 @@ def packed_tree(node_lo, node_hi, children, node_leaf) -> tuple[np.ndarray, np.n
     f, i = _packed_views(buf)
     f[:] = 0.0
     # per row, its children as nodes (m: none); row 0 the root's parent
-    kids = np.full((len(rows) + 1, arity), m, np.int64)
-    kids[0, 0] = 0
-    kids[1:] = np.where(children[rows] >= 0, children[rows], m)
+    kids = np.concatenate([np.array([[0] + [-1] * (arity - 1)]), kids])
+    kids = np.where(kids >= 0, kids, m)
     cref = ref[kids]
     empty = cref == NULL
     box = np.empty((len(rows) + 1, arity, 6))
@@ -210,7 +240,7 @@ def packed_tree(node_lo, node_hi, children, node_leaf) -> tuple[np.ndarray, np.n
     box[empty, 3:] = -np.inf
     f[:, :6 * arity] = box.reshape(len(rows) + 1, 6 * arity)
     i[:, 6 * arity:7 * arity] = cref
-    return f, i
+    return f, i, arity
 
 
 def _aligned(shape, align=128):
@@ -320,6 +350,20 @@ def _child_entry(f, r, b, near, o, inv):  # pragma: no cover - compiled
     return tn, tf
 
 
+@inline
+def _push(stack_n, stack_t, base, sp, tn, c):  # pragma: no cover - compiled
+    """Stack c entered at tn among the entries stack_t[base:sp] (descending, the nearest
+    on top); returns the new top."""
+    m = sp  # insert, keeping stack_t[base:] descending
+    while m > base and stack_t[m - 1] < tn:
+        stack_t[m] = stack_t[m - 1]
+        stack_n[m] = stack_n[m - 1]
+        m -= 1
+    stack_t[m] = tn
+    stack_n[m] = c
+    return sp + 1
+
+
 def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     """Ordered stack traversal of a tree of boxes through its packed rows
     (``Structure.tree_f``): at a row, of the children the ray enters before the limit,
@@ -334,7 +378,7 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     lim = slacked(min(best_t, tmax), onorm)
     f = s.tree_f
     refs = s.tree_i
-    arity = s.children.shape[1]
+    arity = s.tree_arity
     at = 6 * arity  # the references' column
     node = np.int64(_UNBOUNDED if s.unbounded.shape[0] else 0)  # the shapes outside first, then row 0
     sp = 0
@@ -355,30 +399,23 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                 return best_t, best_k, True
             if not anyhit:
                 lim = slacked(min(best_t, tmax), onorm)
-        elif arity == 2:
+        elif arity == 4:  # the four boxes first (independent: their arithmetic overlaps); empty ones are never entered
             r = node
+            t0, f0 = _child_entry(f, r, 0, near, o, inv)
+            t1, f1 = _child_entry(f, r, 6, near, o, inv)
+            t2, f2 = _child_entry(f, r, 12, near, o, inv)
+            t3, f3 = _child_entry(f, r, 18, near, o, inv)
+            base = sp
+            if t0 <= f0 and t0 <= lim:
+                sp = _push(stack_n, stack_t, base, sp, t0, refs[r, at])
+            if t1 <= f1 and t1 <= lim:
+                sp = _push(stack_n, stack_t, base, sp, t1, refs[r, at + 1])
+            if t2 <= f2 and t2 <= lim:
+                sp = _push(stack_n, stack_t, base, sp, t2, refs[r, at + 2])
+            if t3 <= f3 and t3 <= lim:
+                sp = _push(stack_n, stack_t, base, sp, t3, refs[r, at + 3])
             node = NULL
-            ta = tb = INF
-            tn, tf = _child_entry(f, r, 0, near, o, inv)
-            if tn <= tf and tn <= lim:
-                ta = tn
-            tn, tf = _child_entry(f, r, 6, near, o, inv)
-            if tn <= tf and tn <= lim:
-                tb = tn
-            if ta < INF and tb < INF:  # both: the far one waits
-                a = refs[r, at]
-                b = refs[r, at + 1]
-                if tb < ta:
-                    a, b, ta, tb = b, a, tb, ta
-                stack_n[sp] = b
-                stack_t[sp] = tb
-                sp += 1
-                node = a
-            elif ta < INF:
-                node = refs[r, at]
-            elif tb < INF:
-                node = refs[r, at + 1]
-        else:
+        else:  # the octree's eight, the missing ones passed by
             r = node
             base = sp
             for j in range(arity):
@@ -387,14 +424,7 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                     continue
                 tn, tf = _child_entry(f, r, 6 * j, near, o, inv)
                 if tn <= tf and tn <= lim:
-                    m = sp  # insert, keeping stack_t[base:] descending
-                    while m > base and stack_t[m - 1] < tn:
-                        stack_t[m] = stack_t[m - 1]
-                        stack_n[m] = stack_n[m - 1]
-                        m -= 1
-                    stack_t[m] = tn
-                    stack_n[m] = c
-                    sp += 1
+                    sp = _push(stack_n, stack_t, base, sp, tn, c)
             node = NULL
         if node == NULL:  # the next stacked node still worth entering
             while sp > 0:
