@@ -332,20 +332,25 @@ def main(workdir: str) -> int:
 
     def a_failed_render_is_shown_and_the_viewer_goes_on():
         from raycaster import Scene
+        from raycaster.kernels.tile import TileView
         from raycaster.shapes import Sphere
 
-        class Boom(Scene):
-            def intersect(self, o, d, *args, **kwargs):
-                raise RuntimeError("boom in intersect")
+        def boom(tracer, lats):  # the passes' tracing fails on the workers
+            raise RuntimeError("boom in the kernel")
 
-        v._set_scene(Boom([Sphere((0, 0, 0), 1.0)]), "boom.scn", None)
-        for _ in range(200):
-            frames(1)
-            if v.message_is_error:
-                break
-            time.sleep(0.01)
-        assert v.message_is_error and "boom in intersect" in v.message, v.message
-        frames()  # later frames go on without raising
+        traced = TileView.trace_lattices
+        TileView.trace_lattices = boom
+        try:
+            v._set_scene(Scene([Sphere((0, 0, 0), 1.0)]), "boom.scn", None)
+            for _ in range(200):
+                frames(1)
+                if v.message_is_error:
+                    break
+                time.sleep(0.01)
+            assert v.message_is_error and "boom in the kernel" in v.message, v.message
+            frames()  # later frames go on without raising
+        finally:
+            TileView.trace_lattices = traced
         drop(win, [scn])
         frames()
         loaded()
