@@ -319,7 +319,10 @@ _test_rows_inline = inline(_test_rows)
 
 
 # -------------------------------------------------------------------- walks
-@inline
+# The tree walk's small helpers are compiled functions, not inlined by numba: LLVM
+# inlines them all the same (measured: the same speed), while numba's inlining typed
+# each of their five call sites again (4.5 s more of the first render's compiling).
+@kernel
 def _child_entry(f, r, b, near, o, inv):  # pragma: no cover - compiled
     """Entry and exit t of the ray (o, 1/d) into the box at tree_f[r, b:b + 6], the entry
     clipped to 0: ``box_entry`` with the near and far plane of each axis chosen by the
@@ -350,7 +353,7 @@ def _child_entry(f, r, b, near, o, inv):  # pragma: no cover - compiled
     return tn, tf
 
 
-@inline
+@kernel
 def _push(stack_n, stack_t, base, sp, tn, c):  # pragma: no cover - compiled
     """Stack c entered at tn among the entries stack_t[base:sp] (descending, the nearest
     on top); returns the new top."""
