@@ -2,12 +2,13 @@
 
 The reader works on a whole file at once (``scenefile_tokens.Tokens``: the tokens,
 their numbers converted in bulk, their command names looked up in bulk). Consecutive
-commands of one simple kind (``sphere``, ``box``, ``cylinder``, ``cone``,
-``ellipsoid``, ``tri``, ``line``) are read as a block of numbers and become one run of
-arrays (``raycaster.shapearrays``), never an object per primitive; the other commands
-are read one by one. A block that breaks a rule anywhere is read in bulk up to the
-first bad command, which the one-by-one reader then reports, so every message is the
-same whichever way a command is read. Nothing is built into a Scene until the whole
+commands of the simple kinds (``sphere``, ``box``, ``cylinder``, ``cone``,
+``ellipsoid``, ``tri``, ``line``, and ``material`` without a texture), in any mix, are
+read as one block: kind by kind, their numbers become arrays and each kind one run of
+arrays (``raycaster.shapearrays``) carrying its primitive ids, never an object per
+primitive; the other commands are read one by one. A block is read in bulk up to its
+first command that breaks a rule, which the one-by-one reader then reports, so every
+message is the same whichever way a command is read. Nothing is built into a Scene until the whole
 file (and what it includes) has been read: a file with an error loads nothing.
 
 Hostile input meets a limit, each a constant of ``raycaster.limits`` named in its
@@ -17,6 +18,7 @@ of coordinates must stay finite in float64 in the intersection tests).
 """
 from __future__ import annotations
 
+import math
 import os
 import stat
 from collections.abc import Iterable
@@ -87,6 +89,10 @@ for _name, _n in _BLOCK.items():
     _ARITY[_CODE[_name]] = _n
 
 
+_EYE = np.eye(4)
+_EYE.setflags(write=False)
+
+
 def _in_range(v: np.ndarray) -> np.ndarray:
     """Whether each number is 0 or of a magnitude in [MIN_MAGNITUDE, MAX_COORDINATE]."""
     a = np.abs(v)
@@ -150,21 +156,26 @@ class _Reader:
 
     def number(self, cmd: int, what: str = "a number") -> float:
         j = self.next(cmd, what)
-        v = self.t.nums[j]
-        if np.isnan(v):
+        v = float(self.t.nums[j])
+        if v != v:  # not a number
             if self.t.code[j] >= 0:
                 raise self.error(j, f"'{self.cmd(cmd)}' (line {self.t.line(cmd)}) has too few numbers: it "
                                     f"expects {what}, and the next command begins")
             raise self.error(j, f"'{self.cmd(cmd)}' expects {what}, got a non-number")
-        if not np.isfinite(v):
+        if not math.isfinite(v):
             raise self.error(j, f"'{self.cmd(cmd)}' expects a finite number")
-        if not _in_range(v):
+        a = abs(v)
+        if a != 0 and not (L.MIN_MAGNITUDE <= a <= L.MAX_COORDINATE):
             raise self.error(j, f"'{self.cmd(cmd)}': numbers must be 0 or of a magnitude between "
                                 f"{_plain(L.MIN_MAGNITUDE)} and {_plain(L.MAX_COORDINATE)} "
                                 "(raycaster.limits.MIN_MAGNITUDE, MAX_COORDINATE)")
-        return float(v)
+        return v
 
     def numbers(self, cmd: int, n: int, what: str = "numbers") -> np.ndarray:
+        v = self.t.nums[self.i:self.i + n]
+        if len(v) == n and np.all(_in_range(v) & np.isfinite(v)):  # NaN is not in range
+            self.i += n
+            return v.copy()
         return np.array([self.number(cmd, f"{n} {what}") for _ in range(n)])
 
     def integer(self, cmd: int, what: str) -> tuple[int, int]:
@@ -213,6 +224,8 @@ class _Reader:
         ci = int(np.searchsorted(self.cmd_pos, i))
         e = int(np.searchsorted(self.block_ends, ci))
         last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
+        if last == ci:
+            return self._single(i)
         pos = self.cmd_pos[ci:last + 1]
         codes = self.t.code[pos].astype(np.int64)
         if pos[-1] + _ARITY[codes[-1]] >= len(self.t):  # the last command runs out of tokens
@@ -295,6 +308,66 @@ class _Reader:
             self.b.add(run, self, pos[rows], run.ids)
         self.b.count += int(is_prim.sum())
         self.i = int(pos[-1]) + int(_ARITY[codes[-1]]) + 1
+        return True
+
+    def _single(self, i: int) -> bool:
+        """``block`` for a block of one primitive command (a shape in a group of its
+        own, say): the same rules, checked on the numbers one by one; False where one
+        is broken (the one-by-one reader then says which)."""
+        c = int(self.t.code[i])
+        name = NAMES[c]
+        arity = int(_ARITY[c])
+        if name == "material" or i + arity >= len(self.t):
+            return False
+        v = self.t.nums[i + 1:i + 1 + arity]
+        if not np.all(_in_range(v) & np.isfinite(v)):
+            return False
+        m = float(v[0])
+        if m != int(m) or not -1 <= m < len(self.materials):
+            return False
+        if name == "sphere":
+            ok = v[4] > 0
+        elif name == "box":
+            ok = bool(np.all(v[1:4] != v[4:7]))
+        elif name in ("cylinder", "cone"):
+            ok = v[4] > 0 and v[5] > 0
+        elif name == "ellipsoid":
+            ok = bool(np.all(v[4:7] > 0))
+        else:
+            ok = True
+        if not ok:
+            return False
+        m = int(m)
+        material = np.array([self.b.group_material() if m == -1 else self.materials[m]], np.int64)
+        group = self.b.group()
+        matrix = None if group is None else group.matrix
+        pos = np.array([i])
+        w = v[1:]
+        if name in ("tri", "line"):
+            M = _EYE if matrix is None else matrix
+            w = w.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+            if name == "line":
+                self.b.lines.append(w)
+                self.i = i + arity + 1
+                return True
+            run = A.Triangles(w[None], material)
+        elif name == "sphere":
+            run = A.Spheres(w[None, 0:3], w[3:4], material, matrix)
+        elif name == "box":
+            run = A.Boxes(w[None, 0:3], w[None, 3:6], material, matrix)
+        elif name == "cylinder":
+            run = A.Cylinders(w[None, 0:3], w[3:4], w[4:5], material, matrix)
+        elif name == "cone":
+            run = A.Cones(w[None, 0:3], w[3:4], w[4:5], material, matrix)
+        else:
+            run = A.Ellipsoids(w[None, 0:3], w[None, 3:6], material, matrix)
+        if run.matrix is not None:
+            run._inv = group.inverse
+        self.b.count_primitives(self, pos, 1)
+        run.ids = np.array([self.b.count])
+        self.b.add(run, self, pos, run.ids)
+        self.b.count += 1
+        self.i = i + arity + 1
         return True
 
     def _materials_block(self, v: np.ndarray) -> None:
@@ -482,25 +555,33 @@ class _Reader:
         if len(self.b.stack) >= L.MAX_GROUP_DEPTH:
             raise SceneError(f"{self.at(cmd)}: 'begin': groups nest more than {L.MAX_GROUP_DEPTH:,} deep "
                              "(raycaster.limits.MAX_GROUP_DEPTH)")
+        parent = self.b.group()
         M = self.b.matrix() @ v.reshape(4, 4)
+        if M.tobytes() == (_EYE if parent is None else parent.matrix).tobytes():
+            # the matrix of the group around it (an identity group): checked already
+            self.b.stack.append(_Group(M, _EYE[:3, :3] if parent is None else parent.inverse, m))
+            self.begins.append(cmd)
+            return
         A3 = M[:3, :3]
-        where = f"{self.at(cmd)}: 'begin'"
         with np.errstate(all="ignore"):
             try:
-                singular = abs(np.linalg.det(A3)) < 1e-300
-                inv = None if singular else np.linalg.inv(A3)
+                inv = np.linalg.inv(A3)
+                singular = False
             except np.linalg.LinAlgError:
                 singular, inv = True, None
+
+        def refused(what: str) -> SceneError:
+            return SceneError(f"{self.at(cmd)}: 'begin': {what}")
+
         if singular or not np.all(np.isfinite(inv)):
-            raise SceneError(f"{where}: the group's matrix is singular (it flattens what the group holds)")
+            raise refused("the group's matrix is singular (it flattens what the group holds)")
         limit = L.MAX_GROUP_SCALE
         if np.abs(A3).max() > limit or np.abs(inv).max() > limit:
-            raise SceneError(f"{where}: the group's matrix (with those of the groups around it) scales by more "
-                             f"than {_plain(limit)} or less than {_plain(1 / limit)} "
-                             "(raycaster.limits.MAX_GROUP_SCALE)")
+            raise refused(f"the group's matrix (with those of the groups around it) scales by more than "
+                          f"{_plain(limit)} or less than {_plain(1 / limit)} (raycaster.limits.MAX_GROUP_SCALE)")
         if np.abs(M[:3, 3]).max() > L.MAX_COORDINATE:
-            raise SceneError(f"{where}: the group moves its contents further than {_plain(L.MAX_COORDINATE)} "
-                             "(raycaster.limits.MAX_COORDINATE)")
+            raise refused(f"the group moves its contents further than {_plain(L.MAX_COORDINATE)} "
+                          "(raycaster.limits.MAX_COORDINATE)")
         self.b.stack.append(_Group(M, inv, m))
         self.begins.append(cmd)
 
@@ -625,6 +706,7 @@ def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike |
     b = _Builder(path, folders(allow))
     _regular_file(path)
     _Reader(b, path, b.tokens(os.path.realpath(path))).run()
+    b.primitives = A.merged(b.primitives)
     try:
         scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,
                       lines=b.lines, notices=b.notices)

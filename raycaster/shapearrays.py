@@ -37,6 +37,9 @@ class ShapeError(ValueError):
         self.index = int(index)
 
 
+_CORNERS = np.array([[(c >> k) & 1 for k in range(3)] for c in range(8)], bool)
+
+
 def _first(bad: np.ndarray) -> int | None:
     k = np.flatnonzero(bad)
     return int(k[0]) if len(k) else None
@@ -113,10 +116,7 @@ class ShapeRun:
             return self._base_bounds(shift)
         lo, hi = self._base_bounds(None)
         n = len(lo)
-        corners = np.empty((n, 8, 3))
-        for c in range(8):
-            for k in range(3):
-                corners[:, c, k] = (hi if (c >> k) & 1 else lo)[:, k]
+        corners = np.where(_CORNERS, hi[:, None, :], lo[:, None, :])  # corner c takes hi on axis k where bit k of c
         w = (corners.reshape(-1, 3) @ self.matrix[:3, :3].T).reshape(n, 8, 3) + self._offset(shift)
         return w.min(axis=1), w.max(axis=1)
 
@@ -156,6 +156,13 @@ class ShapeRun:
         return None
 
 
+def _join(run: ShapeRun, runs) -> ShapeRun:
+    """``run`` (made of ``runs``' arrays) with their ids and the inverse of their matrix."""
+    run.ids = np.concatenate([r.ids for r in runs])
+    run._inv = runs[0]._inv
+    return run
+
+
 def _moved(x: np.ndarray, shift) -> np.ndarray:
     return x if shift is None else x + shift
 
@@ -170,6 +177,11 @@ class Spheres(ShapeRun):
         super().__init__(material, matrix)
         self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
         self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
+
+    @classmethod
+    def joined(cls, runs):
+        return _join(cls(np.concatenate([r.center for r in runs]), np.concatenate([r.radius for r in runs]),
+                         np.concatenate([r.material for r in runs]), runs[0].matrix), runs)
 
     def _base_check(self):
         bad = _first(~(np.isfinite(self.center).all(axis=1) & np.isfinite(self.radius) & (self.radius > 0)))
@@ -206,6 +218,11 @@ class Boxes(ShapeRun):
         self._corners = (a, b)
         self.lo = np.minimum(a, b)
         self.hi = np.maximum(a, b)
+
+    @classmethod
+    def joined(cls, runs):
+        return _join(cls(np.concatenate([r._corners[0] for r in runs]), np.concatenate([r._corners[1] for r in runs]),
+                         np.concatenate([r.material for r in runs]), runs[0].matrix), runs)
 
     def _base_check(self):
         a, b = self._corners
@@ -255,6 +272,12 @@ class _Upright(ShapeRun):
         self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
         self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
         self.height = np.ascontiguousarray(height, dtype=np.float64).reshape(-1)
+
+    @classmethod
+    def joined(cls, runs):
+        return _join(cls(np.concatenate([r.center for r in runs]), np.concatenate([r.radius for r in runs]),
+                         np.concatenate([r.height for r in runs]), np.concatenate([r.material for r in runs]),
+                         runs[0].matrix), runs)
 
     def _base_check(self):
         ok = np.isfinite(self.center).all(axis=1)
@@ -307,6 +330,11 @@ class Ellipsoids(ShapeRun):
         self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
         self.radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1, 3)
 
+    @classmethod
+    def joined(cls, runs):
+        return _join(cls(np.concatenate([r.center for r in runs]), np.concatenate([r.radii for r in runs]),
+                         np.concatenate([r.material for r in runs]), runs[0].matrix), runs)
+
     def _base_check(self):
         ok = np.isfinite(self.center).all(axis=1) & np.isfinite(self.radii).all(axis=1) & (self.radii > 0).all(axis=1)
         bad = _first(~ok)
@@ -334,6 +362,10 @@ class Triangles(ShapeRun):
     def __init__(self, v, material):
         super().__init__(material, None)
         self.v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1, 3, 3)
+
+    @classmethod
+    def joined(cls, runs):
+        return _join(cls(np.concatenate([r.v for r in runs]), np.concatenate([r.material for r in runs])), runs)
 
     def _base_check(self):
         bad = _first(~np.isfinite(self.v).all(axis=(1, 2)))
@@ -405,6 +437,44 @@ class Objects(ShapeRun):
 
     def kinds(self):
         return [s.kind for s in self.objects]
+
+
+def merged(items: list) -> list:
+    """``items`` (primitives in id order) with each stretch of adjacent runs of one
+    class under the same matrix (or none) joined into one run, where their ids follow
+    on (a group per shape, or blocks cut by other commands, otherwise leave many small
+    runs). Other items are left as they are."""
+    out, stretch = [], []
+
+    def close():
+        if len(stretch) == 1:
+            out.append(stretch[0])
+        elif stretch:
+            out.append(type(stretch[0]).joined(stretch))
+        stretch.clear()
+
+    for item in items:
+        if stretch and _joins(stretch[-1], item):
+            stretch.append(item)
+            continue
+        close()
+        if isinstance(item, ShapeRun) and not isinstance(item, Objects):
+            stretch.append(item)
+        else:
+            out.append(item)
+    close()
+    return out
+
+
+def _joins(a: ShapeRun, b) -> bool:
+    if type(b) is not type(a) or isinstance(a, Objects) or not len(a) or not len(b):
+        return False
+    if (a.matrix is None) != (b.matrix is None):
+        return False
+    if a.matrix is not None and a.matrix.tobytes() != b.matrix.tobytes():
+        return False
+    a_ids = a.ids if a.ids is not None else None
+    return a_ids is not None and b.ids is not None and b.ids[0] > a_ids[-1]
 
 
 def _message(make) -> str:

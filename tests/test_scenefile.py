@@ -634,3 +634,19 @@ def test_alternating_kinds_and_materials_are_read_as_one_block(tmp_path):
     np.testing.assert_array_equal(s.shape_ids, np.arange(2000))
     assert [type(x).__name__ for x in s.shapes[:2]] == ["Box", "Sphere"]
     _same_scene(s, _plain_reader(str(tmp_path / "s.scn")))
+
+
+def test_a_group_for_each_shape_reads_as_the_plain_reader_reads_it(tmp_path):
+    # one command a group (read one by one, joined into runs where the matrices agree)
+    rows = ["material 0 0 0  1 0 0  0 0 0  0 0 0  0 0 0  1 1 0"]
+    for k in range(60):
+        scale = 1 if k % 3 else 0.5
+        shift = 0 if k % 4 == 0 else k * 0.25
+        cmd = ["sphere {m} 0 0 0 1", "box {m} 0 0 0 1 1 1", "cylinder {m} 0 0 0 1 2", "cone {m} 0 0 0 1 2",
+               "ellipsoid {m} 0 0 0 1 2 3", "tri {m} 0 0 0 1 0 0 0 1 0", "line {m} 0 0 0 1 1 1"][k % 7]
+        rows += [f"begin {k % 2 - 1}  {scale} 0 0 {shift}  0 1 0 0  0 0 1 0  0 0 0 1", cmd.format(m=-1), "end"]
+    rows += ["sphere 0  9 9 9 1", "sphere -1  8 8 8 1"]
+    s = load_text(tmp_path, "\n".join(rows) + "\n")
+    _same_scene(s, _plain_reader(str(tmp_path / "s.scn")))
+    assert len(s._runs) < 60  # groups of one matrix joined
+    assert set(s.prim_material.tolist()) == {0, 1}  # the file's material and the default
