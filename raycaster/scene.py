@@ -201,7 +201,9 @@ class Scene:
 
     Parameters
     ----------
-    primitives : analytic shapes and meshes in world coordinates, in id order.
+    primitives : analytic shapes (``raycaster.shapes`` objects, or runs of them as
+        arrays: ``raycaster.shapearrays``) and meshes in world coordinates, in id order;
+        a run takes an id per shape, or the ids it carries (``ShapeRun.ids``).
     materials : the scene's materials; a primitive's ``material`` indexes them,
         −1 meaning the default material.
     lights : the lights; an empty list means the two default directional lights.

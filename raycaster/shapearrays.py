@@ -473,8 +473,7 @@ def _joins(a: ShapeRun, b) -> bool:
         return False
     if a.matrix is not None and a.matrix.tobytes() != b.matrix.tobytes():
         return False
-    a_ids = a.ids if a.ids is not None else None
-    return a_ids is not None and b.ids is not None and b.ids[0] > a_ids[-1]
+    return a.ids is not None and b.ids is not None and b.ids[0] > a.ids[-1]
 
 
 def _message(make) -> str:
