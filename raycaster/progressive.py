@@ -260,7 +260,7 @@ def _empty_tiles(view: View) -> np.ndarray:
     W, H = view.width, view.height
     nty, ntx = -(-H // TILE), -(-W // TILE)
     scene = view.scene
-    if any(not sh.bounded for sh in scene.shapes):
+    if scene.bounded_shape_count < len(scene.shapes):  # an unbounded shape (counted: no shape objects made)
         return np.zeros((nty, ntx), bool)
     lo, hi = scene.bounds_lo, scene.bounds_hi
     corners = np.array([[(hi if (c >> k) & 1 else lo)[k] for k in range(3)] for c in range(8)])
