@@ -508,3 +508,29 @@ def test_rays_go_through_the_chosen_structure(monkeypatch):
         asked.clear()
         render(scene, scene.default_camera(48, 36), 48, 36, "shaded", accel=kind)
         assert asked and set(asked) == {kind}, (kind, set(asked))
+
+
+def test_small_structures_are_built_by_the_same_code_interpreted():
+    """Below kernels.jit.SMALL items the builders run as plain Python (no compile for a
+    small scene): the same arrays as the compiled builders give."""
+    from raycaster.accel import base, bvh, tree
+    from raycaster.kernels.jit import SMALL, interpreted
+
+    rng = np.random.default_rng(5)
+    lo = rng.uniform(-5, 5, (SMALL - 1, 3))
+    hi = lo + rng.uniform(0.01, 2.0, lo.shape)
+    assert interpreted(bvh._bvh_build, len(lo)) is bvh._bvh_build.py_func
+    assert interpreted(bvh._bvh_build, SMALL) is bvh._bvh_build
+    for fn, args in ((bvh._bvh_build, (lo, hi, 4, 4.0, 32)), (base._bounded_and_scale, (lo, hi)),
+                     (base._padded, (lo, hi, np.arange(len(lo))[::2].copy(), 1e-9))):
+        a, b = fn.py_func(*args), fn(*args)
+        a, b = (a, b) if isinstance(a, tuple) else ((a,), (b,))
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=fn.__name__)
+    nlo, nhi, child, leaf_a, leaf_b, order = bvh._bvh_build(lo, hi, 4, 4.0, 32)
+    assert len(nlo) > 3  # a real tree, not one leaf
+    items = np.arange(len(lo))
+    args = (leaf_a, leaf_b, order, items)
+    for x, y in zip(tree.csr_leaves.py_func(*args), tree.csr_leaves(*args), strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert tree._depth.py_func(child) == tree._depth(child) > 1

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from ..kernels.jit import jit
+from ..kernels.jit import interpreted, jit
 
 #: relative slack of pruning: item boxes are padded by REL_SLACK × the scene's size, and
 #: the walks widen every comparison against the best t by it, so that rounding can only
@@ -52,10 +52,10 @@ class Accel:
         start = time.perf_counter()
         lo, hi = check_boxes(lo, hi)
         self.count = len(lo)
-        bounded, self.scale = _bounded_and_scale(lo, hi)
+        bounded, self.scale = interpreted(_bounded_and_scale, len(lo))(lo, hi)
         self.unbounded = np.flatnonzero(~bounded)
         self.items = np.flatnonzero(bounded)  # the row of each item in the structure
-        self.item_lo, self.item_hi = _padded(lo, hi, self.items, REL_SLACK * self.scale + 1e-300)
+        self.item_lo, self.item_hi = interpreted(_padded, len(lo))(lo, hi, self.items, REL_SLACK * self.scale + 1e-300)
         self.leaf_start = np.zeros(1, dtype=np.int64)
         self.leaf_items = np.empty(0, dtype=np.int64)
         if len(self.items):

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.jit import jit
+from ..kernels.jit import interpreted, jit
 from .tree import BoxTree
 
 
@@ -23,7 +23,8 @@ class BVH(BoxTree):
     BINS = 32
 
     def _build(self):
-        self._finish_ranges(*_bvh_build(self.item_lo, self.item_hi, self.MAX_LEAF, self.TRAVERSAL_COST, self.BINS))
+        build = interpreted(_bvh_build, len(self.item_lo))
+        self._finish_ranges(*build(self.item_lo, self.item_hi, self.MAX_LEAF, self.TRAVERSAL_COST, self.BINS))
 
 
 @jit(inline="always")

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernels.jit import jit
+from ..kernels.jit import interpreted, jit
 from .base import Accel
 
 
@@ -18,7 +18,7 @@ class BoxTree(Accel):
     def _finish_ranges(self, lo, hi, children, leaf_a, leaf_b, refs) -> None:
         """The tree from a builder's arrays: node boxes, children, each node's item range
         [a, b) in ``refs`` (item indices) or a = −1 for an inner node."""
-        self._set_tree(lo, hi, children, *csr_leaves(leaf_a, leaf_b, refs, self.items))
+        self._set_tree(lo, hi, children, *interpreted(csr_leaves, len(refs))(leaf_a, leaf_b, refs, self.items))
 
     def _finish_tree(self, lo, hi, children, leaf_of, leaf_start, leaf_items) -> None:
         """The tree from node boxes, children, each node's leaf (−1 for inner nodes) and
@@ -39,7 +39,7 @@ class BoxTree(Accel):
         self.node_leaf = np.ascontiguousarray(node_leaf, dtype=np.int64)
         self.leaf_start = np.ascontiguousarray(leaf_start, dtype=np.int64)
         self.leaf_items = np.ascontiguousarray(leaf_items, dtype=np.int64)
-        self.depth = int(_depth(self.children))
+        self.depth = int(interpreted(_depth, len(self.children))(self.children))
         self.stack_depth = self.depth * (self.children.shape[1] - 1) + 2
 
     def describe(self) -> str:

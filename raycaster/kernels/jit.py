@@ -87,3 +87,16 @@ def prefetch(typingctx, array, i, j):
         return context.get_dummy_value()
 
     return types.none(array, i, j), codegen
+
+
+#: below this many items a structure's builders run as plain Python (``interpreted``)
+SMALL = 64
+
+
+def interpreted(fn, n: int):
+    """``fn`` (a ``jit`` function) itself where ``n`` items are many, its plain Python
+    function where they are fewer than ``SMALL``: a builder that a small scene runs once
+    takes milliseconds interpreted and seconds to compile (the first run of the
+    showcase, 10 shapes, compiled the BVH builder's 3 s for a 10-item tree). The same
+    code either way, in float64, so the same structure."""
+    return fn.py_func if n < SMALL else fn
