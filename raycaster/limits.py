@@ -122,6 +122,13 @@ MAX_UNPACK_RATIO = 100
 UNPACK_RATIO_FLOOR = 2 ** 26
 #: the most triangles a mesh file may hold, every instance of a scene's node counted (2^26, 67,108,864)
 MAX_MESH_TRIANGLES = 2 ** 26
+#: a mesh's vertices, in world units (after the matrices of the groups around it), within
+#: this of the origin, and its size (the largest side of its bounds) at least
+#: MIN_MESH_SIZE. Meshes are intersected in float32 (Embree): measured on an icosphere
+#: alone, hits were lost from a radius of 1e13 up and of 1e-19 down; the limits keep a
+#: factor of 100 from those.
+MAX_MESH_COORDINATE = 1e11
+MIN_MESH_SIZE = 1e-17
 
 
 # ------------------------------------------------------------------ scene files

@@ -562,6 +562,23 @@ def angle_weighted_normals(vertices: np.ndarray, faces: np.ndarray,
     return out
 
 
+def range_problem(mesh: Mesh) -> str | None:
+    """Why ``mesh`` (in world coordinates) is outside the range meshes render right in
+    (raycaster.limits.MAX_MESH_COORDINATE, MIN_MESH_SIZE), or None."""
+    from . import limits as L
+
+    lo, hi = mesh.bounds()
+    far = float(max(np.max(np.abs(lo)), np.max(np.abs(hi))))
+    size = float(np.max(hi - lo))
+    if far > L.MAX_MESH_COORDINATE:
+        return (f"its vertices reach {far:.3g} from the origin, more than {L.MAX_MESH_COORDINATE:.0e} "
+                "(raycaster.limits.MAX_MESH_COORDINATE; meshes are intersected in float32)")
+    if size < L.MIN_MESH_SIZE:
+        return (f"it is {size:.3g} across, less than {L.MIN_MESH_SIZE:.0e} (raycaster.limits.MIN_MESH_SIZE; "
+                "meshes are intersected in float32)")
+    return None
+
+
 class Mesh:
     """A triangle mesh, one primitive of a scene.
 

@@ -30,7 +30,7 @@ from . import shapearrays as A
 from . import shapes as S
 from .camera import Camera
 from .confine import PathRefused, confine, escaped, folders, shown
-from .meshes import Mesh, MeshError, load_mesh_file
+from .meshes import Mesh, MeshError, load_mesh_file, range_problem
 from .scene import Light, Material, Scene, headlight
 from .scenefile_tokens import Tokens
 
@@ -544,6 +544,9 @@ class _Reader:
         M = self.b.matrix()
         if not np.array_equal(M, np.eye(4)):
             mesh = mesh.transformed(M)
+        problem = range_problem(mesh)
+        if problem is not None:
+            raise self.error(tok, f"cannot use mesh {name!r}: {problem}")
         self.b.add(mesh, self, np.array([cmd]))
 
     def cmd_begin(self, cmd):
@@ -727,6 +730,9 @@ def mesh_scene(path: str, mesh: Mesh | None = None) -> Scene:
     if mesh is None:
         v, f, vn = load_mesh_file(path)
         mesh = Mesh(v, f, vn, -1, name=path)
+    problem = range_problem(mesh)
+    if problem is not None:
+        raise MeshError(f"{path}: cannot use this mesh: {problem}")
     scene = Scene([mesh], [], [headlight()], None, (0, 0, 0), (0.3, 0.3, 0.3), path=path)
     scene.near_far = None
     return scene

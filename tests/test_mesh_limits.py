@@ -178,3 +178,32 @@ def test_the_cli_reports_a_bomb_in_one_line_with_status_2(tmp_path):
                        timeout=300)
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"raycast: error: {path}: the archive")
+
+
+@pytest.mark.parametrize("scale, ok", [(1e20, False), (1e9, True), (1e-12, True), (1e-25, False)])
+def test_a_mesh_outside_the_float32_range_is_refused_not_rendered_blank(tmp_path, scale, ok):
+    """Measured: an icosphere's hits are lost from a radius of 1e13 up and 1e-19 down; the
+    loader refuses outside raycaster.limits' MAX_MESH_COORDINATE and MIN_MESH_SIZE, naming
+    the file (alone) or the scene's line (through a group's matrix), and what is inside
+    renders."""
+    import trimesh
+
+    from raycaster import render
+    from raycaster.scenefile import SceneError, load_scene
+
+    ico = trimesh.creation.icosphere(2)
+    off = tmp_path / "ball.off"
+    off.write_text(f"OFF\n{len(ico.vertices)} {len(ico.faces)} 0\n"
+                   + "".join(f"{x!r} {y!r} {z!r}\n" for x, y, z in (ico.vertices * scale).tolist())
+                   + "".join(f"3 {a} {b} {c}\n" for a, b, c in ico.faces.tolist()))
+    scn = tmp_path / "grouped.scn"
+    scn.write_text("begin -1 1 0 0 0 0 1 0 0 0 0 1 0.5 0 0 0 1\nmesh -1 ball.off\nend\n")  # moved, in world units
+    if ok:
+        scene = load_scene(off)
+        res = render(scene, scene.default_camera(32, 24), 32, 24, "ids")
+        assert (res.ids == 0).sum() > 100
+    else:
+        with pytest.raises(SceneError, match=r"ball\.off: cannot use this mesh: .*(MAX_MESH_COORDINATE|MIN_MESH_SIZE)"):
+            load_scene(off)
+        with pytest.raises(SceneError, match=r"grouped\.scn:2: .*(MAX_MESH_COORDINATE|MIN_MESH_SIZE)"):
+            load_scene(scn)
