@@ -24,11 +24,12 @@ LINE = "raycast: interrupted"
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="SIGINT to a child process is POSIX")
 
-# Many spheres with shadows at a large size: seconds of rendering, far longer than start-up.
+# Many spheres and lights with shadows at a large size: seconds of rendering, far longer than start-up.
 SLOW_SCN = "camera 0 0 12  0 0 -1  0 1 0  0.6  0.01 100\n" \
            "material 0.1 0.1 0.1  0.7 0.5 0.3  0.3 0.3 0.3  0 0 0  0 0 0  20 1 0\n" \
            "point_light 1 1 1  4 6 8  1 0 0\n" \
-           "dir_light 0.5 0.5 0.5  -1 -1 -1\n" + "".join(
+           "dir_light 0.5 0.5 0.5  -1 -1 -1\n" + "".join(  # a shadow ray each for 64 lights: seconds to render
+               f"point_light 0.02 0.02 0.02  {i % 8 - 4} {i // 8 + 3} 9  1 0 0\n" for i in range(64)) + "".join(
                f"sphere 0  {x * 0.5 - 6:.2f} {y * 0.5 - 4:.2f} {(x * 7 + y * 3) % 5 * -0.5:.2f}  0.3\n"
                for x in range(25) for y in range(17))
 
