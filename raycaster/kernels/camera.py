@@ -1,6 +1,6 @@
 """The primary ray of an image position, operation for operation as
-``Camera.directions`` computes it (so the kernels' rays are the numpy path's bit for
-bit), relative to the scene centre.
+``Camera.directions`` computes it (so the kernels' rays are ``Camera.directions``' bit
+for bit), relative to the scene centre.
 
 The per-view constants are one float64 array ``cam`` (``camera_constants``) and the
 column table ``a_tab``: the horizontal coordinate of every pixel centre, looked up

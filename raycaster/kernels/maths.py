@@ -1,11 +1,11 @@
-"""``power``: x**y for the kernels and the numpy path alike, by one compiled function
+"""``power``: x**y for the kernels and numpy code alike (the tests' numpy pipeline), by one compiled function
 (``raise_to``), so both give the same colours bit for bit on every machine.
 
 numpy's ``power`` is not the C library's on every machine: on CPUs with AVX-512 numpy
 evaluates it with its own vector code, which differs from ``pow`` in the last bit for
 about one value in twenty (measured: 106,000 of 2,000,000 values in [0, 1) for
 exponents 3 to 100; up to 0.69 ulp from the exact value against 0.51 for ``pow``). So
-the numpy path raises to powers through the kernels' own function.
+numpy code raises to powers through the kernels' own function.
 
 Whole exponents n from 0 to ``SQUARING_MAX`` (Phong exponents are mostly whole: the
 default material's is 10) are raised by repeated squaring, a few multiplications (for

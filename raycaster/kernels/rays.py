@@ -1,6 +1,7 @@
 """Embree queries over arrays of rays, in packets: the nearest hit and the any-hit
-test. The numpy path's meshes go through them (``WIDTH`` lanes, as the tile kernel's
-primary and shadow rays), and the tests compare the widths with them.
+test. ``Scene.intersect``/``Scene.occluded`` (tests and tools) trace meshes through them
+(``WIDTH`` lanes, as the tile kernel's primary and shadow rays), and the tests compare
+the widths with them.
 
 Lane k of a packet of width N holds ray ``start + k``; a packet is traced with the
 ``valid`` lanes of the rays that exist. Each call takes the Embree function of its
