@@ -180,6 +180,7 @@ def test_the_cli_reports_a_bomb_in_one_line_with_status_2(tmp_path):
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"raycast: error: {path}: the archive")
 
 
+@pytest.mark.filterwarnings("ignore:.*degenerate")  # moved by 0.5, a 1e-25 mesh loses triangles first
 @pytest.mark.parametrize("scale, ok", [(1e20, False), (1e9, True), (1e-12, True), (1e-25, False)])
 def test_a_mesh_outside_the_float32_range_is_refused_not_rendered_blank(tmp_path, scale, ok):
     """Measured: an icosphere's hits are lost from a radius of 1e13 up and 1e-19 down; the
