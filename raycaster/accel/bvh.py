@@ -18,8 +18,12 @@ class BVH(BoxTree):
     #: cost of a node visit relative to one shape test in the SAH. Measured through the
     #: compiled walk (100,000 spheres, primary + shadow rays per CPU second): 0.2 with
     #: leaves of one shape, 0.75 (a cube of spheres) and 4.10 (spheres on a ground
-    #: plane) Mrays/s; 4 with leaves up to 8: 0.81 and 4.27, and a quarter of the nodes
-    TRAVERSAL_COST = 4.0
+    #: plane) Mrays/s; 4 with leaves up to 8: 0.81 and 4.27, and a quarter of the nodes.
+    #: Against the four-wide walk (kernels.walk), one thread, 640×360, min of 3,
+    #: alternating in one process: 2 instead of 4 takes the cube of 100,000 spheres from
+    #: 0.340 to 0.307 s, of 1,000 from 0.073 to 0.067 s, the ground plane's 100,000 from
+    #: 0.099 to 0.095 s (leaves of up to 4 and cost 2: 0.304, 0.067, 0.099)
+    TRAVERSAL_COST = 2.0
     BINS = 32
 
     def _build(self):
