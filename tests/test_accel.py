@@ -3,16 +3,15 @@ identical blocked flags (any-hit) on random scenes, degenerate scenes and whole 
 each structure walked by the compiled walks of ``raycaster.kernels.walk``.
 
 The reference answers are computed here by testing every shape on every ray with the
-numpy shapes (``_brute_nearest`` / ``_brute_occluded``, ``Shape.intersect``) or by the
+numpy shapes (tests/walks.py: ``brute_nearest``, ``Shape.intersect``) or by the
 core's own brute force (``accel="none"``), never by the structures themselves.
 """
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 from lattice import lattice_scene_and_rays
+from walks import brute_nearest, check_structures, random_rays
 
 from raycaster import accel
 from raycaster.accel import build, build_boxes, shape_boxes
@@ -25,41 +24,6 @@ from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sph
 STRUCTURES = ("bvh", "grid", "octree", "bsp")
 
 
-# ------------------------------------------------------------------ references
-def _brute_nearest(shapes, ids, o, d):
-    """Every shape on every ray; the smallest t, at equal t the lowest id."""
-    n = len(d)
-    if not shapes:
-        return np.full(n, np.inf), np.full(n, -1)
-    T = np.array([s.intersect(o, d) for s in shapes])  # (S, N)
-    T = np.where(np.isnan(T), np.inf, T)
-    ids = np.asarray(ids)
-    best_t = T.min(axis=0)
-    at_min = (T == best_t[None, :]) & np.isfinite(best_t)[None, :]
-    cand = np.where(at_min, ids[:, None], np.iinfo(np.int64).max)
-    k = np.argmin(cand, axis=0)  # row of the lowest id among the nearest
-    k = np.where(np.isfinite(best_t), k, -1)
-    return best_t, k
-
-
-def _brute_occluded(shapes, ids, o, d, tmax, from_prim):
-    blocked = np.zeros(len(d), dtype=bool)
-    for s, pid in zip(shapes, ids, strict=True):
-        t = s.intersect(o, d)
-        hit = t < tmax
-        if s.convex:
-            hit &= from_prim != pid
-        blocked |= hit
-    return blocked
-
-
-def _rays(rng, n, spread, origin_spread=None):
-    o = rng.uniform(-1, 1, (n, 3)) * (spread if origin_spread is None else origin_spread)
-    d = rng.normal(size=(n, 3))
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    return o, d
-
-
 def _nearest(a, table, o, d):
     """(t, shape row) of the compiled walk through structure ``a``."""
     return W.trace_nearest(W.structure(a), table, o, d)
@@ -67,7 +31,7 @@ def _nearest(a, table, o, d):
 
 def _check_nearest(shapes, o, d):
     """Every structure gives the brute-force nearest hits (ids = shape indices)."""
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    ref_t, ref_k = brute_nearest(shapes, np.arange(len(shapes)), o, d)
     table = K.shape_table(shapes)
     for kind in STRUCTURES:
         t, k = _nearest(build(shapes, kind), table, o, d)
@@ -76,28 +40,9 @@ def _check_nearest(shapes, o, d):
 
 
 def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
-    """Every structure gives the brute-force nearest hits and any-hit flags."""
-    ids = np.arange(len(shapes)) if ids is None else np.asarray(ids)
-    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
-    rng = np.random.default_rng(0) if rng is None else rng
-    finite = ref_t[np.isfinite(ref_t)]
-    scale = float(finite.max()) if len(finite) else 1.0
-    # tmax around the hits (some just short of them, some beyond), from_prim mixed
-    tmax = np.where(rng.random(len(d)) < 0.5, ref_t * rng.uniform(0.5, 1.5, len(d)),
-                    rng.uniform(0, 2 * scale, len(d)))
-    tmax = np.where(np.isfinite(tmax), tmax, np.inf)
-    from_prim = np.where(rng.random(len(d)) < 0.5, ids[np.maximum(ref_k, 0)], -1)
-    ref_b = _brute_occluded(shapes, ids, o, d, tmax, from_prim)
-    assert ref_b.any() and not ref_b.all()
-    table = K.shape_table(shapes, ids)
-    for kind in kinds:
-        a = build(shapes, kind, ids)
-        t, k = _nearest(a, table, o, d)
-        np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape index")
-        np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
-        b = W.trace_occluded(W.structure(a), table, o, d, tmax, from_prim)
-        np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: any-hit")
-    return ref_t, ref_k
+    """Every structure gives the brute-force nearest hits and any-hit flags (some rays
+    blocked, some not)."""
+    return check_structures(shapes, o, d, ids, rng, kinds, mixed=True)
 
 
 # ------------------------------------------------------------ random scenes
@@ -106,7 +51,7 @@ def test_random_spheres_match_brute_force(seed):
     rng = np.random.default_rng(seed)
     s = 150
     shapes = [Sphere(rng.uniform(-10, 10, 3), rng.uniform(0.05, 2.0)) for _ in range(s)]
-    o, d = _rays(rng, 3000, 12.0)
+    o, d = random_rays(rng, 3000, 12.0)
     ref_t, _ = _check(shapes, o, d, rng=rng)
     assert np.isfinite(ref_t).mean() > 0.3
 
@@ -147,7 +92,7 @@ def test_mixed_shapes_and_planes_with_shuffled_ids(seed):
     shapes.append(Plane((0, -9, 0), (0, 1, 0)))  # unbounded: tested on every ray
     shapes.append(Plane((0, 0, -9), (0.2, 0.1, 1)))
     ids = rng.permutation(len(shapes)) * 3 + 5  # ids need not follow the list order
-    o, d = _rays(rng, 3000, 10.0)
+    o, d = random_rays(rng, 3000, 10.0)
     _check(shapes, o, d, ids=ids, rng=rng)
 
 
@@ -158,7 +103,7 @@ def test_equal_t_goes_to_the_lower_id():
     shapes = [Sphere(c, 2.0), Sphere(c, 2.0), Sphere(c, 2.0)]
     shapes += [Sphere(rng.uniform(-6, 6, 3), 0.5) for _ in range(60)]
     ids = np.array([7, 2, 9] + list(range(20, 80)))
-    o, d = _rays(rng, 2000, 6.0)
+    o, d = random_rays(rng, 2000, 6.0)
     ref_t, ref_k = _check(shapes, o, d, ids=ids, rng=rng)
     on_twins = np.isin(ref_k, [0, 1, 2])
     assert on_twins.sum() > 50 and np.all(ref_k[on_twins] == 1)
@@ -170,7 +115,7 @@ def test_all_shapes_in_one_cell():
     rng = np.random.default_rng(7)
     shapes = [Sphere(rng.normal(scale=1e-3, size=3), 1e-3) for _ in range(200)]
     shapes += [Sphere((10, 10, 10), 0.5), Sphere((-10, -10, -10), 0.5)]
-    o, _ = _rays(rng, 2000, 8.0)
+    o, _ = random_rays(rng, 2000, 8.0)
     aim = rng.normal(scale=1.5e-3, size=(2000, 3))
     d = aim - o
     d /= np.linalg.norm(d, axis=1)[:, None]
@@ -185,7 +130,7 @@ def test_coincident_shapes_build_small_trees():
         a = build(shapes, kind)
         assert len(a.leaf_items) <= 9 * len(shapes), kind
     rng = np.random.default_rng(8)
-    o, d = _rays(rng, 500, 3.0)
+    o, d = random_rays(rng, 500, 3.0)
     _check(shapes, o, d, rng=rng)
 
 
@@ -194,7 +139,7 @@ def test_one_huge_shape_among_small_ones():
     shapes = [Sphere(rng.uniform(-5, 5, 3), rng.uniform(0.1, 0.4)) for _ in range(300)]
     shapes.insert(37, Sphere((0.3, -0.2, 0.1), 50.0))
     shapes.append(Box((-40, -40, -40), (40, -30, 40)))
-    o, d = _rays(rng, 3000, 6.0)  # every origin inside the huge sphere
+    o, d = random_rays(rng, 3000, 6.0)  # every origin inside the huge sphere
     ref_t, ref_k = _check(shapes, o, d, rng=rng)
     assert np.all(np.isfinite(ref_t)) and (ref_k == 37).any() and (ref_k != 37).any()
 
@@ -205,7 +150,7 @@ def test_rays_starting_inside_shapes():
     shapes = [Sphere(c, 0.8) for c in centres]
     # each ray starts at (or very near) a sphere's centre
     o = centres[rng.integers(0, 200, 4000)] + rng.normal(scale=0.1, size=(4000, 3))
-    _, d = _rays(rng, 4000, 1.0)
+    _, d = random_rays(rng, 4000, 1.0)
     ref_t, _ = _check(shapes, o, d, rng=rng)
     assert np.all(np.isfinite(ref_t))
 
@@ -221,7 +166,7 @@ def test_rays_along_cell_boundaries():
 
 def test_empty_and_unbounded_only():
     rng = np.random.default_rng(12)
-    o, d = _rays(rng, 200, 3.0)
+    o, d = random_rays(rng, 200, 3.0)
     for kind in STRUCTURES:
         t, k = _nearest(build([], kind), K.shape_table([]), o, d)
         assert np.all(np.isinf(t)) and np.all(k == -1)
@@ -238,8 +183,8 @@ def test_non_finite_rows_are_outside_the_structure():
     lo, hi = shape_boxes(shapes)
     assert not np.isfinite(lo[10]).all() and not np.isfinite(hi[-1]).all()
     lo[30, 1] = np.nan  # a sphere whose box is unknown: tested on every ray too
-    o, d = _rays(rng, 2000, 6.0)
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    o, d = random_rays(rng, 2000, 6.0)
+    ref_t, ref_k = brute_nearest(shapes, np.arange(len(shapes)), o, d)
     assert np.isin([10, 30, len(shapes) - 1], ref_k).all()
     table = K.shape_table(shapes)
     for kind in STRUCTURES:
@@ -259,7 +204,7 @@ def test_one_origin_for_all_rays():
     rng = np.random.default_rng(13)
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(200)]
     eye = np.array([0.0, 0.0, 12.0])
-    _, d = _rays(rng, 3000, 1.0)
+    _, d = random_rays(rng, 3000, 1.0)
     _check_nearest(shapes, eye, d)
 
 
@@ -279,7 +224,7 @@ def test_structures_prune():
     # and the leaves a whole ray crosses hold far fewer shapes than brute force tests.
     rng = np.random.default_rng(14)
     shapes = [Sphere(rng.uniform(-10, 10, 3), 0.3) for _ in range(1000)]
-    o, d = _rays(rng, 2000, 10.0)
+    o, d = random_rays(rng, 2000, 10.0)
     for kind in STRUCTURES:
         lo, hi, count = _leaf_boxes(build(shapes, kind))
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -297,10 +242,10 @@ def test_walks_test_only_the_shapes_of_the_leaves_they_reach():
     # they never reach), while every other shape is found as before.
     rng = np.random.default_rng(22)
     shapes = [Sphere(rng.uniform(-6, 6, 3), rng.uniform(0.3, 0.8)) for _ in range(200)]
-    o, d = _rays(rng, 3000, 8.0)
+    o, d = random_rays(rng, 3000, 8.0)
     d[:, 0] = np.abs(d[:, 0])
     table = K.shape_table(shapes)
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(200), o, d)
+    ref_t, ref_k = brute_nearest(shapes, np.arange(200), o, d)
     moved = int(np.bincount(ref_k[ref_k >= 0]).argmax())
     lo, hi = shape_boxes(shapes)
     lo[moved, 0] -= 1000.0
@@ -347,7 +292,7 @@ def _thousand_spheres() -> Scene:
 def test_scene_queries_match_core_loops():
     scene = _thousand_spheres()
     rng = np.random.default_rng(15)
-    o, d = _rays(rng, 3000, 10.0)
+    o, d = random_rays(rng, 3000, 10.0)
     ref = scene.intersect(o, d, accel="none")
     tmax = rng.uniform(0, 30, 3000)
     ref_b = scene.occluded(o, d, tmax, ref.prim, accel="none")
@@ -458,38 +403,6 @@ def test_empty_kd_leaves_and_far_shadow_rays():
     d = target - o
     d /= np.linalg.norm(d, axis=1)[:, None]
     _check(shapes, o, d, rng=rng)
-
-_coord = st.integers(-4, 4).map(lambda v: v * 0.5)
-_shape = st.one_of(
-    st.builds(lambda c, r: Sphere(c, r), st.tuples(_coord, _coord, _coord), st.sampled_from([0.25, 0.5, 1.0])),
-    st.builds(lambda c, e: Box(c, (c[0] + e, c[1] + e, c[2] + 0.5)), st.tuples(_coord, _coord, _coord),
-              st.sampled_from([0.5, 1.0, 3.0])),
-)
-_ray = st.tuples(st.tuples(_coord, _coord, _coord),
-                 st.tuples(*[st.sampled_from([-1.0, -0.5, 0.0, 0.5, 1.0])] * 3))
-
-
-@given(st.lists(_shape, min_size=1, max_size=40), st.lists(_ray, min_size=1, max_size=40))
-def test_lattice_scenes_property(shapes, rays):
-    # Shapes and ray origins on a half-unit lattice, directions along axes and
-    # diagonals: many rays run along or start on cell and split planes, many shapes
-    # touch or coincide.
-    o = np.array([r[0] for r in rays])
-    d = np.array([r[1] for r in rays])
-    d[np.all(d == 0, axis=1), 2] = 1.0
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    ids = np.arange(len(shapes))
-    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
-    tmax = np.where(np.isfinite(ref_t), ref_t, 5.0) * 0.75 + 0.1
-    ref_b = _brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
-    table = K.shape_table(shapes)
-    for kind in STRUCTURES:
-        a = W.structure(build(shapes, kind))
-        t, k = W.trace_nearest(a, table, o, d)
-        np.testing.assert_array_equal(k, ref_k, err_msg=kind)
-        np.testing.assert_array_equal(t, ref_t, err_msg=kind)
-        np.testing.assert_array_equal(W.trace_occluded(a, table, o, d, tmax), ref_b, err_msg=kind)
-
 
 def test_rays_go_through_the_chosen_structure(monkeypatch):
     # Every walk a render makes (primary and shadow rays) is through the structure asked for.

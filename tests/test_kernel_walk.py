@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from lattice import lattice_scene_and_rays
 from numba import njit
+from walks import STRUCTURES, brute_nearest, brute_occluded, check_structures, random_rays
 
 from raycaster.accel import build
 from raycaster.kernels import shapes as K
@@ -17,66 +18,13 @@ from raycaster.kernels import walk as W
 from raycaster.scene import Scene
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
 
-STRUCTURES = ("none", "bvh", "grid", "octree", "bsp")
-
-
-def _brute_nearest(shapes, ids, o, d):
-    """Every shape on every ray; the smallest t, at equal t the lowest id."""
-    n = len(d)
-    if not shapes:
-        return np.full(n, np.inf), np.full(n, -1)
-    T = np.array([s.intersect(o, d) for s in shapes])
-    ids = np.asarray(ids)
-    best = T.min(axis=0)
-    cand = np.where((T == best[None]) & np.isfinite(best)[None], ids[:, None], np.iinfo(np.int64).max)
-    return best, np.where(np.isfinite(best), np.argmin(cand, axis=0), -1)
-
-
-def _brute_occluded(shapes, ids, o, d, tmax, from_prim):
-    blocked = np.zeros(len(d), dtype=bool)
-    for s, pid in zip(shapes, ids, strict=True):
-        hit = s.intersect(o, d) < tmax
-        if s.convex:
-            hit &= from_prim != pid
-        blocked |= hit
-    return blocked
-
-
-def _rays(rng, n, spread):
-    o = rng.uniform(-1, 1, (n, 3)) * spread
-    d = rng.normal(size=(n, 3))
-    return o, d / np.linalg.norm(d, axis=1)[:, None]
-
-
-def _check(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES):
-    """Every structure's compiled walk gives brute force's nearest hits and any-hit flags
-    (tmax around the hits, from_prim mixed)."""
-    ids = np.arange(len(shapes)) if ids is None else np.asarray(ids)
-    rng = np.random.default_rng(0) if rng is None else rng
-    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
-    finite = ref_t[np.isfinite(ref_t)]
-    scale = float(finite.max()) if len(finite) else 1.0
-    tmax = np.where(rng.random(len(d)) < 0.5, ref_t * rng.uniform(0.5, 1.5, len(d)), rng.uniform(0, 2 * scale, len(d)))
-    tmax = np.where(np.isfinite(tmax), tmax, np.inf)
-    from_prim = np.where(rng.random(len(d)) < 0.5, ids[np.maximum(ref_k, 0)], -1)
-    ref_b = _brute_occluded(shapes, ids, o, d, tmax, from_prim)
-    table = K.shape_table(shapes, ids)
-    for kind in kinds:
-        s = W.structure(build(shapes, kind, ids))
-        t, k = W.trace_nearest(s, table, o, d)
-        np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape")
-        np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
-        b = W.trace_occluded(s, table, o, d, tmax, from_prim)
-        np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: occluded")
-    return ref_t, ref_k
-
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_random_spheres(seed):
     rng = np.random.default_rng(seed)
     shapes = [Sphere(rng.uniform(-10, 10, 3), rng.uniform(0.1, 1.5)) for _ in range(400)]
-    o, d = _rays(rng, 3000, 12.0)
-    ref_t, _ = _check(shapes, o, d, rng=rng)
+    o, d = random_rays(rng, 3000, 12.0)
+    ref_t, _ = check_structures(shapes, o, d, rng=rng)
     assert 0.2 < np.isfinite(ref_t).mean() < 1
 
 
@@ -93,8 +41,8 @@ def test_mixed_shapes_planes_and_shuffled_ids():
                                                           [0, 0, 0, 1]])][len(shapes) % 8])
     shapes += [Plane((0, -7, 0), (0, 1, 0)), Plane((0, 0, 9), (0.1, 0, -1))]
     ids = rng.permutation(len(shapes))
-    o, d = _rays(rng, 3000, 8.0)
-    _check(shapes, o, d, ids=ids, rng=rng)
+    o, d = random_rays(rng, 3000, 8.0)
+    check_structures(shapes, o, d, ids=ids, rng=rng)
 
 
 def test_equal_t_goes_to_the_lower_id():
@@ -106,7 +54,7 @@ def test_equal_t_goes_to_the_lower_id():
     o = np.column_stack([rng.uniform(-6, 6, 2000), rng.uniform(-1, 2, 2000), np.full(2000, 5.0)])
     d = np.tile([0.0, 0.0, -1.0], (2000, 1)) + rng.normal(scale=0.05, size=(2000, 3))
     d /= np.linalg.norm(d, axis=1)[:, None]
-    ref_t, ref_k = _check(shapes, o, d, ids=ids, rng=rng)
+    ref_t, ref_k = check_structures(shapes, o, d, ids=ids, rng=rng)
     assert np.isfinite(ref_t).mean() > 0.2
     assert len(set(ref_k[ref_k >= 0] % 11)) == 11  # every coincident stack was hit (and tied)
 
@@ -116,15 +64,15 @@ def test_rays_starting_inside_shapes():
     centres = rng.uniform(-5, 5, (200, 3))
     shapes = [Sphere(c, rng.uniform(0.3, 1.0)) for c in centres[:100]] + [Box(c - 0.5, c + 0.5) for c in centres[100:]]
     o = centres[rng.integers(0, 200, 3000)] + rng.normal(scale=0.1, size=(3000, 3))
-    _, d = _rays(rng, 3000, 1.0)
-    ref_t, _ = _check(shapes, o, d, rng=rng)
+    _, d = random_rays(rng, 3000, 1.0)
+    ref_t, _ = check_structures(shapes, o, d, rng=rng)
     assert np.all(np.isfinite(ref_t))
 
 
 def test_rays_along_cell_and_split_planes():
     # diagonals with −0.0 components too
     shapes, o, d, rng = lattice_scene_and_rays(5000, (-1.0, -0.0, 0.0, 1.0))
-    ref_t, _ = _check(shapes, o, d, rng=rng)
+    ref_t, _ = check_structures(shapes, o, d, rng=rng)
     assert np.isfinite(ref_t).mean() > 0.3
 
 
@@ -144,9 +92,9 @@ def test_lattice_scenes_property(shapes, rays):
     d[np.all(d == 0, axis=1), 2] = 1.0
     d /= np.linalg.norm(d, axis=1)[:, None]
     ids = np.arange(len(shapes))
-    ref_t, ref_k = _brute_nearest(shapes, ids, o, d)
+    ref_t, ref_k = brute_nearest(shapes, ids, o, d)
     tmax = np.where(np.isfinite(ref_t), ref_t, 5.0) * 0.75 + 0.1
-    ref_b = _brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
+    ref_b = brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
     table = K.shape_table(shapes)
     for kind in STRUCTURES:
         s = W.structure(build(shapes, kind))
@@ -159,8 +107,8 @@ def test_lattice_scenes_property(shapes, rays):
 def test_tmax_bounds_the_nearest_hit():
     rng = np.random.default_rng(7)
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.5) for _ in range(150)] + [Plane((0, -6, 0), (0, 1, 0))]
-    o, d = _rays(rng, 2000, 6.0)
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(len(shapes)), o, d)
+    o, d = random_rays(rng, 2000, 6.0)
+    ref_t, ref_k = brute_nearest(shapes, np.arange(len(shapes)), o, d)
     table = K.shape_table(shapes)
     for kind in STRUCTURES:
         s = W.structure(build(shapes, kind))
@@ -172,14 +120,14 @@ def test_tmax_bounds_the_nearest_hit():
 
 def test_empty_unbounded_only_and_no_structure():
     rng = np.random.default_rng(12)
-    o, d = _rays(rng, 300, 3.0)
+    o, d = random_rays(rng, 300, 3.0)
     empty = K.shape_table([])
     for kind in STRUCTURES:
         t, k = W.trace_nearest(W.structure(build([], kind)), empty, o, d)
         assert np.all(np.isinf(t)) and np.all(k == -1)
-    _check([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d, rng=rng)
+    check_structures([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d, rng=rng)
     shapes = [Sphere(rng.uniform(-2, 2, 3), 0.5) for _ in range(20)]
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(20), o, d)
+    ref_t, ref_k = brute_nearest(shapes, np.arange(20), o, d)
     t, k = W.trace_nearest(W.structure(None, 20), K.shape_table(shapes), o, d)
     np.testing.assert_array_equal(t, ref_t)
     np.testing.assert_array_equal(k, ref_k)
@@ -190,9 +138,9 @@ def test_empty_unbounded_only_and_no_structure():
 def test_one_origin_for_all_rays():
     rng = np.random.default_rng(13)
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(200)]
-    _, d = _rays(rng, 3000, 1.0)
+    _, d = random_rays(rng, 3000, 1.0)
     eye = np.array([0.0, 0.0, 12.0])
-    ref_t, ref_k = _brute_nearest(shapes, np.arange(200), eye, d)
+    ref_t, ref_k = brute_nearest(shapes, np.arange(200), eye, d)
     table = K.shape_table(shapes)
     for kind in STRUCTURES:
         t, k = W.trace_nearest(W.structure(build(shapes, kind)), table, eye, d)
@@ -211,7 +159,7 @@ def test_through_the_scenes_structures():
     prims.append(Plane((0, -5, 0), (0, 1, 0)))
     scene = Scene(prims)
     table = K.scene_table(scene)
-    o, d = _rays(rng, 2000, 5.0)
+    o, d = random_rays(rng, 2000, 5.0)
     for kind in ("bvh", "grid", "octree", "bsp", "none"):
         s = W.structure(scene.accelerator(kind), len(scene.shapes))
         t, k = W.trace_nearest(s, table, o, d)
@@ -250,7 +198,7 @@ def test_a_compiled_caller_walks_with_the_records_as_arguments():
     table = K.shape_table(shapes)
     eye = np.array([0.0, 0.0, 10.0])
     light = np.array([3.0, 8.0, 6.0])
-    _, d = _rays(rng, 1500, 1.0)
+    _, d = random_rays(rng, 1500, 1.0)
     d[:, 2] = -np.abs(d[:, 2])
     results = []
     for kind in STRUCTURES:
