@@ -78,16 +78,7 @@ def showcase_targets(cfg: Config, prog, scene, notes: list[str]) -> None:
     W, H = 1280, 720
     cam = scene.camera_or_default(W, H)
     render(scene, cam, W, H)  # compiled and built outside the timing
-    finished, one_shot = [], []
-    with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
-        pr.wait()
-        for _ in range(cfg.repeats):
-            pr.restart(cam)
-            pr.wait()
-            finished.append(pr.stats.finished_seconds)
-            t0 = time.perf_counter()
-            render(scene, cam, W, H)
-            one_shot.append(time.perf_counter() - t0)
+    _, finished, one_shot = restart_rounds(prog, scene, cam, W, H, cfg.repeats)
     d_ms = float(np.median(finished)) * 1e3
     r_ms = float(np.median(one_shot)) * 1e3
     notes.append(f"showcase.scn at {W}x{H}: progressive finished image {d_ms:.1f} ms (anti-aliasing included), "
@@ -120,7 +111,6 @@ def orbit_target(cfg: Config, prog, scene, notes: list[str]) -> None:
     median and worst of the turns."""
     W, H = ORBIT_SIZE
     cam = scene.camera_or_default(W, H)
-    centre = 0.5 * (scene.bounds_lo + scene.bounds_hi)
     period = ORBIT_PERIOD_MS / 1e3
     turns = 30 if cfg.quick else 120
     blocks = []
@@ -128,7 +118,7 @@ def orbit_target(cfg: Config, prog, scene, notes: list[str]) -> None:
         pr.wait()
         t_next = time.perf_counter()
         for k in range(1, turns + 1):
-            pr.restart(turned(cam, centre, k * ORBIT_DEGREES))
+            pr.restart(turned(cam, scene.centre, k * ORBIT_DEGREES))
             t_next += period
             time.sleep(max(0.0, t_next - time.perf_counter()))
             pr.poll()  # as the viewer does each frame
@@ -143,22 +133,30 @@ def orbit_target(cfg: Config, prog, scene, notes: list[str]) -> None:
                  f"{verdict(med <= TARGET_ORBIT_BLOCK)}")
 
 
-def restart_targets(cfg: Config, prog, scene, cam, W: int, H: int, notes: list[str]) -> None:
-    """The first full-frame pass and the finished image after a restart (the renderer
-    already running, as when the camera moves), medians of ``cfg.repeats`` restarts,
-    and their target lines."""
+def restart_rounds(prog, scene, cam, W: int, H: int, repeats: int) -> tuple[list, list, list]:
+    """``repeats`` rounds of a restart of a running renderer (as when the camera moves)
+    and then ``render()`` of the same image with the renderer idle: (first-pass seconds,
+    finished seconds, one-shot seconds) per round."""
     first, finished, one_shot = [], [], []
     with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
         pr.wait()
-        for _ in range(cfg.repeats):
+        for _ in range(repeats):
             pr.restart(cam)
             pr.wait()
             st = pr.stats
             first.append(st.first_frame_seconds)
             finished.append(st.finished_seconds)
-            t0 = time.perf_counter()  # the one-shot image in the same round, the renderer idle
+            t0 = time.perf_counter()
             render(scene, cam, W, H)
             one_shot.append(time.perf_counter() - t0)
+    return first, finished, one_shot
+
+
+def restart_targets(cfg: Config, prog, scene, cam, W: int, H: int, notes: list[str]) -> None:
+    """The first full-frame pass and the finished image after a restart (the renderer
+    already running, as when the camera moves), medians of ``cfg.repeats`` restarts,
+    and their target lines."""
+    first, finished, one_shot = restart_rounds(prog, scene, cam, W, H, cfg.repeats)
     f_ms = float(np.median(first)) * 1e3
     d_ms = float(np.median(finished)) * 1e3
     ratio = float(np.median(np.asarray(finished) / np.asarray(one_shot)))
