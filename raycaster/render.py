@@ -3,8 +3,9 @@ colours, and the one-shot ``render`` over tiles on a thread pool.
 
 ``View`` holds everything that depends on the scene, the camera, the image size and
 the options but not on the pixels (the eye in centred coordinates, the lights resolved
-for this camera); ``View.trace`` does one batch of samples. The progressive renderer
-uses the same ``View.trace``, so its finished image is the one-shot image bit for bit.
+for this camera) and ``View.tracer``, which traces it; ``View.trace`` does one batch of
+samples. ``render()`` and the progressive renderer trace through the same tracer, so the
+progressive renderer's finished image is the one-shot image bit for bit.
 
 Every scene is traced by one compiled kernel per tile (``raycaster.kernels.tile``: rays,
 the analytic shapes through their acceleration structure and the meshes through Embree
@@ -159,7 +160,8 @@ def depth_range(t: np.ndarray) -> tuple[float, float]:
 def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
            shadows: bool = True, smooth: bool = True, accel: str = "auto") -> RenderResult:
     """Ray-cast a whole image (the scene format's conventions), tiles on a thread pool.
-    ``accel`` picks the structure for shadow rays (raycaster.accel.CHOICES)."""
+    ``accel`` picks the structure the analytic shapes' primary and shadow rays go through
+    (raycaster.accel.CHOICES; every choice gives the same image)."""
     view = View(scene, camera, width, height, mode, shadows=shadows, smooth=smooth, accel=accel)
     W, H = view.width, view.height
     rgb = np.empty((H, W, 3), np.uint8)
