@@ -300,7 +300,7 @@ assert 'raycaster.kernels.tile' not in sys.modules and 'raycaster.embree' not in
 from raycaster import Mesh, Scene, render
 from raycaster.scene import headlight
 from raycaster.kernels import tile as mesh
-assert all(not d.signatures for d in (mesh.trace, mesh._packet, mesh._shade))
+assert not mesh.trace.signatures
 ico = trimesh.creation.icosphere(2)
 scene = Scene([Mesh(ico.vertices, ico.faces)], [], [headlight()])
 render(scene, scene.default_camera(40, 30), 40, 30)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import helper, kernel
 
 # the entries of ``cam``
 W, H, TX, TY = 0, 1, 2, 3
@@ -34,13 +34,13 @@ def column_table(width: int, tx: float) -> np.ndarray:
     return (2.0 * x / float(width) - 1.0) * tx
 
 
-@kernel
+@helper
 def row_coordinate(y, cam):  # pragma: no cover - compiled
     """b = (1 − 2y/H)·tanΘy of an image row position y."""
     return (1.0 - 2.0 * y / cam[H]) * cam[TY]
 
 
-@kernel
+@helper
 def column_coordinate(x, cam, a_tab):  # pragma: no cover - compiled
     """a = (2x/W − 1)·tanΘ of an image column position x (by table at pixel centres)."""
     if x >= 0.0 and x < cam[W] and x == math.floor(x) + 0.5:
@@ -48,7 +48,7 @@ def column_coordinate(x, cam, a_tab):  # pragma: no cover - compiled
     return (2.0 * x / cam[W] - 1.0) * cam[TX]
 
 
-@kernel
+@helper
 def direction(a, b, cam):  # pragma: no cover - compiled
     """The unit direction (d0, d1, d2) of view-plane coordinates a, b (the basis is
     orthonormal, so |D|² = 1 + a² + b²)."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..shading import srgb_encode, to_u8
-from .jit import kernel
+from .jit import helper
 
 
 def _srgb_thresholds() -> np.ndarray:
@@ -33,7 +33,7 @@ SRGB_THRESHOLDS = _srgb_thresholds()
 SRGB_GUESS = (np.searchsorted(SRGB_THRESHOLDS, np.arange(BINS + 1) / BINS, side="right") - 1).astype(np.uint8)
 
 
-@kernel
+@helper
 def srgb_u8(c, thresholds, guess):  # pragma: no cover - compiled
     """``to_u8(srgb_encode(clip(c, 0, 1)))`` of a float64 linear colour, by table."""
     c = min(max(c, 0.0), 1.0)
@@ -45,7 +45,7 @@ def srgb_u8(c, thresholds, guess):  # pragma: no cover - compiled
     return np.uint8(k)
 
 
-@kernel
+@helper
 def u8(c):  # pragma: no cover - compiled
     """``to_u8(c)`` of one float64."""
     return np.uint8(np.rint(255.0 * min(max(c, 0.0), 1.0)))

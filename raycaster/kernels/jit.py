@@ -17,12 +17,16 @@ from numba.extending import intrinsic
 
 def jit(fn=None, **options):
     """``numba.njit(nogil=True, cache=True, **options)``, without the cache where none
-    can be kept. Use bare (``@jit``) or with options (``@jit(inline="always")``)."""
+    can be kept. Use bare (``@jit``) or with options (``@jit(inline="always")``).
+
+    No C wrapper (``no_cfunc_wrapper``: the C-callable entry numba adds so that a
+    function can be passed as a first-class function value, which none of ours is):
+    0.6 s of the first render's compiling."""
     def wrap(f):
         try:
-            return njit(nogil=True, cache=True, **options)(f)
+            return njit(nogil=True, cache=True, no_cfunc_wrapper=True, **options)(f)
         except RuntimeError:  # "cannot cache function ...: no locator available"
-            return njit(nogil=True, **options)(f)
+            return njit(nogil=True, no_cfunc_wrapper=True, **options)(f)
 
     return wrap if fn is None else wrap(fn)
 
@@ -38,6 +42,14 @@ def kernel(fn=None, **options):
     helpers still made after ``unmanaged`` (calls into ``NRT_incref``/``NRT_decref``,
     each a no-op on the stripped arrays) were 5 % of a frame."""
     return jit(fn, _nrt=False, **options)
+
+
+def helper(fn=None, **options):
+    """``kernel`` for a function called only from compiled code: without the CPython
+    wrapper (the code converting Python's arguments, which only a call from Python
+    needs; numba refuses such a call). The first render of the showcase compiles some
+    forty helpers, whose wrappers cost 1.2 s of it."""
+    return kernel(fn, no_cpython_wrapper=True, **options)
 
 
 def _strip(context, builder, ty, value):

@@ -21,13 +21,13 @@ import math
 
 import numpy as np
 
-from .jit import kernel
+from .jit import helper, kernel
 
 #: the largest whole exponent raised by squaring (at most 2·log2 of it multiplications)
 SQUARING_MAX = 1024.0
 
 
-@kernel
+@helper
 def raise_to(x, y):  # pragma: no cover - compiled
     """x**y of float64 scalars: by squaring for whole y in [0, SQUARING_MAX], else by
     the C library's ``pow``."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import embree as E
-from .jit import jit, kernel, unmanaged
+from .jit import helper, jit, kernel, unmanaged
 
 #: the width of every packet of primary and shadow rays. Measured on this project's
 #: 2-core AVX-512 machine, one thread, the 1M-triangle bench mesh at 1280×720 (medians
@@ -21,7 +21,7 @@ from .jit import jit, kernel, unmanaged
 WIDTH = 8
 
 
-@kernel
+@helper
 def set_ray(u, f, n, k, o0, o1, o2, d0, d1, d2, tfar):  # pragma: no cover - compiled
     """Lane k of a packet of width n: origin o, direction d (float32), t in [0, tfar],
     every mask bit (a nearest-hit query also sets the lane's HIT_GEOM_ID invalid)."""
@@ -39,7 +39,7 @@ def set_ray(u, f, n, k, o0, o1, o2, d0, d1, d2, tfar):  # pragma: no cover - com
     u[E.RAY_FLAGS * n + k] = 0
 
 
-@kernel
+@helper
 def _fill(u, f, n, valid, start, o, d, tfar):  # pragma: no cover - compiled
     """The packet of rays start, start + 1, ... (the lanes past the last ray invalid)."""
     per_ray = o.shape[0] > 1
@@ -55,7 +55,7 @@ def _fill(u, f, n, valid, start, o, d, tfar):  # pragma: no cover - compiled
             valid[k] = 0
 
 
-@kernel
+@helper
 def _read_hits(u, f, n, start, t, prim, geom, bu, bv):  # pragma: no cover - compiled
     for k in range(min(n, t.shape[0] - start)):
         i = start + k

@@ -53,8 +53,9 @@ from .jit import jit
 #: allocate nothing and return only numbers, so their arrays need no counts; with counts,
 #: every call receiving the table (a tuple of arrays) pays an atomic increment and
 #: decrement per array (numba's pruning leaves them in branching functions), which cost
-#: two thirds of a walk's time.
-kernel = jit(error_model="numpy", _nrt=False)
+#: two thirds of a walk's time. Called only from compiled code, so without the wrapper
+#: through which Python calls a function (``jit.helper``).
+kernel = jit(error_model="numpy", _nrt=False, no_cpython_wrapper=True)
 #: the same, inlined by numba into the caller: the dispatch over the table, whose
 #: arguments (the table's arrays, passed by value) cost more to pass than a sphere test
 inline = jit(error_model="numpy", _nrt=False, inline="always")
@@ -462,6 +463,8 @@ def ellipsoid_normal(c, radii, p):  # pragma: no cover - compiled
 # -------------------------------------------------------------- dispatch
 @kernel
 def _v3(P, k, i):  # pragma: no cover - compiled
+    """(P[k, i], P[k, i + 1], P[k, i + 2]); called with i an int64, not a literal (numba
+    compiles a function again for each literal argument)."""
     return (P[k, i], P[k, i + 1], P[k, i + 2])
 
 
@@ -471,23 +474,24 @@ def base_hit(table, k, o, d):  # pragma: no cover - compiled
     P = table.params
     kind = table.kind[k]
     if kind == SPHERE:
-        return sphere(_v3(P, k, 0), P[k, 3], o, d)
+        return sphere(_v3(P, k, np.int64(0)), P[k, 3], o, d)
     if kind == BOX:
-        return box(_v3(P, k, 0), _v3(P, k, 3), o, d)
+        return box(_v3(P, k, np.int64(0)), _v3(P, k, np.int64(3)), o, d)
     if kind == PLANE:
-        return plane(_v3(P, k, 0), _v3(P, k, 3), o, d)
+        return plane(_v3(P, k, np.int64(0)), _v3(P, k, np.int64(3)), o, d)
     if kind == TRIANGLE:
         if P[k, 12] != 0.0:  # degenerate: no area, never hit
             return INF
-        return triangle(_v3(P, k, 0), _v3(P, k, 3), _v3(P, k, 6), o, d)
+        return triangle(_v3(P, k, np.int64(0)), _v3(P, k, np.int64(3)), _v3(P, k, np.int64(6)), o, d)
     if kind == CYLINDER:
-        return cylinder(_v3(P, k, 0), P[k, 3], P[k, 4], o, d)
+        return cylinder(_v3(P, k, np.int64(0)), P[k, 3], P[k, 4], o, d)
     if kind == CONE:
-        return cone(_v3(P, k, 0), P[k, 3], P[k, 4], P[k, 5], o, d)
+        return cone(_v3(P, k, np.int64(0)), P[k, 3], P[k, 4], P[k, 5], o, d)
     if kind == ELLIPSOID:
-        return ellipsoid(_v3(P, k, 0), _v3(P, k, 3), o, d)
+        return ellipsoid(_v3(P, k, np.int64(0)), _v3(P, k, np.int64(3)), o, d)
     if kind == POLYGON:
-        return polygon(_v3(P, k, 0), _v3(P, k, 3), np.int64(P[k, 6]), np.int64(P[k, 7]), table.verts,
+        return polygon(_v3(P, k, np.int64(0)), _v3(P, k, np.int64(3)), np.int64(P[k, 6]), np.int64(P[k, 7]),
+                       table.verts,
                        table.vstart[k], table.vstart[k + 1], o, d)
     return INF
 
@@ -539,18 +543,18 @@ def base_normal(table, k, p):  # pragma: no cover - compiled
     P = table.params
     kind = table.kind[k]
     if kind == SPHERE:
-        return sphere_normal(_v3(P, k, 0), p)
+        return sphere_normal(_v3(P, k, np.int64(0)), p)
     if kind == BOX:
-        return box_normal(_v3(P, k, 6), _v3(P, k, 9), p)
+        return box_normal(_v3(P, k, np.int64(6)), _v3(P, k, np.int64(9)), p)
     if kind == CYLINDER:
-        return cylinder_normal(_v3(P, k, 0), P[k, 3], P[k, 4], p)
+        return cylinder_normal(_v3(P, k, np.int64(0)), P[k, 3], P[k, 4], p)
     if kind == CONE:
-        return cone_normal(_v3(P, k, 0), P[k, 3], P[k, 4], P[k, 6], p)
+        return cone_normal(_v3(P, k, np.int64(0)), P[k, 3], P[k, 4], P[k, 6], p)
     if kind == ELLIPSOID:
-        return ellipsoid_normal(_v3(P, k, 0), _v3(P, k, 3), p)
+        return ellipsoid_normal(_v3(P, k, np.int64(0)), _v3(P, k, np.int64(3)), p)
     if kind == TRIANGLE:
-        return _v3(P, k, 9)
-    return _v3(P, k, 0) if kind == POLYGON else _v3(P, k, 3)  # polygon, plane
+        return _v3(P, k, np.int64(9))
+    return _v3(P, k, np.int64(0)) if kind == POLYGON else _v3(P, k, np.int64(3))  # polygon, plane
 
 
 @kernel

@@ -154,346 +154,320 @@ def _face_viewer(k, lanes):  # pragma: no cover - compiled
             lanes[_N + c, k] = lanes[_N + c, k] * -1.0
 
 
-@kernel(inline="always")  # measured: 45 -> 30 ms a frame for one light
-def _light_lanes(j, lights, face, ws, occl, swalk):  # pragma: no cover - compiled
-    """Light j at every live lane: L, N·L and the scale in ``lanes``; ``live`` stays set
-    where it contributes (N·L > 0, and for a point or spot light a positive scale and
-    distance) and no shape blocks its shadow ray (``swalk``, where shadows are cast); the
-    shadow rays still to test against the meshes (``occl``) are filled in the shadow
-    packet. Returns the number of those."""
-    kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
-    (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
-     wo, wd, wtmax, wskip, wt, wk, wblk) = ws
-    su = shadow
-    sf = shadow.view(np.float32)
-    count = 0
-    lk = kind[j]
-    for k in range(_PW):
-        svalid[k] = 0
-        if not live[k]:
-            continue
-        if lk == 0:
-            L0 = -ldir[j, 0]
-            L1 = -ldir[j, 1]
-            L2 = -ldir[j, 2]
-            dist = INF
-            scale = 1.0
-        else:
-            v0 = pos[j, 0] - lanes[_P, k]
-            v1 = pos[j, 1] - lanes[_P + 1, k]
-            v2 = pos[j, 2] - lanes[_P + 2, k]
-            dist = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-            L0 = v0 / dist
-            L1 = v1 / dist
-            L2 = v2 / dist
-            att = atten[j, 0] + atten[j, 1] * dist + atten[j, 2] * dist * dist
-            scale = 1.0 / att if att != 0 else 1.0
-            if lk == 2:
-                cosa = -(L0 * ldir[j, 0] + L1 * ldir[j, 1] + L2 * ldir[j, 2])
-                spot = 0.0
-                if cosa >= cos_cut[j]:
-                    spot = raise_to(min(max(cosa, 0.0), 1.0), dropoff[j])
-                scale = scale * spot
-        nl = lanes[_N, k] * L0 + lanes[_N + 1, k] * L1 + lanes[_N + 2, k] * L2
-        if not nl > 0:
-            live[k] = False
-            continue
-        if lk != 0 and not (scale > 0 and dist > 0):
-            live[k] = False
-            continue
-        lanes[_L, k] = L0
-        lanes[_L + 1, k] = L1
-        lanes[_L + 2, k] = L2
-        lanes[_NL, k] = nl
-        lanes[_SC, k] = scale
-        if (occl is not None or swalk is not None) and casts[j]:
-            f = faces[k]  # the geometric normal: the face's, or the shape's
-            if f >= 0:
-                g0 = np.float64(face[f, 0])
-                g1 = np.float64(face[f, 1])
-                g2 = np.float64(face[f, 2])
-            else:
-                g0 = lanes[_G, k]
-                g1 = lanes[_G + 1, k]
-                g2 = lanes[_G + 2, k]
-            s = g0 * L0 + g1 * L1 + g2 * L2
-            side = -1.0 if s < 0 else (1.0 if s >= 0 else np.nan)  # np.sign, with 0 -> 1
-            so = lanes[_OFF, k] * side
-            counts[0] += 1
-            wo[0, k] = lanes[_P, k] + so * g0
-            wo[1, k] = lanes[_P + 1, k] + so * g1
-            wo[2, k] = lanes[_P + 2, k] + so * g2
-            wd[0, k] = L0
-            wd[1, k] = L1
-            wd[2, k] = L2
-            wtmax[k] = dist
-            # a convex shape cannot shadow its outer side; seen from inside (the light
-            # behind the outward normal) its far wall may hide the light
-            wskip[k] = pids[k] if side > 0 else np.int64(-1)
-    if swalk is not None:
-        walk.walk_lanes(swalk[0], swalk[1], swalk[2], wo, wd, wtmax, wskip, np.int64(_PW), wt, wk, wblk)
-    for k in range(_PW):
-        if wskip[k] == walk.OFF:
-            continue
-        wskip[k] = walk.OFF
-        if swalk is not None:
-            if wblk[k]:
-                live[k] = False
-                continue
-        if occl is not None:
-            set_ray(su, sf, _PW, k, np.float32(wo[0, k]), np.float32(wo[1, k]), np.float32(wo[2, k]),
-                    np.float32(wd[0, k]), np.float32(wd[1, k]), np.float32(wd[2, k]),
-                    np.float32(min(wtmax[k], SHADOW_TFAR_MAX)))
-            svalid[k] = -1
-            count += 1
-    return count
-
-
 @kernel
-def _packet(isect, occl, scene, pwalk, swalk, sx, sy, lat, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
-    """Trace and colour samples, WIDTH to a packet: with ``sx`` (not empty), the image
-    positions sx[i], sy[i] into row i of the outputs; else the lattice ``lat`` = (x0,
-    y0, dx, dy, nx, ny, dst0, stride): the pixels (x0 + i·dx, y0 + j·dy) for i < nx,
-    j < ny, pixel (i, j) into row dst0 + j·stride + i of the outputs, in packets of
-    BLOCK_W × BLOCK_H lattice points (a rectangle of an image W pixels wide into
-    row-major framebuffers: dx = dy = 1, dst0 = y0·W + x0, stride = W).
+    """The one entry of the kernel: trace and colour samples, WIDTH to a packet. With
+    samples (``sx`` not empty), the image positions sx[i], sy[i] into row i of the
+    outputs, WIDTH consecutive samples to a packet; else the lattices ``lats``, rows
+    (x0, y0, dx, dy, nx, ny, dst0, stride), one after another: the pixels (x0 + i·dx,
+    y0 + j·dy) for i < nx, j < ny, pixel (i, j) into row dst0 + j·stride + i of the
+    outputs, in packets of BLOCK_W × BLOCK_H lattice points (a rectangle of a W-pixel-wide
+    image into row-major framebuffers is the lattice (x0, y0, 1, 1, w, h, y0·W + x0, W)).
+    ``ws`` from ``workspace()``.
 
     ``isect``/``occl``: Embree's functions (None: no meshes, no shadow rays to them);
     ``pwalk``/``swalk``: (structure, shape table, walk workspace) for primary and shadow
     rays (None: no shapes, no shadow rays).
 
-    One call runs every packet (the packet's code is this function's body, not a
-    function called per packet: a call would copy its dozens of array arguments each
-    time, 6 % of a frame by perf)."""
+    One entry for the three uses (one-shot images, progressive passes, samples), so that
+    a scene compiles the kernel once; the packet's code is this function's body, not a
+    function called per packet (a call would copy its dozens of array arguments each
+    time, 6 % of a frame by perf) nor one inlined by numba (whose copy of a function's
+    code cost seconds of the first render's compiling), and there is no wrapper either
+    (LLVM optimises every function again in each caller that links it)."""
+    # the walkers stripped under other names: numba drops the code of ``pwalk is not None``
+    # at compile time only while pwalk is the argument itself, never assigned
+    pwk, swk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
+        (pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
     mesh_ids, face_offset, first_copy, corner, face, prim_material = mesh
     mode, smooth, off_min, eye_max, bg, miss_rgb, thresholds, guess = opts
     t_out, ids_out, n_out, value_out, rgb_out = out
-    (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
-     wo, wd, wtmax, wskip, wt, wk, wblk) = ws
-    ru = ray
-    rf = ray.view(np.float32)
-    eye = (cam[EYE], cam[EYE + 1], cam[EYE + 2])
-    count = sx.shape[0]
-    rx0, ry0, rdx, rdy, rw, rh, rdst, rstride = lat
-    nbx = (rw + BLOCK_W - 1) // BLOCK_W
-    packets = (count + _PW - 1) // _PW if count else nbx * ((rh + BLOCK_H - 1) // BLOCK_H)
-    for q in range(packets):
-        if count:
-            start = q * _PW
-            n = min(_PW, count - start)
-            for k in range(n):
-                px[k] = sx[start + k]
-                py[k] = sy[start + k]
-                dst[k] = start + k
-        else:
-            bx = (q % nbx) * BLOCK_W
-            by = (q // nbx) * BLOCK_H
-            bw = min(BLOCK_W, rw - bx)  # a block cut by the lattice's edge has fewer lanes
-            bh = min(BLOCK_H, rh - by)
-            n = bw * bh
-            k = 0
-            for j in range(by, by + bh):
-                for i in range(bx, bx + bw):
-                    px[k] = (rx0 + i * rdx) + 0.5
-                    py[k] = (ry0 + j * rdy) + 0.5
-                    dst[k] = rdst + j * rstride + i
-                    k += 1
-        for k in range(_PW):
-            hit[k] = False
-            if k < n:
-                d0, d1, d2 = direction(column_coordinate(px[k], cam, a_tab), row_coordinate(py[k], cam), cam)
-                lanes[_D, k] = d0
-                lanes[_D + 1, k] = d1
-                lanes[_D + 2, k] = d2
-                wt[k] = INF
-                wk[k] = -1
-                if pwalk is not None:
-                    for c in range(3):
-                        wo[c, k] = eye[c]
-                        wd[c, k] = lanes[_D + c, k]
-                    wtmax[k] = INF
-                    wskip[k] = walk.NEAREST
-        if pwalk is not None:
-            walk.walk_lanes(pwalk[0], pwalk[1], pwalk[2], wo, wd, wtmax, wskip, np.int64(n), wt, wk, wblk)
-            for k in range(n):
-                wskip[k] = walk.OFF  # the shadow rays' walks set their own lanes
-        if isect is not None:
-            for k in range(_PW):
-                if k < n:
-                    ts = wt[k]
-                    set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2], np.float32(lanes[_D, k]),
-                            np.float32(lanes[_D + 1, k]), np.float32(lanes[_D + 2, k]),
-                            TFAR if ts == INF else _next_up(ts))
-                    ru[E.HIT_GEOM_ID * _PW + k] = _INVALID
-                    valid[k] = -1
-                else:
-                    valid[k] = 0
-            isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
-            if smooth:  # the hits' corner normals (36 bytes, up to two cache lines each) requested at once
-                for k in range(n):
-                    g = ru[E.HIT_GEOM_ID * _PW + k]
-                    if g != _INVALID:
-                        f = face_offset[g] + ru[E.HIT_PRIM_ID * _PW + k]
-                        prefetch(corner, f, 0)
-                        prefetch(corner, f, 8)
-
-        for k in range(n):
-            i = dst[k]
-            t = wt[k]
-            sk = wk[k]
-            pid = np.int64(-1)
-            if pwalk is not None:
-                if sk >= 0:
-                    pid = np.int64(pwalk[1].ids[sk])
-            f = np.int64(-1)
-            if isect is not None:
-                g = ru[E.HIT_GEOM_ID * _PW + k]
-                if g != _INVALID:
-                    fm, geom = _face_of_hit(np.int64(g), np.int64(ru[E.HIT_PRIM_ID * _PW + k]), face_offset,
-                                            first_copy)
-                    mid = np.int64(mesh_ids[geom])
-                    tm = np.float64(rf[E.RAY_TFAR * _PW + k])
-                    if tm < t or (tm == t and mid < pid):
-                        t = tm
-                        pid = mid
-                        f = fm
-            if pid < 0:
-                t_out[i] = INF
-                ids_out[i] = -1
-                for c in range(3):
-                    n_out[i, c] = 0.0
-                    if mode <= 2:
-                        value_out[i, c] = bg[c]
-                    if mode <= 3:
-                        rgb_out[i, c] = miss_rgb[c]
-                continue
-            t_out[i] = t
-            ids_out[i] = pid
-            po = 0.0
-            for c in range(3):
-                p = cam[EYE + c] + t * lanes[_D + c, k]
-                lanes[_P + c, k] = p
-                po = max(po, abs(p))
-            if f >= 0:
-                _surface(k, f, rf[E.HIT_U * _PW + k], rf[E.HIT_V * _PW + k], smooth, corner, face, lanes)
-                scale = MESH_OFFSET
-            else:
-                scale = SHAPE_OFFSET
-                if pwalk is not None:
-                    nk = shape_normal(pwalk[1], sk, (lanes[_P, k], lanes[_P + 1, k], lanes[_P + 2, k]))
-                    for c in range(3):
-                        lanes[_N + c, k] = nk[c]
-                        lanes[_G + c, k] = nk[c]
-            _face_viewer(k, lanes)
-            n_out[i, 0] = np.float32(lanes[_N, k])
-            n_out[i, 1] = np.float32(lanes[_N + 1, k])
-            n_out[i, 2] = np.float32(lanes[_N + 2, k])
-            if mode == 3:
-                h = ((pid + 1) * 0x9E3779B1) & 0xFFFFFF
-                rgb_out[i, 0] = np.uint8((h >> 16) & 0xFF)
-                rgb_out[i, 1] = np.uint8((h >> 8) & 0xFF)
-                rgb_out[i, 2] = np.uint8(h & 0xFF)
-            elif mode == 2:
-                for c in range(3):
-                    v = 0.5 * (lanes[_N + c, k] + 1.0)
-                    value_out[i, c] = np.float32(v)
-                    rgb_out[i, c] = colour.u8(v)
-            elif mode == 1:
-                m = prim_material[pid]
-                for c in range(3):
-                    value_out[i, c] = np.float32(mat[1][m, c])
-                    rgb_out[i, c] = colour.u8(mat[1][m, c])
-            elif mode == 0:
-                m = prim_material[pid]
-                mats[k] = m
-                faces[k] = f
-                pids[k] = pid
-                hit[k] = True
-                for c in range(3):
-                    lanes[_C + c, k] = mat[0][m, c]
-                off = scale * (po + eye_max + t)
-                lanes[_OFF, k] = max(off, off_min)
-        if mode == 0:
-            if lights[0].shape[0]:
-                _shade(occl, scene, swalk, mat, lights, face, ws)
-            for k in range(n):
-                if hit[k]:
-                    i = dst[k]
-                    for c in range(3):
-                        v = lanes[_C + c, k]
-                        value_out[i, c] = np.float32(v)
-                        rgb_out[i, c] = colour.srgb_u8(v, thresholds, guess)
-
-
-@kernel(inline="always")  # measured: 45 -> 30 ms a frame for one light
-def _shade(occl, scene, swalk, mat, lights, face, ws):  # pragma: no cover - compiled
-    """Phong at the lanes that hit, light by light in its order, into the colour rows of
-    ``lanes`` (which start at e + ka·ambient)."""
     base, kd, ks, shiny, spec = mat
     kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
     (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
      wo, wd, wtmax, wskip, wt, wk, wblk) = ws
+    ru = ray
+    rf = ray.view(np.float32)
+    su = shadow
     sf = shadow.view(np.float32)
-    for j in range(kind.shape[0]):
-        for k in range(_PW):
-            live[k] = hit[k]
-        count = _light_lanes(j, lights, face, ws, occl, swalk)
-        if occl is not None:
+    eye = (cam[EYE], cam[EYE + 1], cam[EYE + 2])
+    count = sx.shape[0]
+    z = np.int64(0)
+    for r in range(1 if count else lats.shape[0]):  # the samples, or each lattice
+        if count:
+            rx0 = ry0 = rdx = rdy = rw = rh = rdst = rstride = z
+        else:
+            rx0, ry0, rdx, rdy, rw, rh, rdst, rstride = (lats[r, 0], lats[r, 1], lats[r, 2], lats[r, 3],
+                                                         lats[r, 4], lats[r, 5], lats[r, 6], lats[r, 7])
+        nbx = (rw + BLOCK_W - 1) // BLOCK_W
+        packets = (count + _PW - 1) // _PW if count else nbx * ((rh + BLOCK_H - 1) // BLOCK_H)
+        for q in range(packets):
             if count:
-                occl(svalid.ctypes.data, scene, shadow.ctypes.data, 0)
-                for k in range(_PW):
-                    if svalid[k] and not sf[E.RAY_TFAR * _PW + k] >= 0.0:  # −inf: occluded
-                        live[k] = False
-        for k in range(_PW):
-            if not live[k]:
-                continue
-            m = mats[k]
-            nl = lanes[_NL, k]
-            e0 = kd[m, 0] * nl
-            e1 = kd[m, 1] * nl
-            e2 = kd[m, 2] * nl
-            if spec[m]:
-                # R = 2(N·L)N − L, V = −d
-                q0 = 2.0 * nl * lanes[_N, k] - lanes[_L, k]
-                q1 = 2.0 * nl * lanes[_N + 1, k] - lanes[_L + 1, k]
-                q2 = 2.0 * nl * lanes[_N + 2, k] - lanes[_L + 2, k]
-                vr = max(-lanes[_D, k] * q0 + -lanes[_D + 1, k] * q1 + -lanes[_D + 2, k] * q2, 0.0)
-                pw = raise_to(vr, shiny[m])
-                e0 = e0 + ks[m, 0] * pw
-                e1 = e1 + ks[m, 1] * pw
-                e2 = e2 + ks[m, 2] * pw
-            if kind[j] == 0:
-                lanes[_C, k] = lanes[_C, k] + col[j, 0] * e0
-                lanes[_C + 1, k] = lanes[_C + 1, k] + col[j, 1] * e1
-                lanes[_C + 2, k] = lanes[_C + 2, k] + col[j, 2] * e2
+                start = q * _PW
+                n = min(_PW, count - start)
+                for k in range(n):
+                    px[k] = sx[start + k]
+                    py[k] = sy[start + k]
+                    dst[k] = start + k
             else:
-                sc = lanes[_SC, k]
-                lanes[_C, k] = lanes[_C, k] + (col[j, 0] * sc) * e0
-                lanes[_C + 1, k] = lanes[_C + 1, k] + (col[j, 1] * sc) * e1
-                lanes[_C + 2, k] = lanes[_C + 2, k] + (col[j, 2] * sc) * e2
+                bx = (q % nbx) * BLOCK_W
+                by = (q // nbx) * BLOCK_H
+                bw = min(BLOCK_W, rw - bx)  # a block cut by the lattice's edge has fewer lanes
+                bh = min(BLOCK_H, rh - by)
+                n = bw * bh
+                k = 0
+                for j in range(by, by + bh):
+                    for i in range(bx, bx + bw):
+                        px[k] = (rx0 + i * rdx) + 0.5
+                        py[k] = (ry0 + j * rdy) + 0.5
+                        dst[k] = rdst + j * rstride + i
+                        k += 1
+            for k in range(_PW):
+                hit[k] = False
+                if k < n:
+                    d0, d1, d2 = direction(column_coordinate(px[k], cam, a_tab), row_coordinate(py[k], cam), cam)
+                    lanes[_D, k] = d0
+                    lanes[_D + 1, k] = d1
+                    lanes[_D + 2, k] = d2
+                    wt[k] = INF
+                    wk[k] = -1
+                    if pwalk is not None:
+                        for c in range(3):
+                            wo[c, k] = eye[c]
+                            wd[c, k] = lanes[_D + c, k]
+                        wtmax[k] = INF
+                        wskip[k] = walk.NEAREST
+            if pwalk is not None:
+                walk.walk_lanes(pwk[0], pwk[1], pwk[2], wo, wd, wtmax, wskip, np.int64(n), wt, wk, wblk)
+                for k in range(n):
+                    wskip[k] = walk.OFF  # the shadow rays' walks set their own lanes
+            if isect is not None:
+                for k in range(_PW):
+                    if k < n:
+                        ts = wt[k]
+                        set_ray(ru, rf, _PW, k, eye32[0], eye32[1], eye32[2], np.float32(lanes[_D, k]),
+                                np.float32(lanes[_D + 1, k]), np.float32(lanes[_D + 2, k]),
+                                TFAR if ts == INF else _next_up(ts))
+                        ru[E.HIT_GEOM_ID * _PW + k] = _INVALID
+                        valid[k] = -1
+                    else:
+                        valid[k] = 0
+                isect(valid.ctypes.data, scene, ray.ctypes.data, 0)
+                if smooth:  # the hits' corner normals (36 bytes, up to two cache lines each) requested at once
+                    for k in range(n):
+                        g = ru[E.HIT_GEOM_ID * _PW + k]
+                        if g != _INVALID:
+                            f = face_offset[g] + ru[E.HIT_PRIM_ID * _PW + k]
+                            prefetch(corner, f, 0)
+                            prefetch(corner, f, 8)
+
+            for k in range(n):
+                i = dst[k]
+                t = wt[k]
+                sk = wk[k]
+                pid = np.int64(-1)
+                if pwalk is not None:
+                    if sk >= 0:
+                        pid = np.int64(pwk[1].ids[sk])
+                f = np.int64(-1)
+                if isect is not None:
+                    g = ru[E.HIT_GEOM_ID * _PW + k]
+                    if g != _INVALID:
+                        fm, geom = _face_of_hit(np.int64(g), np.int64(ru[E.HIT_PRIM_ID * _PW + k]), face_offset,
+                                                first_copy)
+                        mid = np.int64(mesh_ids[geom])
+                        tm = np.float64(rf[E.RAY_TFAR * _PW + k])
+                        if tm < t or (tm == t and mid < pid):
+                            t = tm
+                            pid = mid
+                            f = fm
+                if pid < 0:
+                    t_out[i] = INF
+                    ids_out[i] = -1
+                    for c in range(3):
+                        n_out[i, c] = 0.0
+                        if mode <= 2:
+                            value_out[i, c] = bg[c]
+                        if mode <= 3:
+                            rgb_out[i, c] = miss_rgb[c]
+                    continue
+                t_out[i] = t
+                ids_out[i] = pid
+                po = 0.0
+                for c in range(3):
+                    p = cam[EYE + c] + t * lanes[_D + c, k]
+                    lanes[_P + c, k] = p
+                    po = max(po, abs(p))
+                if f >= 0:
+                    _surface(k, f, rf[E.HIT_U * _PW + k], rf[E.HIT_V * _PW + k], smooth, corner, face, lanes)
+                    scale = MESH_OFFSET
+                else:
+                    scale = SHAPE_OFFSET
+                    if pwalk is not None:
+                        nk = shape_normal(pwk[1], sk, (lanes[_P, k], lanes[_P + 1, k], lanes[_P + 2, k]))
+                        for c in range(3):
+                            lanes[_N + c, k] = nk[c]
+                            lanes[_G + c, k] = nk[c]
+                _face_viewer(k, lanes)
+                n_out[i, 0] = np.float32(lanes[_N, k])
+                n_out[i, 1] = np.float32(lanes[_N + 1, k])
+                n_out[i, 2] = np.float32(lanes[_N + 2, k])
+                if mode == 3:
+                    h = ((pid + 1) * 0x9E3779B1) & 0xFFFFFF
+                    rgb_out[i, 0] = np.uint8((h >> 16) & 0xFF)
+                    rgb_out[i, 1] = np.uint8((h >> 8) & 0xFF)
+                    rgb_out[i, 2] = np.uint8(h & 0xFF)
+                elif mode == 2:
+                    for c in range(3):
+                        v = 0.5 * (lanes[_N + c, k] + 1.0)
+                        value_out[i, c] = np.float32(v)
+                        rgb_out[i, c] = colour.u8(v)
+                elif mode == 1:
+                    m = prim_material[pid]
+                    for c in range(3):
+                        value_out[i, c] = np.float32(mat[1][m, c])
+                        rgb_out[i, c] = colour.u8(mat[1][m, c])
+                elif mode == 0:
+                    m = prim_material[pid]
+                    mats[k] = m
+                    faces[k] = f
+                    pids[k] = pid
+                    hit[k] = True
+                    for c in range(3):
+                        lanes[_C + c, k] = mat[0][m, c]
+                    off = scale * (po + eye_max + t)
+                    lanes[_OFF, k] = max(off, off_min)
+            if mode == 0:
+                # Phong, light by light in its order, into the colour rows of ``lanes`` (which
+                # start at e + ka·ambient); the code of the lights is written here, not called
+                # (a call per packet passed dozens of arrays) nor inlined by numba (whose
+                # copy of the code cost 2 s of the first render's compiling)
+                for j in range(kind.shape[0]):
+                    for k in range(_PW):
+                        live[k] = hit[k]
+                    nshadow = 0
+                    lk = kind[j]
+                    for k in range(_PW):
+                        svalid[k] = 0
+                        if not live[k]:
+                            continue
+                        if lk == 0:
+                            L0 = -ldir[j, 0]
+                            L1 = -ldir[j, 1]
+                            L2 = -ldir[j, 2]
+                            dist = INF
+                            scale = 1.0
+                        else:
+                            v0 = pos[j, 0] - lanes[_P, k]
+                            v1 = pos[j, 1] - lanes[_P + 1, k]
+                            v2 = pos[j, 2] - lanes[_P + 2, k]
+                            dist = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+                            L0 = v0 / dist
+                            L1 = v1 / dist
+                            L2 = v2 / dist
+                            att = atten[j, 0] + atten[j, 1] * dist + atten[j, 2] * dist * dist
+                            scale = 1.0 / att if att != 0 else 1.0
+                            if lk == 2:
+                                cosa = -(L0 * ldir[j, 0] + L1 * ldir[j, 1] + L2 * ldir[j, 2])
+                                spot = 0.0
+                                if cosa >= cos_cut[j]:
+                                    spot = raise_to(min(max(cosa, 0.0), 1.0), dropoff[j])
+                                scale = scale * spot
+                        nl = lanes[_N, k] * L0 + lanes[_N + 1, k] * L1 + lanes[_N + 2, k] * L2
+                        if not nl > 0:
+                            live[k] = False
+                            continue
+                        if lk != 0 and not (scale > 0 and dist > 0):
+                            live[k] = False
+                            continue
+                        lanes[_L, k] = L0
+                        lanes[_L + 1, k] = L1
+                        lanes[_L + 2, k] = L2
+                        lanes[_NL, k] = nl
+                        lanes[_SC, k] = scale
+                        if (occl is not None or swalk is not None) and casts[j]:
+                            f = faces[k]  # the geometric normal: the face's, or the shape's
+                            if f >= 0:
+                                g0 = np.float64(face[f, 0])
+                                g1 = np.float64(face[f, 1])
+                                g2 = np.float64(face[f, 2])
+                            else:
+                                g0 = lanes[_G, k]
+                                g1 = lanes[_G + 1, k]
+                                g2 = lanes[_G + 2, k]
+                            s = g0 * L0 + g1 * L1 + g2 * L2
+                            side = -1.0 if s < 0 else (1.0 if s >= 0 else np.nan)  # np.sign, with 0 -> 1
+                            so = lanes[_OFF, k] * side
+                            counts[0] += 1
+                            wo[0, k] = lanes[_P, k] + so * g0
+                            wo[1, k] = lanes[_P + 1, k] + so * g1
+                            wo[2, k] = lanes[_P + 2, k] + so * g2
+                            wd[0, k] = L0
+                            wd[1, k] = L1
+                            wd[2, k] = L2
+                            wtmax[k] = dist
+                            # a convex shape cannot shadow its outer side; seen from inside (the light
+                            # behind the outward normal) its far wall may hide the light
+                            wskip[k] = pids[k] if side > 0 else np.int64(-1)
+                    if swalk is not None:
+                        walk.walk_lanes(swk[0], swk[1], swk[2], wo, wd, wtmax, wskip, np.int64(_PW), wt, wk, wblk)
+                    for k in range(_PW):
+                        if wskip[k] == walk.OFF:
+                            continue
+                        wskip[k] = walk.OFF
+                        if swalk is not None:
+                            if wblk[k]:
+                                live[k] = False
+                                continue
+                        if occl is not None:
+                            set_ray(su, sf, _PW, k, np.float32(wo[0, k]), np.float32(wo[1, k]), np.float32(wo[2, k]),
+                                    np.float32(wd[0, k]), np.float32(wd[1, k]), np.float32(wd[2, k]),
+                                    np.float32(min(wtmax[k], SHADOW_TFAR_MAX)))
+                            svalid[k] = -1
+                            nshadow += 1
+                    if occl is not None:
+                        if nshadow:
+                            occl(svalid.ctypes.data, scene, shadow.ctypes.data, 0)
+                            for k in range(_PW):
+                                if svalid[k] and not sf[E.RAY_TFAR * _PW + k] >= 0.0:  # −inf: occluded
+                                    live[k] = False
+                    for k in range(_PW):
+                        if not live[k]:
+                            continue
+                        m = mats[k]
+                        nl = lanes[_NL, k]
+                        e0 = kd[m, 0] * nl
+                        e1 = kd[m, 1] * nl
+                        e2 = kd[m, 2] * nl
+                        if spec[m]:
+                            # R = 2(N·L)N − L, V = −d
+                            q0 = 2.0 * nl * lanes[_N, k] - lanes[_L, k]
+                            q1 = 2.0 * nl * lanes[_N + 1, k] - lanes[_L + 1, k]
+                            q2 = 2.0 * nl * lanes[_N + 2, k] - lanes[_L + 2, k]
+                            vr = max(-lanes[_D, k] * q0 + -lanes[_D + 1, k] * q1 + -lanes[_D + 2, k] * q2, 0.0)
+                            pw = raise_to(vr, shiny[m])
+                            e0 = e0 + ks[m, 0] * pw
+                            e1 = e1 + ks[m, 1] * pw
+                            e2 = e2 + ks[m, 2] * pw
+                        if kind[j] == 0:
+                            lanes[_C, k] = lanes[_C, k] + col[j, 0] * e0
+                            lanes[_C + 1, k] = lanes[_C + 1, k] + col[j, 1] * e1
+                            lanes[_C + 2, k] = lanes[_C + 2, k] + col[j, 2] * e2
+                        else:
+                            sc = lanes[_SC, k]
+                            lanes[_C, k] = lanes[_C, k] + (col[j, 0] * sc) * e0
+                            lanes[_C + 1, k] = lanes[_C + 1, k] + (col[j, 1] * sc) * e1
+                            lanes[_C + 2, k] = lanes[_C + 2, k] + (col[j, 2] * sc) * e2
+                for k in range(n):
+                    if hit[k]:
+                        i = dst[k]
+                        for c in range(3):
+                            v = lanes[_C + c, k]
+                            value_out[i, c] = np.float32(v)
+                            rgb_out[i, c] = colour.srgb_u8(v, thresholds, guess)
 
 
-@kernel
-def trace(isect, occl, scene, pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
-    # pragma: no cover - compiled
-    """The one entry of the kernel: with samples (``x`` not empty), the image positions
-    x[i], y[i] into row i of the outputs, WIDTH consecutive samples to a packet; else
-    the lattices ``lats`` (rows (x0, y0, dx, dy, nx, ny, dst0, stride), see ``_packet``)
-    one after another, each in packets of BLOCK_W × BLOCK_H lattice points (a rectangle
-    of a W-pixel-wide image is the lattice (x0, y0, 1, 1, w, h, y0·W + x0, W)); ``ws``
-    from ``workspace()``. One entry for the three uses (one-shot images, progressive
-    passes, samples), so that a scene compiles the kernel once."""
-    pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
-        (pwalk, swalk, x, y, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
-    if x.shape[0]:
-        z = np.int64(0)  # the lattice's type is the rows' (a literal tuple would compile _packet again)
-        _packet(isect, occl, scene, pwalk, swalk, x, y, (z, z, z, z, z, z, z, z), cam, a_tab, eye32, mesh, mat,
-                lights, opts, out, ws)
-        return
-    for r in range(lats.shape[0]):
-        lat = (lats[r, 0], lats[r, 1], lats[r, 2], lats[r, 3], lats[r, 4], lats[r, 5], lats[r, 6], lats[r, 7])
-        _packet(isect, occl, scene, pwalk, swalk, x, y, lat, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws)
 
 
 # ------------------------------------------------------------------- the view

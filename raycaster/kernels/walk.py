@@ -384,7 +384,7 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     arity = s.tree_arity
     at = 6 * arity  # the references' column
     node = np.int64(_UNBOUNDED if s.unbounded.shape[0] else 0)  # the shapes outside first, then row 0
-    sp = 0
+    sp = np.int64(0)  # not a literal: each literal argument would compile a callee again
     while True:
         if node < 0:  # rows of shapes, at one call site (the dispatch inlined once)
             if node == _UNBOUNDED:
@@ -404,10 +404,10 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                 lim = slacked(min(best_t, tmax), onorm)
         elif arity == 4:  # the four boxes first (independent: their arithmetic overlaps); empty ones are never entered
             r = node
-            t0, f0 = _child_entry(f, r, 0, near, o, inv)
-            t1, f1 = _child_entry(f, r, 6, near, o, inv)
-            t2, f2 = _child_entry(f, r, 12, near, o, inv)
-            t3, f3 = _child_entry(f, r, 18, near, o, inv)
+            t0, f0 = _child_entry(f, r, np.int64(0), near, o, inv)
+            t1, f1 = _child_entry(f, r, np.int64(6), near, o, inv)
+            t2, f2 = _child_entry(f, r, np.int64(12), near, o, inv)
+            t3, f3 = _child_entry(f, r, np.int64(18), near, o, inv)
             base = sp
             if t0 <= f0 and t0 <= lim:
                 sp = _push(stack_n, stack_t, base, sp, t0, refs[r, at])
@@ -617,11 +617,14 @@ def _no_structure(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compile
     return _unbounded(s, table, o, d, tmax, skip)
 
 
-@overload(walk, jit_options=dict(nogil=True, error_model="numpy", _nrt=False))
+@overload(walk, jit_options=dict(nogil=True, error_model="numpy", _nrt=False, forceinline=True,
+                                  no_cpython_wrapper=True, no_cfunc_wrapper=True))
 def _walk_by_kind(s, table, o, d, tmax, skip, ws):
-    """The walk of the record's class, one function (its helpers inlined in it by numba)
-    called by the loops: an inlined walk was typed again in each caller, and a walk
-    called from a common ``walk`` cost a call per ray with every array of the record."""
+    """The walk of the record's class, one function compiled once and inlined by LLVM
+    into each loop that calls it (``forceinline``): called instead, each call passed the
+    record's and the table's two dozen arrays, a quarter of a walk's time; inlined by
+    numba, it was typed and compiled again in each caller (2.6 s more of the first
+    render's compiling)."""
     return {NoStructure: _no_structure, TreeStructure: _tree, KdStructure: _kd,
             GridStructure: _grid}.get(getattr(s, "instance_class", None))
 
@@ -703,30 +706,20 @@ def trace_occluded(s: Structure, table, o, d, tmax, from_prim=None) -> np.ndarra
 OFF = -3
 
 
-def _walk_inline(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
-    """``walk``, inlined where it is called (only in ``walk_lanes``)."""
-    raise NotImplementedError("compiled only")
-
-
-@overload(_walk_inline, inline="always", jit_options=dict(nogil=True, error_model="numpy", _nrt=False))
-def _walk_inline_by_kind(s, table, o, d, tmax, skip, ws):
-    return _walk_by_kind(s, table, o, d, tmax, skip, ws)
-
-
 @kernel
 def walk_lanes(s, table, ws, o, d, tmax, skip, n, t_out, k_out, blocked):  # pragma: no cover - compiled
     """``walk`` of lanes k < n of a tile kernel's packet: the ray (o[:, k], d[:, k])
     ((3, W) float64 rows), tmax[k], skip[k] (``NEAREST``, a primitive id or −1 as in
     ``test_rows``; ``OFF``: the lane is passed by) into t_out[k], k_out[k], blocked[k].
 
-    One call per packet with the walk inlined here: called per ray instead, each call
-    passed the record's and the table's two dozen arrays, a quarter of a walk's time
-    (measured on the showcase's primary rays: 214 -> 155 ms on one thread)."""
+    One call per packet, the walk inlined here (see ``walk``): called per ray instead,
+    each call passed the record's and the table's two dozen arrays, a quarter of a
+    walk's time (measured on the showcase's primary rays: 214 -> 155 ms on one thread)."""
     for k in range(n):
         sk = skip[k]
         if sk == OFF:
             continue
-        t, kk, b = _walk_inline(s, table, (o[0, k], o[1, k], o[2, k]), (d[0, k], d[1, k], d[2, k]), tmax[k], sk, ws)
+        t, kk, b = walk(s, table, (o[0, k], o[1, k], o[2, k]), (d[0, k], d[1, k], d[2, k]), tmax[k], sk, ws)
         t_out[k] = t
         k_out[k] = kk
         blocked[k] = b
