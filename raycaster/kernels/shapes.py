@@ -59,6 +59,10 @@ kernel = jit(error_model="numpy", _nrt=False, no_cpython_wrapper=True)
 #: the same, inlined by numba into the caller: the dispatch over the table, whose
 #: arguments (the table's arrays, passed by value) cost more to pass than a sphere test
 inline = jit(error_model="numpy", _nrt=False, inline="always")
+#: the same compiled once and inlined by LLVM where it is called (``forceinline``): a
+#: function with one or two callers, each of which would otherwise pass the table's
+#: arrays at every call
+llvm_inline = jit(error_model="numpy", _nrt=False, no_cpython_wrapper=True, forceinline=True)
 #: the loops over arrays of rays, called from Python
 array_kernel = jit(error_model="numpy")
 
@@ -537,7 +541,7 @@ def hit(table, k, o, d):  # pragma: no cover - compiled
     return base_hit(table, k, oo, du) / scale
 
 
-@kernel
+@llvm_inline
 def base_normal(table, k, p):  # pragma: no cover - compiled
     """The unit outward normal of shape k's own primitive at a point p on it."""
     P = table.params
@@ -557,7 +561,7 @@ def base_normal(table, k, p):  # pragma: no cover - compiled
     return _v3(P, k, np.int64(0)) if kind == POLYGON else _v3(P, k, np.int64(3))  # polygon, plane
 
 
-@kernel
+@llvm_inline
 def normal(table, k, p):  # pragma: no cover - compiled
     """The unit outward normal (n0, n1, n2) of shape k at the hit point p = o + t·d (as
     ``Scene.normals`` computes it); a transformed shape's by the inverse transpose."""

@@ -60,8 +60,9 @@ class Structure(NamedTuple):
     tree_f, tree_i : (R, C) float64 and int64, one buffer seen twice (``packed_tree``):
         a tree of boxes as the walk reads it, a row per inner node holding its children's
         boxes and references, so that one row gives a node's whole visit; row 0 holds the
-        root alone. A binary tree (the BVH) is walked four-wide: a row per inner node at
-        an even depth, its children's children in place of its inner children.
+        root alone (the walk reads only its reference and starts there). A binary tree
+        (the BVH) is walked four-wide: a row per inner node at an even depth, its
+        children's children in place of its inner children.
     tree_arity : A, the children of a row (4 for a binary tree, 8 for the octree).
         Child c of row r: its box lo0 lo1 lo2 hi0 hi1 hi2 at tree_f[r, 6c:6c + 6]
         (lo <= hi per axis), its reference at tree_i[r, 6A + c]: the child's row (> 0),
@@ -383,7 +384,12 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     refs = s.tree_i
     arity = s.tree_arity
     at = 6 * arity  # the references' column
-    node = np.int64(_UNBOUNDED if s.unbounded.shape[0] else 0)  # the shapes outside first, then row 0
+    # the shapes outside first, then the root's reference in row 0 (its row, or its leaf):
+    # the root's own box is not tested, a ray entering one of its children's being in it
+    root = refs[0, at]
+    if root == NULL and not s.unbounded.shape[0]:
+        return best_t, best_k, False
+    node = np.int64(_UNBOUNDED if s.unbounded.shape[0] else root)
     sp = np.int64(0)  # not a literal: each literal argument would compile a callee again
     while True:
         if node < 0:  # rows of shapes, at one call site (the dispatch inlined once)
@@ -391,7 +397,7 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                 rows = s.unbounded
                 a = np.int64(0)
                 b = np.int64(rows.shape[0])
-                node = 0
+                node = root
             else:
                 rows = s.leaf_items
                 a = s.leaf_start[-1 - node]
