@@ -45,11 +45,13 @@ def kernel(fn=None, **options):
 
 
 def helper(fn=None, **options):
-    """``kernel`` for a function called only from compiled code: without the CPython
+    """``kernel`` for a small function called only from compiled code: inlined by LLVM
+    where it is called (``forceinline``: compiled once, no call's cost, no numba copy of
+    its code in each caller, which costs seconds of compiling), and without the CPython
     wrapper (the code converting Python's arguments, which only a call from Python
     needs; numba refuses such a call). The first render of the showcase compiles some
     forty helpers, whose wrappers cost 1.2 s of it."""
-    return kernel(fn, no_cpython_wrapper=True, **options)
+    return kernel(fn, no_cpython_wrapper=True, forceinline=True, **options)
 
 
 def _strip(context, builder, ty, value):

@@ -55,7 +55,7 @@ from ..samples import Samples
 from ..shading import MESH_OFFSET, SHAPE_OFFSET, srgb_encode, to_u8
 from . import colour, walk
 from .camera import EYE, TX, camera_constants, column_coordinate, column_table, direction, row_coordinate
-from .jit import kernel, prefetch, unmanaged
+from .jit import helper, kernel, prefetch, unmanaged
 from .maths import raise_to
 from .rays import WIDTH, set_ray
 from .shapes import normal as shape_normal
@@ -102,7 +102,7 @@ def workspace():
             np.empty(_PW), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_))                          # and out
 
 
-@kernel(inline="always")
+@helper
 def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - compiled
     """(global face, geometry) of a hit: its first copy where meshes share the triangle."""
     f = face_offset[geom] + prim
@@ -114,14 +114,14 @@ def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - com
     return f, geom
 
 
-@kernel(inline="always")
+@helper
 def _next_up(t):  # pragma: no cover - compiled
     """Embree's far bound for a ray whose nearest shape lies at t: t clamped to F32_MAX,
     rounded to float32, then the next float32 up (a mesh hit at exactly t still counts)."""
     return np.nextafter(np.float32(min(t, SHADOW_TFAR_MAX)), np.float32(INF))
 
 
-@kernel(inline="always")
+@helper
 def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - compiled
     """A mesh hit's shading normal at lane k: the corner normals interpolated in float32,
     normalised in float64 (the face normal where that is 0, or where ``smooth`` is off)."""
@@ -146,7 +146,7 @@ def _surface(k, f, bu, bv, smooth, corner, face, lanes):  # pragma: no cover - c
     lanes[_N + 2, k] = n2
 
 
-@kernel(inline="always")
+@helper
 def _face_viewer(k, lanes):  # pragma: no cover - compiled
     """Turn lane k's shading normal to face the viewer (N·V <= 0, V the ray)."""
     if lanes[_N, k] * lanes[_D, k] + lanes[_N + 1, k] * lanes[_D + 1, k] + lanes[_N + 2, k] * lanes[_D + 2, k] > 0:
