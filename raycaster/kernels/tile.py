@@ -92,14 +92,19 @@ def workspace():
     packets with their valid masks (aligned for Embree), the lanes' float64 values
     (``lanes``, rows above), material, hit and lit flags, image positions, output rows,
     the face hit (−1 for a shape), the primitive id hit, and the nearest shape's t and
-    table row. Allocated by the caller, which keeps them alive for the call."""
-    return (E.packet_buffer(_PW)[0], E.aligned_zeros(_PW, np.int32),          # RTCRayHit8, valid
-            E.aligned_zeros(12 * _PW, np.uint32), E.aligned_zeros(_PW, np.int32),  # RTCRay8, valid
+    table row; last, the two packets seen as float32 (made here: numba's ``view`` costs
+    a fifth of a second of compiling). Allocated by the caller, which keeps them alive
+    for the call."""
+    ray = E.packet_buffer(_PW)[0]
+    shadow = E.aligned_zeros(12 * _PW, np.uint32)
+    return (ray, E.aligned_zeros(_PW, np.int32),          # RTCRayHit8, valid
+            shadow, E.aligned_zeros(_PW, np.int32),  # RTCRay8, valid
             np.empty((_ROWS, _PW)), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_), np.zeros(_PW, np.bool_),
             np.empty(_PW), np.empty(_PW), np.empty(_PW, np.int64), np.empty(_PW, np.int64),
             np.empty(_PW, np.int64), np.zeros(1, np.int64),
             np.empty((3, _PW)), np.empty((3, _PW)), np.empty(_PW), np.full(_PW, walk.OFF, np.int64),  # walk lanes in
-            np.empty(_PW), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_))                          # and out
+            np.empty(_PW), np.empty(_PW, np.int64), np.zeros(_PW, np.bool_),                          # and out
+            ray.view(np.float32), shadow.view(np.float32))
 
 
 @helper
@@ -186,11 +191,9 @@ def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mes
     base, kd, ks, shiny, spec = mat
     kind, col, pos, ldir, atten, cos_cut, dropoff, casts = lights
     (ray, valid, shadow, svalid, lanes, mats, hit, live, px, py, dst, faces, pids, counts,
-     wo, wd, wtmax, wskip, wt, wk, wblk) = ws
+     wo, wd, wtmax, wskip, wt, wk, wblk, rf, sf) = ws
     ru = ray
-    rf = ray.view(np.float32)
     su = shadow
-    sf = shadow.view(np.float32)
     eye = (cam[EYE], cam[EYE + 1], cam[EYE + 2])
     count = sx.shape[0]
     z = np.int64(0)
