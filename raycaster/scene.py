@@ -430,8 +430,9 @@ class Scene:
     def compiled_walk(self, kind: str = "auto") -> tuple[walk.Structure, ShapeTable]:
         """(structure, table) the compiled walks of ``kernels.walk`` trace the analytic
         shapes through: the record of ``accelerator(kind)`` (brute force where that is
-        None) and the shapes' ``kernels.shapes.ShapeTable``, each built once on first
-        use."""
+        None) and the shapes' ``kernels.shapes.ShapeTable`` with its rows in the order
+        the walk reads them (``walk.in_leaf_order``; a walk's rows map to primitive ids
+        through this table's ``ids``), each built once on first use."""
         from .accel import resolve_kind
 
         kind = resolve_kind(kind, self.bounded_shape_count)
@@ -442,7 +443,8 @@ class Scene:
             with self._embree_lock:
                 found = self._walks.get(kind)
                 if found is None:
-                    found = self._walks[kind] = (walk.structure(structure, len(self.shapes)), table)
+                    found = self._walks[kind] = walk.in_leaf_order(walk.structure(structure, len(self.shapes)),
+                                                                   table)
         return found
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -63,6 +63,7 @@ def check_structures(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES, mixed=F
     if mixed:
         assert ref_b.any() and not ref_b.all()
     table = K.shape_table(shapes, ids)
+    ref_id = np.where(ref_k >= 0, ids[np.maximum(ref_k, 0)], -1)
     for kind in kinds:
         s = W.structure(build(shapes, kind, ids))
         t, k = W.trace_nearest(s, table, o, d)
@@ -70,4 +71,12 @@ def check_structures(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES, mixed=F
         np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")
         b = W.trace_occluded(s, table, o, d, tmax, from_prim)
         np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind}: occluded")
+        # the rows in the walk's order (as Scene.compiled_walk gives them): the same t, ids, flags
+        s2, table2 = W.in_leaf_order(s, table)
+        t, k = W.trace_nearest(s2, table2, o, d)
+        np.testing.assert_array_equal(np.where(k >= 0, table2.ids[np.maximum(k, 0)], -1), ref_id,
+                                      err_msg=f"{kind} in leaf order: id")
+        np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind} in leaf order: t")
+        b = W.trace_occluded(s2, table2, o, d, tmax, from_prim)
+        np.testing.assert_array_equal(b, ref_b, err_msg=f"{kind} in leaf order: occluded")
     return ref_t, ref_k

@@ -146,6 +146,21 @@ def shape_table(shapes, ids=None, material=None) -> ShapeTable:
         convex=np.array([bool(s.convex) for s in shapes], dtype=np.bool_))
 
 
+def permuted(table: ShapeTable, order: np.ndarray) -> ShapeTable:
+    """The table whose row i is row order[i] of ``table`` (``order`` a permutation of its
+    rows): the same shapes, ids and materials, a polygon's vertices moved with its row."""
+    order = np.asarray(order, dtype=np.int64)
+    counts = table.vstart[order + 1] - table.vstart[order]
+    vstart = np.zeros(len(order) + 1, np.int64)
+    np.cumsum(counts, out=vstart[1:])
+    # each new row's vertex rows, old numbering: the start of its run plus 0..count−1
+    src = np.repeat(table.vstart[order] - vstart[:-1], counts) + np.arange(vstart[-1])
+    return ShapeTable(kind=table.kind[order], params=np.ascontiguousarray(table.params[order]),
+                      xform=table.xform[order], transforms=table.transforms, vstart=vstart,
+                      verts=np.ascontiguousarray(table.verts[src].reshape(-1, 2)), ids=table.ids[order],
+                      material=table.material[order], convex=table.convex[order])
+
+
 def scene_table(scene) -> ShapeTable:
     """The table of ``scene.shapes``: their primitive ids and material rows, built from
     the scene's arrays (``Scene.table``, without making the shapes' objects)."""

@@ -121,10 +121,10 @@ def bench_rows(quick: bool) -> list[dict]:
                     image = Image(*_camera_rays(half, size, step), pool)
                     build_s = median_time(partial(build_boxes, lo, hi, kind), 1 if count > 1000 else repeats)
                     a = build_boxes(lo, hi, kind)
-                    s = W.structure(a)
-                    primary = median_time(partial(image.trace, s, table, False), repeats)
-                    both = median_time(partial(image.trace, s, table, True), repeats)
-                    n_both = image.trace(s, table, True)
+                    s, rows = W.in_leaf_order(W.structure(a), table)  # as Scene.compiled_walk gives them
+                    primary = median_time(partial(image.trace, s, rows, False), repeats)
+                    both = median_time(partial(image.trace, s, rows, True), repeats)
+                    n_both = image.trace(s, rows, True)
                     n = len(image.d)
                     rows.append({"scene": layout, "spheres": count, "structure": kind,
                                  "build ms": round(build_s * 1e3, 2), "memory MB": round(a.nbytes() / 1e6, 3),
