@@ -54,18 +54,25 @@ def bench_scene(count: int, layout: str, seed: int = 0) -> list[Shape]:
     return [Sphere(c, r) for c, r in zip(centres, radii, strict=True)]
 
 
+#: the contiguous pieces of an image a thread takes one at a time, per thread
+PIECES = 8
+
+
 class Image:
     """A whole image's primary rays from ``eye`` (directions ``d`` (W·H, 3)) and, with
     shadows, one shadow ray per hit towards the point ``light``, traced through a
-    structure on ``THREADS`` threads, each a contiguous share of the pixels (the walks
-    release Python's lock; what runs between them is numpy over arrays)."""
+    structure on ``THREADS`` threads (the walks release Python's lock; what runs between
+    them is numpy over arrays). The pixels go in PIECES·THREADS contiguous pieces, each
+    to the next free thread, as the renderer hands out tiles: in two halves, one thread
+    sat idle while the other finished the costlier half (measured: 0.45 against 0.51 s
+    of one thread on the 100,000 spheres' image)."""
 
     def __init__(self, eye, d, light, pool: ThreadPoolExecutor):
         self.eye = np.asarray(eye, dtype=np.float64)
         self.d = np.ascontiguousarray(d, dtype=np.float64)
         self.light = np.asarray(light, dtype=np.float64)
         self.pool = pool
-        self.parts = np.array_split(np.arange(len(self.d)), THREADS)
+        self.parts = [p for p in np.array_split(np.arange(len(self.d)), PIECES * THREADS) if len(p)]
 
     def _part(self, s, table, rows, shadows: bool) -> int:
         d = self.d[rows[0]:rows[-1] + 1]
@@ -121,10 +128,10 @@ def bench_rows(quick: bool) -> list[dict]:
                     image = Image(*_camera_rays(half, size, step), pool)
                     build_s = median_time(partial(build_boxes, lo, hi, kind), 1 if count > 1000 else repeats)
                     a = build_boxes(lo, hi, kind)
-                    s, rows = W.in_leaf_order(W.structure(a), table)  # as Scene.compiled_walk gives them
-                    primary = median_time(partial(image.trace, s, rows, False), repeats)
-                    both = median_time(partial(image.trace, s, rows, True), repeats)
-                    n_both = image.trace(s, rows, True)
+                    s, ordered = W.in_leaf_order(W.structure(a), table)  # as Scene.compiled_walk gives them
+                    primary = median_time(partial(image.trace, s, ordered, False), repeats)
+                    both = median_time(partial(image.trace, s, ordered, True), repeats)
+                    n_both = image.trace(s, ordered, True)
                     n = len(image.d)
                     rows.append({"scene": layout, "spheres": count, "structure": kind,
                                  "build ms": round(build_s * 1e3, 2), "memory MB": round(a.nbytes() / 1e6, 3),
