@@ -367,3 +367,35 @@ def test_with_no_writable_cache_folder_the_kernels_compile_without_a_cache(tmp_p
     r = _run(_RENDER % ROOT, env)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "8.0" and "Traceback" not in r.stderr
+
+
+_STAMP = """
+from raycaster.kernels import jit, shapes, tile
+loc = tile.trace._cache._impl._locator
+assert isinstance(loc, jit._PackageStamp) and isinstance(shapes.sphere._cache._impl._locator, jit._PackageStamp)
+assert loc.get_source_stamp() == jit.package_stamp()
+print(jit.package_stamp().hex())
+"""
+
+
+def test_the_kernels_cache_is_keyed_by_the_whole_package(tmp_path):
+    # numba checks a cached function against its own file only: the tile kernel must not
+    # keep its machine code when a callee's module (kernels/shapes.py) changes
+    import shutil
+
+    src = tmp_path / "site"
+    shutil.copytree(os.path.join(ROOT, "raycaster"), src / "raycaster", ignore=shutil.ignore_patterns("__pycache__"))
+    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+
+    def stamp():
+        r = _run(_STAMP, env, cwd=str(tmp_path))
+        assert r.returncode == 0, r.stderr
+        return r.stdout.strip()
+
+    before = stamp()
+    assert stamp() == before  # the same sources, the same stamp: the cache is reused
+    (src / "raycaster" / "tools" / "table.py").write_text("# not a kernel\n", encoding="utf-8")
+    assert stamp() == before  # tools/ holds no kernel
+    with open(src / "raycaster" / "kernels" / "shapes.py", "a", encoding="utf-8") as f:
+        f.write("\n# an edit of a callee's module\n")
+    assert stamp() != before

@@ -6,13 +6,71 @@ numba keeps the cache beside the source where that folder is writable, else in
 ``NUMBA_CACHE_DIR`` or the user's cache folder. Where no folder can be written at all,
 numba refuses ``cache=True`` when the function is decorated; then the kernel is
 compiled in every process instead (slower to start, the same results).
+
+numba checks a cached function against its own source file only: a kernel whose callee
+(in another module) changed would load its old machine code. So the cache of the
+project's kernels is keyed by the whole package's sources (``package_stamp``): any
+change to them, a new version or an edit, compiles the kernels afresh.
 """
 from __future__ import annotations
 
+import functools
+import hashlib
+import os
+
 from llvmlite import ir
 from numba import njit
-from numba.core import cgutils, types
+from numba.core import caching, cgutils, types
 from numba.extending import intrinsic
+
+#: the package whose compiled functions are cached against all of its sources
+PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@functools.cache
+def package_stamp() -> bytes:
+    """sha256 over the path and bytes of every module of the package (outside
+    ``tools/``, which holds no kernel): the stamp every cached kernel is checked
+    against, read once per process (a few milliseconds)."""
+    h = hashlib.sha256()
+    for folder, dirs, files in os.walk(PACKAGE):
+        dirs[:] = sorted(d for d in dirs if d not in ("tools", "__pycache__"))
+        for name in sorted(files):
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                h.update(os.path.relpath(path, PACKAGE).encode())
+                with open(path, "rb") as f:
+                    h.update(f.read())
+    return h.digest()
+
+
+class _PackageStamp:
+    """A numba cache locator for the package's own functions, stamped with
+    ``package_stamp`` instead of the function's file alone."""
+
+    def get_source_stamp(self):
+        return package_stamp()
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if not os.path.abspath(py_file).startswith(PACKAGE + os.sep):
+            return None
+        return super().from_function(py_func, py_file)
+
+
+def _install_locators() -> None:
+    """Ahead of each of numba's locators backed by a source file, the same stamped
+    with the package's sources (the others are left as they are: they never see our
+    files)."""
+    impl = caching.CacheImpl
+    if any(issubclass(c, _PackageStamp) for c in impl._locator_classes):
+        return
+    ours = [type("Package" + c.__name__.lstrip("_"), (_PackageStamp, c), {})
+            for c in impl._locator_classes if issubclass(c, caching._SourceFileBackedLocatorMixin)]
+    impl._locator_classes = ours + list(impl._locator_classes)
+
+
+_install_locators()
 
 
 def jit(fn=None, **options):
