@@ -115,7 +115,16 @@ def _face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - com
         first = first_copy[f]
         if first != f:
             f = first
-            geom = np.searchsorted(face_offset, f, side="right") - 1
+            # its mesh: the last g with face_offset[g] <= f, by bisection (numpy's
+            # searchsorted would compile four more functions)
+            geom = np.int64(0)
+            hi = np.int64(face_offset.shape[0])
+            while hi - geom > 1:
+                mid = (geom + hi) // 2
+                if face_offset[mid] <= f:
+                    geom = mid
+                else:
+                    hi = mid
     return f, geom
 
 
