@@ -169,7 +169,7 @@ def _face_viewer(k, lanes):  # pragma: no cover - compiled
 
 
 @kernel
-def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
+def trace(isect, occl, scene, pwalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws):
     # pragma: no cover - compiled
     """The one entry of the kernel: trace and colour samples, WIDTH to a packet. With
     samples (``sx`` not empty), the image positions sx[i], sy[i] into row i of the
@@ -181,8 +181,9 @@ def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mes
     ``ws`` from ``workspace()``.
 
     ``isect``/``occl``: Embree's functions (None: no meshes, no shadow rays to them);
-    ``pwalk``/``swalk``: (structure, shape table, walk workspace) for primary and shadow
-    rays (None: no shapes, no shadow rays).
+    ``pwalk``: (structure, shape table, walk workspace) for primary and shadow rays
+    (None: no shapes). Passed even where no shadow ray is cast (the lights' ``casts``
+    say so at run time): one compiled variant for every view of a scene's shapes.
 
     One entry for the three uses (one-shot images, progressive passes, samples), so that
     a scene compiles the kernel once; the packet's code is this function's body, not a
@@ -192,8 +193,8 @@ def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mes
     (LLVM optimises every function again in each caller that links it)."""
     # the walkers stripped under other names: numba drops the code of ``pwalk is not None``
     # at compile time only while pwalk is the argument itself, never assigned
-    pwk, swk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
-        (pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
+    pwk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws = unmanaged(
+        (pwalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat, lights, opts, out, ws))
     mesh_ids, face_offset, first_copy, corner, face, prim_material = mesh
     mode, smooth, off_min, eye_max, bg, miss_rgb, thresholds, guess = opts
     t_out, ids_out, n_out, value_out, rgb_out = out
@@ -398,7 +399,7 @@ def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mes
                         lanes[_L + 2, k] = L2
                         lanes[_NL, k] = nl
                         lanes[_SC, k] = scale
-                        if (occl is not None or swalk is not None) and casts[j]:
+                        if (occl is not None or pwalk is not None) and casts[j]:
                             f = faces[k]  # the geometric normal: the face's, or the shape's
                             if f >= 0:
                                 g0 = np.float64(face[f, 0])
@@ -422,13 +423,13 @@ def trace(isect, occl, scene, pwalk, swalk, sx, sy, lats, cam, a_tab, eye32, mes
                             # a convex shape cannot shadow its outer side; seen from inside (the light
                             # behind the outward normal) its far wall may hide the light
                             wskip[k] = pids[k] if side > 0 else np.int64(-1)
-                    if swalk is not None:
-                        walk.walk_lanes(swk[0], swk[1], swk[2], wo, wd, wtmax, wskip, np.int64(_PW), wt, wk, wblk)
+                    if pwalk is not None:
+                        walk.walk_lanes(pwk[0], pwk[1], pwk[2], wo, wd, wtmax, wskip, np.int64(_PW), wt, wk, wblk)
                     for k in range(_PW):
                         if wskip[k] == walk.OFF:
                             continue
                         wskip[k] = walk.OFF
-                        if swalk is not None:
+                        if pwalk is not None:
                             if wblk[k]:
                                 live[k] = False
                                 continue
@@ -560,14 +561,13 @@ class TileView:
     def _handle(self):
         return 0 if self.emb is None else self.emb.handle  # the BVH is built on first use
 
-    def _walkers(self, stack):
-        """(primary, shadow) walker arguments with the traversal stack ``stack``."""
+    def _walker(self, stack):
+        """The walker argument (structure, table, the traversal stack ``stack``), None
+        without shapes: one for primary and shadow rays (passed once: the kernel's
+        Python entry converts each argument's two dozen arrays)."""
         if self.structure is None:
-            return None, None
-        w = (self.structure, self.table, stack)
-        # the shadow rays' walk is passed even where none is cast (the lights' ``casts``
-        # say so at run time): one compiled variant for every view of a scene's shapes
-        return w, w
+            return None
+        return self.structure, self.table, stack
 
     def _buffers(self):
         """Fresh kernel workspace and walk stack (for one call on one thread)."""
@@ -594,8 +594,7 @@ class TileView:
         out = self._outputs(len(x))
         if len(x):
             ws, stack = self._buffers()
-            pwalk, swalk = self._walkers(stack)
-            trace(self.isect, self.occl, self._handle(), pwalk, swalk, x, y, _NO_LATTICES, *self._args(),
+            trace(self.isect, self.occl, self._handle(), self._walker(stack), x, y, _NO_LATTICES, *self._args(),
                   self._out(*out), ws)
             return Samples(*out, shadow_rays=int(ws[_COUNTS][0]))
         return Samples(*out)
@@ -621,8 +620,8 @@ class TileView:
         out = tuple(None if a is None else a[:n] for a in local.out)
         if n:
             ws, stack = self._thread_buffers()
-            pwalk, swalk = self._walkers(stack)
-            trace(self.isect, self.occl, self._handle(), pwalk, swalk, _NO_SAMPLES, _NO_SAMPLES, rows, *self._args(),
+            trace(self.isect, self.occl, self._handle(), self._walker(stack), _NO_SAMPLES, _NO_SAMPLES, rows,
+                  *self._args(),
                   self._out(*out), ws)
         return Samples(*out)
 
@@ -638,9 +637,8 @@ class TileView:
         def run(rect):
             x0, y0 = rect
             ws, stack = self._buffers()
-            pwalk, swalk = self._walkers(stack)
             lat = np.array([[x0, y0, 1, 1, min(RECT, W - x0), min(RECT, H - y0), y0 * W + x0, W]], np.int64)
-            trace(self.isect, self.occl, handle, pwalk, swalk, _NO_SAMPLES, _NO_SAMPLES, lat, *args, out, ws)
+            trace(self.isect, self.occl, handle, self._walker(stack), _NO_SAMPLES, _NO_SAMPLES, lat, *args, out, ws)
 
         rects = [(x, y) for y in range(0, H, RECT) for x in range(0, W, RECT)]
         if len(rects) == 1:
