@@ -43,8 +43,9 @@ NEAREST = -2
 
 
 class Structure(NamedTuple):
-    """One acceleration structure as flat arrays (one record type for every kind, so a
-    kernel compiles once for all of them); arrays a kind does not use are empty.
+    """One acceleration structure as flat arrays (the same fields for every kind);
+    arrays a kind's walk does not read are None (``unbounded``, ``leaf_start`` and
+    ``leaf_items`` are arrays for every kind, empty where unused).
 
     kind : ``NONE``, ``TREE``, ``KD`` or ``GRID``.
     unbounded : (U,) int64 table rows tested on every ray (every shape for ``NONE``).
@@ -165,7 +166,16 @@ def structure(accel, count: int | None = None) -> Structure:
         leaf_items=_i64(p["leaf_items"]),
         grid_lo=_f64(p["grid_lo"], (3,)), grid_hi=_f64(p["grid_hi"], (3,)), grid_h=_f64(p["grid_h"], (3,)),
         grid_res=_i64(p["grid_res"], (3,)), tree_f=tree_f, tree_i=tree_i, tree_arity=int(arity),
-        stack_size=int(stack))
+        stack_size=int(stack))._replace(**{name: None for name in _UNUSED[kind]})
+
+
+#: the arrays a kind's walk never reads, None in its record: each array a kernel takes
+#: from Python costs its entry code (a few milliseconds of compiling an array)
+_KD_FIELDS = ("node_lo", "node_hi", "children", "node_leaf", "split_axis", "split_pos")
+_GRID_FIELDS = ("grid_lo", "grid_hi", "grid_h", "grid_res")
+_TREE_FIELDS = ("tree_f", "tree_i")
+_UNUSED = {NONE: _KD_FIELDS + _GRID_FIELDS + _TREE_FIELDS, TREE: _KD_FIELDS + _GRID_FIELDS,
+           KD: _GRID_FIELDS + _TREE_FIELDS, GRID: _KD_FIELDS + _TREE_FIELDS}
 
 def in_leaf_order(s: Structure, table) -> tuple[Structure, object]:
     """(structure, table) with the table's rows in the order the walk reads them: the
