@@ -254,12 +254,7 @@ class Boxes(ShapeRun):
         if self.matrix is not None:
             return None
         lo, hi = _moved(self.lo[k], shift), _moved(self.hi[k], shift)
-        q = (p - 0.5 * (lo + hi)) / (0.5 * (hi - lo))
-        axis = np.argmax(np.abs(q), axis=-1)
-        n = np.zeros(p.shape)
-        sel = np.take_along_axis(q, axis[..., None], axis=-1)
-        np.put_along_axis(n, axis[..., None], np.where(sel >= 0, 1.0, -1.0), axis=-1)
-        return n
+        return S.box_normal(p, 0.5 * (lo + hi), 0.5 * (hi - lo))
 
 
 class _Upright(ShapeRun):

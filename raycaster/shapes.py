@@ -300,6 +300,17 @@ def _positive(value, name: str, kind: str) -> float:
     return v
 
 
+def box_normal(p: np.ndarray, centre, half) -> np.ndarray:
+    """The outward normal of the box of ``centre`` and ``half`` (its half sizes) at points
+    p on it: the axis along which p lies farthest out, in units of the half size."""
+    q = (p - centre) / half
+    axis = np.argmax(np.abs(q), axis=-1)
+    n = np.zeros(p.shape)
+    sel = np.take_along_axis(q, axis[..., None], axis=-1)
+    np.put_along_axis(n, axis[..., None], np.where(sel >= 0, 1.0, -1.0), axis=-1)
+    return n
+
+
 class Box(Shape):
     """An axis-aligned box spanning the min and max of two corners given in any order.
 
@@ -340,12 +351,7 @@ class Box(Shape):
         return _finite_or_inf(t, tnear <= tfar)
 
     def normal(self, p):
-        q = (p - self.centre) / self.half
-        axis = np.argmax(np.abs(q), axis=-1)
-        n = np.zeros(p.shape)
-        sel = np.take_along_axis(q, axis[..., None], axis=-1)
-        np.put_along_axis(n, axis[..., None], np.where(sel >= 0, 1.0, -1.0), axis=-1)
-        return n
+        return box_normal(p, self.centre, self.half)
 
     def bounds(self):
         return self.lo.copy(), self.hi.copy()
