@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import shapes as S
-from .jit import jit
+from .jit import helper, jit
 
 #: the decorator of the per-ray functions: IEEE division (x/0 is ±inf or NaN, as numpy
 #: computes it, not Python's ZeroDivisionError), and no reference counting. They
@@ -62,7 +62,7 @@ inline = jit(error_model="numpy", _nrt=False, inline="always")
 #: the same compiled once and inlined by LLVM where it is called (``forceinline``): a
 #: function with one or two callers, each of which would otherwise pass the table's
 #: arrays at every call
-llvm_inline = jit(error_model="numpy", _nrt=False, no_cpython_wrapper=True, forceinline=True)
+llvm_inline = helper(error_model="numpy")
 #: the loops over arrays of rays, called from Python
 array_kernel = jit(error_model="numpy")
 

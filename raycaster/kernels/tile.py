@@ -339,8 +339,8 @@ def trace(isect, occl, scene, pwalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat,
                 elif mode == 1:
                     m = prim_material[pid]
                     for c in range(3):
-                        value_out[i, c] = np.float32(mat[1][m, c])
-                        rgb_out[i, c] = colour.u8(mat[1][m, c])
+                        value_out[i, c] = np.float32(kd[m, c])
+                        rgb_out[i, c] = colour.u8(kd[m, c])
                 elif mode == 0:
                     m = prim_material[pid]
                     mats[k] = m
@@ -348,7 +348,7 @@ def trace(isect, occl, scene, pwalk, sx, sy, lats, cam, a_tab, eye32, mesh, mat,
                     pids[k] = pid
                     hit[k] = True
                     for c in range(3):
-                        lanes[_C + c, k] = mat[0][m, c]
+                        lanes[_C + c, k] = base[m, c]
                     off = scale * (po + eye_max + t)
                     lanes[_OFF, k] = max(off, off_min)
             if mode == 0:

@@ -177,6 +177,7 @@ _TREE_FIELDS = ("tree_f", "tree_i")
 _UNUSED = {NONE: _KD_FIELDS + _GRID_FIELDS + _TREE_FIELDS, TREE: _KD_FIELDS + _GRID_FIELDS,
            KD: _GRID_FIELDS + _TREE_FIELDS, GRID: _KD_FIELDS + _TREE_FIELDS}
 
+
 def in_leaf_order(s: Structure, table) -> tuple[Structure, object]:
     """(structure, table) with the table's rows in the order the walk reads them: the
     shapes outside the structure first, then each leaf's (or cell's) shapes where they
