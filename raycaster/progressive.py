@@ -52,6 +52,7 @@ import numpy as np
 
 from .camera import Camera
 from .kernels.jit import jit
+from .kernels.records import Lattices, lattices
 from .render import View, depth_range, worker_count
 from .scene import Scene
 from .shading import check_mode, depth_grey, srgb_encode, to_u8
@@ -166,8 +167,7 @@ class _Task:
     gen: _Generation
     pass_index: int
     rect: tuple[int, int, int, int] | None = None   # exact pass: the tile
-    lats: np.ndarray | None = None                  # exact pass: its lattices (``_lattices``)
-    clip: np.ndarray | None = None                  # and the region each one shows in
+    lats: Lattices | None = None                    # exact pass: its lattices (``_lattices``)
     chunk: slice | None = None                      # anti-aliasing pass: edge pixels
 
 
@@ -195,12 +195,13 @@ def _regions(empty: np.ndarray, rect, width: int, height: int) -> list[tuple[int
     return [tuple(box) for box in out]
 
 
-def _lattices(regions, step: int, first: bool) -> np.ndarray:
-    """(R, 10) int64 rows (x0, y0, dx, dy, nx, ny, rx0, ry0, rx1, ry1): the pixels (x0 +
-    i·dx, y0 + j·dy), i < nx, j < ny, that a pass of block side ``step`` traces in the
-    region [rx0, rx1) × [ry0, ry1) (corners on the 2·step lattice): its lattice (step·m,
+def _lattices(regions, step: int, first: bool) -> Lattices:
+    """The ``Lattices`` (one record from here to the kernel) of the pixels (x0 + i·dx,
+    y0 + j·dy), i < nx, j < ny, that a pass of block side ``step`` traces in each region
+    [rx0, rx1) × [ry0, ry1) (corners on the 2·step lattice): its lattice (step·m,
     step·n) in the first pass, else the points of that lattice not on the coarser one:
-    the odd rows (every column), then the even rows' odd columns."""
+    the odd rows (every column), then the even rows' odd columns. The samples come one
+    lattice after another, each row-major."""
     rows = []
     s = step
     for x0, y0, x1, y1 in regions:
@@ -212,21 +213,22 @@ def _lattices(regions, step: int, first: bool) -> np.ndarray:
             nx, ny = len(range(ox, x1, dx)), len(range(oy, y1, dy))
             if nx and ny:
                 rows.append((ox, oy, dx, dy, nx, ny, x0, y0, x1, y1))
-    return np.array(rows, np.int64).reshape(-1, 10)
+    rows = np.array(rows, np.int64).reshape(-1, 10)
+    return lattices(rows[:, :6], regions=rows[:, 6:])
 
 
 @jit
 def _scatter(lats, step, src_t, src_ids, src_n, src_rgb, t, ids, normals, rgb):  # pragma: no cover - compiled
-    """Write the samples of the lattices ``lats`` (``_lattices``; the samples one
-    lattice after another, each row-major) into the framebuffers. With ``step`` > 1 the
+    """Write the samples of the lattices ``lats`` (``_lattices``: ``Lattices``, the
+    samples one lattice after another, each row-major) into the framebuffers. With ``step`` > 1 the
     colour of a sample fills the pixels of its region whose nearest lattice (step·m,
     step·n) point it is (a tie goes to the later point; the last point of a row or
     column also takes the pixels up to the region's edge)."""
     half = step // 2
     k = 0
-    for r in range(lats.shape[0]):
-        x0, y0, dx, dy, nx, ny = lats[r, 0], lats[r, 1], lats[r, 2], lats[r, 3], lats[r, 4], lats[r, 5]
-        rx0, ry0, rx1, ry1 = lats[r, 6], lats[r, 7], lats[r, 8], lats[r, 9]
+    for r in range(lats.x0.shape[0]):
+        x0, y0, dx, dy, nx, ny = lats.x0[r], lats.y0[r], lats.dx[r], lats.dy[r], lats.nx[r], lats.ny[r]
+        rx0, ry0, rx1, ry1 = lats.rx0[r], lats.ry0[r], lats.rx1[r], lats.ry1[r]
         for j in range(ny):
             py = y0 + j * dy
             ya = max(py - half, ry0)
@@ -602,8 +604,8 @@ class ProgressiveRenderer:
         out = []
         for r in _centre_order(tasks, W, H):
             lats = _lattices(_regions(g.empty, r, W, H), h, p == 0)
-            if len(lats):
-                out.append(_Task(g, p, rect=r, lats=np.ascontiguousarray(lats[:, :6]), clip=lats))
+            if len(lats.x0):
+                out.append(_Task(g, p, rect=r, lats=lats))
         return out, empty_rects
 
     def _exact_task(self, task: _Task) -> bool:
@@ -627,7 +629,7 @@ class ProgressiveRenderer:
                 colours = np.repeat(depth_grey(s.t, g.depth_lo, g.depth_hi)[:, None], 3, axis=1)
             else:
                 colours = s.rgb
-            _scatter(task.clip, step, s.t, s.ids, s.normals, colours, g.t, g.ids, g.normals, g.rgb)
+            _scatter(task.lats, step, s.t, s.ids, s.normals, colours, g.t, g.ids, g.normals, g.rgb)
             self._dirty.append(task.rect)
             g.rays += n
             g.resolved += n

@@ -9,7 +9,8 @@ progressive renderer's finished image is the one-shot image bit for bit.
 
 Every scene is traced by one compiled kernel per tile (``raycaster.kernels.tile``: rays,
 the analytic shapes through their acceleration structure and the meshes through Embree
-in packets, the surface, every mode and light, shadow rays): ``View.tracer``.
+in packets, the surface, every mode and light, shadow rays), through ``View.tracer``
+(``raycaster.tracer``).
 """
 from __future__ import annotations
 
@@ -91,11 +92,11 @@ class View:
         self.eye = camera.eye - scene.centre  # float64, centred
         self.lights = self._resolve_lights()
         self.background_rgb = to_u8(srgb_encode(scene.background) if mode == "shaded" else scene.background)
-        from .kernels.tile import TileView
+        from .tracer import Tracer
 
-        #: the compiled tracer of this view (``raycaster.kernels.tile.TileView``): every
-        #: sample, lattice and whole image of the view goes through it
-        self.tracer = TileView(self)
+        #: the compiled tracer of this view (``raycaster.tracer.Tracer``): every sample,
+        #: lattice and whole image of the view goes through it
+        self.tracer = Tracer(self)
 
     # ------------------------------------------------------------- set-up
     def _resolve_lights(self):

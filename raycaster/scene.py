@@ -443,8 +443,8 @@ class Scene:
             with self._embree_lock:
                 found = self._walks.get(kind)
                 if found is None:
-                    found = self._walks[kind] = walk.in_leaf_order(walk.structure(structure, len(self.shapes)),
-                                                                   table)
+                    record = walk.brute_force(len(self.shapes)) if structure is None else structure.walk_record()
+                    found = self._walks[kind] = walk.in_leaf_order(record, table)
         return found
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

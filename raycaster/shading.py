@@ -1,36 +1,23 @@
 """GetColor's constants and array helpers: the display modes, the shadow-ray offsets,
 8 bits as ``rint(255·clamp(c, 0, 1))`` (round half to even), sRGB, the id colours
 and the depth grey. The per-pixel colour itself (Phong with every light and its
-shadow rays) is computed in the tile kernel, ``raycaster.kernels.tile``.
+shadow rays) is computed in the tile kernel, ``raycaster.kernels.tile``; the 8 bits, sRGB and the
+shadow-ray offsets are defined beside it (``kernels.colour``, ``kernels.records``).
 """
 from __future__ import annotations
 
 import numpy as np
 
-MODES = ("shaded", "flat", "normals", "depth", "ids")
+from .kernels.colour import srgb_encode, to_u8  # noqa: F401 (the kernels' tables are made of them)
+from .kernels.records import MESH_OFFSET, SHAPE_OFFSET  # noqa: F401 (the shadow-ray offsets)
 
-# Shadow-ray origins are offset along the geometric normal by an amount that scales
-# with the magnitudes involved (Ray Tracing Gems ch. 6): the error of a hit point is
-# a few ulps of |origin| + |point| + t in the precision that computed it.
-MESH_OFFSET = 2.0 ** -16    # hits computed by Embree in float32 (2^7 float32 ulps)
-SHAPE_OFFSET = 2.0 ** -40   # hits computed here in float64 (2^12 float64 ulps)
+MODES = ("shaded", "flat", "normals", "depth", "ids")
 
 
 def check_mode(mode: str) -> str:
     if mode not in MODES:
         raise ValueError(f"unknown display mode {mode!r}: choose one of {', '.join(MODES)}")
     return mode
-
-
-def to_u8(c: np.ndarray) -> np.ndarray:
-    """float colour -> uint8 as rint(255·clamp(c, 0, 1))."""
-    return np.rint(255.0 * np.clip(c, 0.0, 1.0)).astype(np.uint8)
-
-
-def srgb_encode(c: np.ndarray) -> np.ndarray:
-    """Linear [0, 1] -> sRGB-encoded [0, 1]."""
-    c = np.asarray(c, dtype=np.float64)
-    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(np.maximum(c, 0.0031308), 1.0 / 2.4) - 0.055)
 
 
 def id_colors(ids: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ operation here is the float64 operation of the matching ``raycaster.shapes`` cla
 element for element, so that
 
 * ``bounds(shift)`` is ``Shape.bounds()`` of each shape moved by ``shift``;
-* ``table(shift)`` is what ``kernels.shapes.shape_table`` makes of those moved shapes;
+* ``table(shift)`` is what ``shape_table`` makes of those moved shapes;
 * ``shape(k, shift)`` is the moved shape k as its ``raycaster.shapes`` object (the
   numpy oracle), made only when something asks for it
 
@@ -26,6 +26,66 @@ import numpy as np
 
 from . import shapes as S
 from .kernels import shapes as K
+
+
+# ------------------------------------------- the kernels' table of shape objects
+def _row(shape: S.Shape) -> tuple[int, list]:
+    """(kind code, parameter list) of a base (untransformed) shape."""
+    if isinstance(shape, S.Sphere):
+        return K.SPHERE, [*shape.center, shape.radius]
+    if isinstance(shape, S.Plane):
+        return K.PLANE, [*shape.point, *shape.n]
+    if isinstance(shape, S.Triangle):
+        return K.TRIANGLE, [*shape.v.reshape(-1), *shape.n, 1.0 if shape.degenerate else 0.0]
+    if isinstance(shape, S.Box):
+        return K.BOX, [*shape.lo, *shape.hi, *shape.centre, *shape.half]
+    if isinstance(shape, S.Cylinder):
+        return K.CYLINDER, [*shape.center, shape.radius, shape.height]
+    if isinstance(shape, S.Cone):
+        return K.CONE, [*shape.apex, shape.k, shape.height, shape.radius, shape._cos]
+    if isinstance(shape, S.Ellipsoid):
+        return K.ELLIPSOID, [*shape.center, *shape.radii]
+    if isinstance(shape, S.Polygon):
+        return K.POLYGON, [*shape.n, *shape.origin, float(shape._axes[0]), float(shape._axes[1])]
+    raise TypeError(f"no compiled intersection for {type(shape).__name__}")
+
+
+def shape_table(shapes, ids=None, material=None) -> K.ShapeTable:
+    """The table of ``shapes`` (in centred coordinates, as ``Scene.shapes``) with
+    primitive ids ``ids`` (default 0..S−1) and material rows ``material`` (default 0)."""
+    shapes = list(shapes)
+    n = len(shapes)
+    kind = np.zeros(n, np.int8)
+    params = np.zeros((n, K.PARAMS))
+    xform = np.full(n, -1, np.int32)
+    transforms = []
+    vstart = np.zeros(n + 1, np.int64)
+    verts = []
+    for k, sh in enumerate(shapes):
+        base = sh
+        if isinstance(sh, S.Transformed):
+            base = sh.shape
+            if isinstance(base, S.Transformed):
+                raise TypeError("a transformed shape inside a transformed shape: compose the matrices")
+            xform[k] = len(transforms)
+            transforms.append(np.concatenate([sh.inv, sh.offset[:, None]], axis=1))
+        code, row = _row(base)
+        kind[k] = code
+        params[k, :len(row)] = row
+        count = 0
+        if code == K.POLYGON:
+            verts.append(np.asarray(base._2d, dtype=np.float64))
+            count = len(base._2d)
+        vstart[k + 1] = vstart[k] + count
+    return K.ShapeTable(
+        kind=kind, params=params, xform=xform,
+        transforms=np.ascontiguousarray(np.array(transforms, dtype=np.float64).reshape(-1, 3, 4)),
+        vstart=vstart,
+        verts=np.ascontiguousarray(np.concatenate(verts) if verts else np.empty((0, 2))),
+        ids=np.arange(n, dtype=np.int64) if ids is None else np.ascontiguousarray(ids, dtype=np.int64).reshape(n),
+        material=(np.zeros(n, np.int64) if material is None
+                  else np.ascontiguousarray(material, dtype=np.int64).reshape(n)),
+        convex=np.array([bool(s.convex) for s in shapes], dtype=np.bool_))
 
 
 class ShapeError(ValueError):
@@ -423,7 +483,7 @@ class Objects(ShapeRun):
         return lo, hi
 
     def table(self, shift):
-        t = K.shape_table(self.moved(shift))
+        t = shape_table(self.moved(shift))
         return dict(kind=t.kind, params=t.params, xform=t.xform, transforms=t.transforms,
                     vcount=np.diff(t.vstart), verts=t.verts, convex=t.convex)
 
@@ -486,7 +546,7 @@ def table(runs, shift, ids, material, order=None) -> K.ShapeTable:
     primitive ids ``ids`` and material rows ``material`` (one each, in the table's order)."""
     parts = [r.table(shift) for r in runs]
     if not parts:
-        return K.shape_table([])
+        return shape_table([])
     xforms, offset = [], 0
     for p in parts:
         x = p["xform"].copy()

@@ -15,10 +15,10 @@ from walks import brute_nearest, check_structures, random_rays
 
 from raycaster import accel
 from raycaster.accel import build, build_boxes, shape_boxes
-from raycaster.kernels import shapes as K
 from raycaster.kernels import walk as W
 from raycaster.render import render
 from raycaster.scene import Light, Scene
+from raycaster.shapearrays import shape_table
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
 
 STRUCTURES = ("bvh", "grid", "octree", "bsp")
@@ -26,13 +26,13 @@ STRUCTURES = ("bvh", "grid", "octree", "bsp")
 
 def _nearest(a, table, o, d):
     """(t, shape row) of the compiled walk through structure ``a``."""
-    return W.trace_nearest(W.structure(a), table, o, d)
+    return W.trace_nearest(a.walk_record(), table, o, d)
 
 
 def _check_nearest(shapes, o, d):
     """Every structure gives the brute-force nearest hits (ids = shape indices)."""
     ref_t, ref_k = brute_nearest(shapes, np.arange(len(shapes)), o, d)
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     for kind in STRUCTURES:
         t, k = _nearest(build(shapes, kind), table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape index")
@@ -168,7 +168,7 @@ def test_empty_and_unbounded_only():
     rng = np.random.default_rng(12)
     o, d = random_rays(rng, 200, 3.0)
     for kind in STRUCTURES:
-        t, k = _nearest(build([], kind), K.shape_table([]), o, d)
+        t, k = _nearest(build([], kind), shape_table([]), o, d)
         assert np.all(np.isinf(t)) and np.all(k == -1)
     _check_nearest([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d)
 
@@ -186,7 +186,7 @@ def test_non_finite_rows_are_outside_the_structure():
     o, d = random_rays(rng, 2000, 6.0)
     ref_t, ref_k = brute_nearest(shapes, np.arange(len(shapes)), o, d)
     assert np.isin([10, 30, len(shapes) - 1], ref_k).all()
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     for kind in STRUCTURES:
         a = build_boxes(lo, hi, kind)
         np.testing.assert_array_equal(a.unbounded, [10, 30, len(shapes) - 1])
@@ -244,7 +244,7 @@ def test_walks_test_only_the_shapes_of_the_leaves_they_reach():
     shapes = [Sphere(rng.uniform(-6, 6, 3), rng.uniform(0.3, 0.8)) for _ in range(200)]
     o, d = random_rays(rng, 3000, 8.0)
     d[:, 0] = np.abs(d[:, 0])
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     ref_t, ref_k = brute_nearest(shapes, np.arange(200), o, d)
     moved = int(np.bincount(ref_k[ref_k >= 0]).argmax())
     lo, hi = shape_boxes(shapes)

@@ -9,6 +9,7 @@ from numba import njit
 from raycaster import shapes as S
 from raycaster.kernels import shapes as K
 from raycaster.scene import Material, Scene
+from raycaster.shapearrays import shape_table
 
 STAR = [(np.cos(a) * r, np.sin(a) * r, 0.1) for a, r in
         zip(np.linspace(0, 2 * np.pi, 10, endpoint=False), [1.0, 0.4] * 5, strict=True)]
@@ -169,7 +170,7 @@ def _bits(x):
 
 @pytest.fixture(scope="module")
 def table():
-    return K.shape_table(list(SHAPES.values()))
+    return shape_table(list(SHAPES.values()))
 
 
 @pytest.mark.parametrize("k, name", list(enumerate(SHAPES)))
@@ -201,7 +202,7 @@ def test_sphere_roots_are_the_cancellation_free_ones():
     # Far along the ray the textbook (−b ± √D) form loses the near root; the compiled
     # sphere keeps it to a few ulps, like the numpy one, from 1e6 away.
     s = S.Sphere((0.0, 0.0, 0.0), 1.0)
-    tab = K.shape_table([s])
+    tab = shape_table([s])
     o = np.array([[0.0, 0.0, 1e6], [0.3, 0.4, 1e6]])
     d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
     t = K.intersect(tab, 0, o, d)
@@ -214,7 +215,7 @@ def test_axis_parallel_rays_divide_as_numpy_does():
     # zero direction components: x/0 is ±inf or NaN as in numpy, never an exception
     shapes = [S.Box((-1, -1, -1), (1, 1, 1)), S.Cylinder((0, 0, 0), 1, 2), S.Cone((0, 0, 0), 1, 2),
               S.Triangle((0, 0, 0), (1, 0, 0), (0, 1, 0)), S.Polygon(SQUARE), S.Plane((0, 0, 0), (0, 1, 0))]
-    tab = K.shape_table(shapes)
+    tab = shape_table(shapes)
     o = np.array([[0.5, 0.2, -4.0], [-4, 0.3, 0.1], [0.1, -4, 0.2], [1.0, 0.0, -3.0], [0.2, 0.2, 0.0]])
     d = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]])
     for k, s in enumerate(shapes):
@@ -223,7 +224,7 @@ def test_axis_parallel_rays_divide_as_numpy_does():
 
 def test_table_layout():
     shapes = list(SHAPES.values())
-    tab = K.shape_table(shapes, ids=np.arange(len(shapes))[::-1], material=np.arange(len(shapes)) % 3)
+    tab = shape_table(shapes, ids=np.arange(len(shapes))[::-1], material=np.arange(len(shapes)) % 3)
     assert tab.kind.dtype == np.int8 and tab.params.shape == (len(shapes), K.PARAMS)
     assert tab.ids[0] == len(shapes) - 1 and tab.material[4] == 1
     transformed = [k for k, s in enumerate(shapes) if isinstance(s, S.Transformed)]
@@ -239,9 +240,9 @@ def test_table_layout():
     tilted = list(SHAPES).index("tilted polygon")  # a transformed polygon keeps its inner vertices
     assert tab.kind[tilted] == K.POLYGON and tab.vstart[tilted + 1] - tab.vstart[tilted] == len(STAR)
     with pytest.raises(TypeError, match="transformed shape inside"):
-        K.shape_table([S.Transformed(S.Transformed(S.Sphere((0, 0, 0), 1), SHEAR), SHEAR)])
+        shape_table([S.Transformed(S.Transformed(S.Sphere((0, 0, 0), 1), SHEAR), SHEAR)])
     with pytest.raises(TypeError, match="no compiled intersection"):
-        K.shape_table([S.Shape()])
+        shape_table([S.Shape()])
 
 
 def test_scene_table_has_the_scenes_ids_and_materials():
@@ -251,7 +252,7 @@ def test_scene_table_has_the_scenes_ids_and_materials():
     scene = Scene([S.Sphere((0, 0, 0), 1, material=1), mesh, S.Box((2, 2, 2), (3, 3, 3)),
                    S.Transformed(S.Sphere((0, 0, 0), 1, material=0), _move(5, 0, 0))],
                   materials=[Material(), Material()])
-    tab = K.scene_table(scene)
+    tab = scene.table
     np.testing.assert_array_equal(tab.ids, [0, 2, 3])
     np.testing.assert_array_equal(tab.material, [1, 2, 0])  # −1: the default material, last
     # the shapes as the scene keeps them: centred
@@ -273,6 +274,6 @@ def _nearest_of_all(table, o, d):
 def test_a_compiled_caller_takes_the_table_as_an_argument():
     # what a tile kernel does: hit() per ray and shape, the table passed in
     shapes = [S.Sphere((0, 0, 5.0), 1.0), S.Box((-1, -1, 2), (1, 1, 3)), S.Plane((0, 0, 10), (0, 0, 1))]
-    tab = K.shape_table(shapes)
+    tab = shape_table(shapes)
     t, k = _nearest_of_all(tab, np.zeros(3), np.array([0.0, 0.0, 1.0]))
     assert (t, k) == (2.0, 1)

@@ -16,6 +16,7 @@ from raycaster.accel import build
 from raycaster.kernels import shapes as K
 from raycaster.kernels import walk as W
 from raycaster.scene import Scene
+from raycaster.shapearrays import shape_table
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
 
 
@@ -95,9 +96,9 @@ def test_lattice_scenes_property(shapes, rays):
     ref_t, ref_k = brute_nearest(shapes, ids, o, d)
     tmax = np.where(np.isfinite(ref_t), ref_t, 5.0) * 0.75 + 0.1
     ref_b = brute_occluded(shapes, ids, o, d, tmax, np.full(len(d), -1))
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     for kind in STRUCTURES:
-        s = W.structure(build(shapes, kind))
+        s = build(shapes, kind).walk_record()
         t, k = W.trace_nearest(s, table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=kind)
         np.testing.assert_array_equal(t, ref_t, err_msg=kind)
@@ -109,9 +110,9 @@ def test_tmax_bounds_the_nearest_hit():
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.5) for _ in range(150)] + [Plane((0, -6, 0), (0, 1, 0))]
     o, d = random_rays(rng, 2000, 6.0)
     ref_t, ref_k = brute_nearest(shapes, np.arange(len(shapes)), o, d)
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     for kind in STRUCTURES:
-        s = W.structure(build(shapes, kind))
+        s = build(shapes, kind).walk_record()
         t, k = W.trace_nearest(s, table, o, d, np.where(np.isfinite(ref_t), ref_t, 1.0))  # inclusive
         np.testing.assert_array_equal(t[np.isfinite(ref_t)], ref_t[np.isfinite(ref_t)], err_msg=kind)
         t, k = W.trace_nearest(s, table, o, d, np.nextafter(ref_t, 0))  # just short of every hit
@@ -121,18 +122,16 @@ def test_tmax_bounds_the_nearest_hit():
 def test_empty_unbounded_only_and_no_structure():
     rng = np.random.default_rng(12)
     o, d = random_rays(rng, 300, 3.0)
-    empty = K.shape_table([])
+    empty = shape_table([])
     for kind in STRUCTURES:
-        t, k = W.trace_nearest(W.structure(build([], kind)), empty, o, d)
+        t, k = W.trace_nearest(build([], kind).walk_record(), empty, o, d)
         assert np.all(np.isinf(t)) and np.all(k == -1)
     check_structures([Plane((0, -1, 0), (0, 1, 0)), Plane((0, 0, 4), (0, 0, -1))], o, d, rng=rng)
     shapes = [Sphere(rng.uniform(-2, 2, 3), 0.5) for _ in range(20)]
     ref_t, ref_k = brute_nearest(shapes, np.arange(20), o, d)
-    t, k = W.trace_nearest(W.structure(None, 20), K.shape_table(shapes), o, d)
+    t, k = W.trace_nearest(W.brute_force(20), shape_table(shapes), o, d)
     np.testing.assert_array_equal(t, ref_t)
     np.testing.assert_array_equal(k, ref_k)
-    with pytest.raises(ValueError, match="number of shapes"):
-        W.structure(None)
 
 
 def test_one_origin_for_all_rays():
@@ -141,9 +140,9 @@ def test_one_origin_for_all_rays():
     _, d = random_rays(rng, 3000, 1.0)
     eye = np.array([0.0, 0.0, 12.0])
     ref_t, ref_k = brute_nearest(shapes, np.arange(200), eye, d)
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     for kind in STRUCTURES:
-        t, k = W.trace_nearest(W.structure(build(shapes, kind)), table, eye, d)
+        t, k = W.trace_nearest(build(shapes, kind).walk_record(), table, eye, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=kind)
         np.testing.assert_array_equal(t, ref_t, err_msg=kind)
 
@@ -158,10 +157,11 @@ def test_through_the_scenes_structures():
     prims.insert(7, Mesh(np.array([[0, 0, 9.0], [1, 0, 9], [0, 1, 9]]), np.array([[0, 1, 2]])))
     prims.append(Plane((0, -5, 0), (0, 1, 0)))
     scene = Scene(prims)
-    table = K.scene_table(scene)
+    table = scene.table
     o, d = random_rays(rng, 2000, 5.0)
     for kind in ("bvh", "grid", "octree", "bsp", "none"):
-        s = W.structure(scene.accelerator(kind), len(scene.shapes))
+        a = scene.accelerator(kind)
+        s = W.brute_force(len(scene.shapes)) if a is None else a.walk_record()
         t, k = W.trace_nearest(s, table, o, d)
         hits = scene.intersect(o, d, accel=kind)
         shape_hit = (hits.prim >= 0) & (hits.face < 0)
@@ -195,14 +195,14 @@ def _pixels(s, table, eye, d, light, ws):
 def test_a_compiled_caller_walks_with_the_records_as_arguments():
     rng = np.random.default_rng(15)
     shapes = [Sphere(rng.uniform(-4, 4, 3), 0.5) for _ in range(80)]
-    table = K.shape_table(shapes)
+    table = shape_table(shapes)
     eye = np.array([0.0, 0.0, 10.0])
     light = np.array([3.0, 8.0, 6.0])
     _, d = random_rays(rng, 1500, 1.0)
     d[:, 2] = -np.abs(d[:, 2])
     results = []
     for kind in STRUCTURES:
-        s = W.structure(build(shapes, kind))
+        s = build(shapes, kind).walk_record()
         results.append(_pixels(s, table, eye, d, light, W.workspace(s)))
     for r in results[1:]:
         np.testing.assert_array_equal(r, results[0])
@@ -260,7 +260,7 @@ def test_packed_tree_rows_are_the_trees_nodes(kind):
     rng = np.random.default_rng(4)
     shapes = [Sphere(rng.uniform(-5, 5, 3), 0.4) for _ in range(300)]
     a = build(shapes, kind)
-    s = W.structure(a)
+    s = a.walk_record()
     f, refs = s.tree_f, s.tree_i
     assert f.ctypes.data % 128 == 0 and np.shares_memory(f, refs)
     arity = {"bvh": 4, "octree": 8}[kind]

@@ -300,13 +300,14 @@ assert 'raycaster.kernels.tile' not in sys.modules and 'raycaster.embree' not in
 from raycaster import Mesh, Scene, render
 from raycaster.scene import headlight
 from raycaster.kernels import tile as mesh
+from raycaster.kernels.records import lattices
 assert not mesh.trace.signatures
 ico = trimesh.creation.icosphere(2)
 scene = Scene([Mesh(ico.vertices, ico.faces)], [], [headlight()])
 render(scene, scene.default_camera(40, 30), 40, 30)
 view = raycaster.View(scene, scene.default_camera(40, 30), 40, 30)
 view.trace(np.array([3.5]), np.array([2.5]))                          # samples, and
-view.tracer.trace_lattices(np.array([[0, 0, 8, 8, 5, 4]], np.int64))  # lattices: the same variant
+view.tracer.trace_lattices(lattices([[0, 0, 8, 8, 5, 4]]))  # lattices: the same variant
 print([str(s[1]) for s in mesh.trace.signatures])
 """
     r = _run(code)

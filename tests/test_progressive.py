@@ -13,21 +13,22 @@ from conftest import ASSETS
 
 import raycaster
 from raycaster import Camera, Light, Material, Mesh, ProgressiveRenderer, Scene, render
-from raycaster.kernels.tile import TileView
+from raycaster.kernels.records import Lattices, lattice_count, lattices
 from raycaster.progressive import MARGIN, TILE
 from raycaster.render import View, worker_count
 from raycaster.shading import srgb_encode, to_u8
 from raycaster.shapes import Plane, Sphere
 from raycaster.tools.bench.scenes import bumpy_sphere
+from raycaster.tracer import Tracer
 
 SHOWCASE = os.path.join(ASSETS, "showcase.scn")
 
 
-def lattice_positions(lats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The image positions (pixel centres) of the lattices ``lats`` (rows x0, y0, dx, dy,
-    nx, ny), one after another, each row-major."""
+def lattice_positions(lats: Lattices) -> tuple[np.ndarray, np.ndarray]:
+    """The image positions (pixel centres) of the lattices ``lats``, one after another,
+    each row-major."""
     xs, ys = [], []
-    for x0, y0, dx, dy, nx, ny in lats[:, :6].tolist():
+    for x0, y0, dx, dy, nx, ny in zip(*(a.tolist() for a in lats[:6]), strict=True):
         xs.append(np.tile(x0 + dx * np.arange(nx) + 0.5, ny))
         ys.append(np.repeat(y0 + dy * np.arange(ny) + 0.5, nx))
     return np.concatenate(xs), np.concatenate(ys)
@@ -102,7 +103,7 @@ class TraceRecorder:
         self.calls = []
         self.delay = delay
         orig = View.trace
-        orig_lattices = TileView.trace_lattices
+        orig_lattices = Tracer.trace_lattices
 
         def trace(view, x, y):
             self.calls.append((np.array(x, float).ravel(), np.array(y, float).ravel()))
@@ -117,7 +118,7 @@ class TraceRecorder:
             return orig_lattices(mesh_view, lats)
 
         monkeypatch.setattr(View, "trace", trace)
-        monkeypatch.setattr(TileView, "trace_lattices", trace_lattices)
+        monkeypatch.setattr(Tracer, "trace_lattices", trace_lattices)
 
     def positions(self):
         if not self.calls:
@@ -209,16 +210,16 @@ def test_coarse_pass_shows_the_block_corner_samples(showcase, monkeypatch):
     W, H = 130, 67
     ref = render(showcase, showcase.camera, W, H)
     gate = threading.Event()
-    orig = TileView.trace_lattices
+    orig = Tracer.trace_lattices
     first = []
 
     def trace_lattices(tracer, lats):
         if first:
             gate.wait(30)
-        first.append(int((lats[:, 4] * lats[:, 5]).sum()))
+        first.append(lattice_count(lats))
         return orig(tracer, lats)
 
-    monkeypatch.setattr(TileView, "trace_lattices", trace_lattices)
+    monkeypatch.setattr(Tracer, "trace_lattices", trace_lattices)
     pr = ProgressiveRenderer(showcase, showcase.camera, W, H)
     try:
         for _ in range(3000):
@@ -486,7 +487,7 @@ def test_a_failing_task_is_reported_by_wait_and_poll(island, monkeypatch):
         raise FloatingPointError("trace broke")
 
     monkeypatch.setattr(View, "trace", trace)
-    monkeypatch.setattr(TileView, "trace_lattices", trace)
+    monkeypatch.setattr(Tracer, "trace_lattices", trace)
     with ProgressiveRenderer(island, island.default_camera(64, 48), 64, 48) as pr:
         with pytest.raises(RuntimeError, match="trace broke"):
             pr.wait(60)
@@ -502,9 +503,9 @@ def test_mesh_lattices_are_view_trace_bit_for_bit(knot, mode):
     the thread's buffers)."""
     W, H = 130, 67
     view = View(knot, knot.default_camera(W, H), W, H, mode)
-    lats = np.array([[0, 0, 8, 8, 17, 9], [3, 5, 1, 2, 13, 7], [40, 1, 2, 2, 5, 33], [129, 66, 1, 1, 1, 1]],
+    rows = np.array([[0, 0, 8, 8, 17, 9], [3, 5, 1, 2, 13, 7], [40, 1, 2, 2, 5, 33], [129, 66, 1, 1, 1, 1]],
                     np.int64)
-    for part in (lats, lats[1:3]):
+    for part in (lattices(rows), lattices(rows[1:3])):
         got = view.tracer.trace_lattices(part)
         want = view.trace(*lattice_positions(part))
         for name in ("t", "ids", "normals", "value", "rgb"):

@@ -591,7 +591,7 @@ def test_blocks_of_commands_read_as_the_same_commands_one_by_one(tmp_path, where
         a = blocks.shapes[k].shifted(blocks.centre)
         b = ones.shapes[j].shifted(ones.centre)
         assert type(a) is type(b) and a.material == b.material
-        from raycaster.kernels.shapes import shape_table
+        from raycaster.shapearrays import shape_table
 
         np.testing.assert_array_equal(shape_table([a]).params, shape_table([b]).params)
     _same_scene(blocks, _plain_reader(str(tmp_path / "a.scn")))

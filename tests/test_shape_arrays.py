@@ -9,8 +9,8 @@ import pytest
 
 from raycaster import shapearrays as A
 from raycaster import shapes as S
-from raycaster.kernels.shapes import shape_table
 from raycaster.scene import Scene
+from raycaster.shapearrays import shape_table
 
 RNG = np.random.default_rng(7)
 N = 50

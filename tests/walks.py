@@ -5,8 +5,8 @@ answers: shared by the tests of the structures (test_accel.py) and of the walks
 import numpy as np
 
 from raycaster.accel import build
-from raycaster.kernels import shapes as K
 from raycaster.kernels import walk as W
+from raycaster.shapearrays import shape_table
 
 #: every choice of structure, brute force's own walk (``none``) included
 STRUCTURES = ("none", "bvh", "grid", "octree", "bsp")
@@ -62,10 +62,10 @@ def check_structures(shapes, o, d, ids=None, rng=None, kinds=STRUCTURES, mixed=F
     ref_b = brute_occluded(shapes, ids, o, d, tmax, from_prim)
     if mixed:
         assert ref_b.any() and not ref_b.all()
-    table = K.shape_table(shapes, ids)
+    table = shape_table(shapes, ids)
     ref_id = np.where(ref_k >= 0, ids[np.maximum(ref_k, 0)], -1)
     for kind in kinds:
-        s = W.structure(build(shapes, kind, ids))
+        s = build(shapes, kind, ids).walk_record()
         t, k = W.trace_nearest(s, table, o, d)
         np.testing.assert_array_equal(k, ref_k, err_msg=f"{kind}: shape")
         np.testing.assert_array_equal(t, ref_t, err_msg=f"{kind}: t")

@@ -81,7 +81,7 @@ def build_boxes(lo, hi, kind: str = "bvh") -> Accel:
     Returns
     -------
     Accel
-        Flat arrays over table rows, for ``kernels.walk.structure``. Neither convexity
+        Flat arrays over table rows; ``walk_record()`` gives the compiled walks' record. Neither convexity
         nor primitive ids enter a structure: the walks read both from the table.
     """
     lo, hi = check_boxes(lo, hi)

@@ -10,12 +10,9 @@ import time
 
 import numpy as np
 
+from ..kernels import walk
 from ..kernels.jit import interpreted, jit
-
-#: relative slack of pruning: item boxes are padded by REL_SLACK × the scene's size, and
-#: the walks widen every comparison against the best t by it, so that rounding can only
-#: add shape tests, never drop one
-REL_SLACK = 1e-9
+from ..kernels.walk import REL_SLACK  # item boxes padded by it; the walks widen their comparisons by it
 
 
 def check_boxes(lo, hi) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +35,7 @@ class Accel:
         non-finite coordinate is an unbounded shape (a plane), kept out of the structure
         and tested on every ray.
 
-    Attributes the walks read (``kernels.walk.structure``): ``count`` (S), ``unbounded``
+    Attributes the walks read (through ``walk_record``): ``count`` (S), ``unbounded``
     (U,) int64 rows outside the structure, ``items`` (I,) int64 rows inside it, and the
     leaves in CSR form: leaf j holds rows ``leaf_items[leaf_start[j]:leaf_start[j + 1]]``.
     ``build_seconds`` is the build's wall time.
@@ -68,6 +65,19 @@ class Accel:
     def nbytes(self) -> int:
         """Bytes held by the structure's arrays."""
         return int(sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray)))
+
+    def walk_record(self) -> walk.Structure:
+        """The flat record the compiled walks read (``kernels.walk.Structure``): every
+        row on every ray where the structure is not traversed or holds no item."""
+        if not self.traversed:
+            return walk.brute_force(self.count)
+        if not len(self.items):
+            return walk.record(walk.NONE, self.unbounded)
+        return self._walk_record()
+
+    def _walk_record(self) -> walk.Structure:
+        """The record of a traversed structure holding items (each kind its own)."""
+        raise NotImplementedError
 
     def describe(self) -> str:
         return f"{self.kind}: {len(self.items)} bounded + {len(self.unbounded)} unbounded shapes"

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..kernels import walk
 from ..kernels.jit import jit
 from .tree import BoxTree
 
@@ -34,6 +35,13 @@ class BSP(BoxTree):
         axis = np.argmax(self.node_hi[low] < self.node_hi[inner], axis=1)
         self.split_axis[inner] = axis
         self.split_pos[inner] = self.node_hi[low, axis]
+
+    def _walk_record(self) -> walk.Structure:
+        """A kd-tree walked by ray intervals against its planes."""
+        return walk.record(walk.KD, self.unbounded, self.depth + 2, leaf_start=self.leaf_start,
+                           leaf_items=self.leaf_items, node_lo=self.node_lo, node_hi=self.node_hi,
+                           children=self.children, node_leaf=self.node_leaf, split_axis=self.split_axis,
+                           split_pos=self.split_pos)
 
 
 @jit

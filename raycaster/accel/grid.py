@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import walk
 from .base import Accel
 
 
@@ -52,6 +53,11 @@ class Grid(Accel):
         self.leaf_items = self.items[item[order]]
         counts = np.bincount(flat, minlength=int(res.prod()))
         self.leaf_start = np.concatenate(([0], np.cumsum(counts)))
+
+    def _walk_record(self) -> walk.Structure:
+        """A grid walked cell by cell (3D-DDA)."""
+        return walk.record(walk.GRID, self.unbounded, leaf_start=self.leaf_start, leaf_items=self.leaf_items,
+                           grid_lo=self.lo, grid_hi=self.hi, grid_h=self.h, grid_res=self.res)
 
     def describe(self) -> str:
         filled = int(np.count_nonzero(np.diff(self.leaf_start))) if len(self.items) else 0

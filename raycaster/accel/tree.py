@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..kernels import walk
 from ..kernels.jit import interpreted, jit
 from .base import Accel
 
@@ -41,6 +42,14 @@ class BoxTree(Accel):
         self.leaf_items = np.ascontiguousarray(leaf_items, dtype=np.int64)
         self.depth = int(interpreted(_depth, len(self.children))(self.children))
         self.stack_depth = self.depth * (self.children.shape[1] - 1) + 2
+
+    def _walk_record(self) -> walk.Structure:
+        """A tree walked by boxes, packed a row per visit (``kernels.walk.packed_tree``);
+        a row's visit stacks at most A − 1 more entries, a path has at most depth + 1
+        rows (one level more than the tree's: the row of the root)."""
+        tree_f, tree_i, arity = walk.packed_tree(self.node_lo, self.node_hi, self.children, self.node_leaf)
+        return walk.record(walk.TREE, self.unbounded, (self.depth + 1) * (arity - 1) + 2, arity,
+                           leaf_start=self.leaf_start, leaf_items=self.leaf_items, tree_f=tree_f, tree_i=tree_i)
 
     def describe(self) -> str:
         return (f"{super().describe()}; {len(self.node_lo)} nodes, {len(self.leaf_start) - 1} leaves, "

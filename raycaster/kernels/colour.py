@@ -5,14 +5,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..shading import srgb_encode, to_u8
 from .jit import helper
+
+
+def to_u8(c: np.ndarray) -> np.ndarray:
+    """float colour -> uint8 as rint(255·clamp(c, 0, 1))."""
+    return np.rint(255.0 * np.clip(c, 0.0, 1.0)).astype(np.uint8)
+
+
+def srgb_encode(c: np.ndarray) -> np.ndarray:
+    """Linear [0, 1] -> sRGB-encoded [0, 1]."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(np.maximum(c, 0.0031308), 1.0 / 2.4) - 0.055)
 
 
 def _srgb_thresholds() -> np.ndarray:
     """(257,) float64: entry k (1..255) is the least float64 c whose shaded 8-bit value
     ``to_u8(srgb_encode(clip(c, 0, 1)))`` is at least k, found by bisection on the bit
-    patterns of the non-negative doubles with shading.py's own functions; entry 0 is
+    patterns of the non-negative doubles with the functions above; entry 0 is
     −inf and entry 256 +inf (sentinels). The table lookup is therefore that formula
     exactly, given that it never decreases (tests/test_kernels.py checks)."""
     k = np.arange(1, 256)

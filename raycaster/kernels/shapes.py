@@ -12,8 +12,8 @@ polygons by the even-odd rule. A miss is ``inf``; a hit t > 0.
 Rays are 3-tuples of float64, ``o`` the origin and ``d`` the unit direction, in the
 scene's centred coordinates, as everywhere in the core.
 
-The table (``ShapeTable``, built by numpy with ``shape_table`` or ``scene_table``) is
-what a kernel needs of ``Scene.shapes``, row k for shape k:
+The table (``ShapeTable``, built by numpy: ``raycaster.shapearrays.shape_table``,
+``Scene.table``) is what a kernel needs of ``Scene.shapes``, row k for shape k:
 
 * ``kind`` (S,) int8: the primitive's code (``SPHERE`` ... ``POLYGON``); for a
   transformed shape the code of the shape inside;
@@ -45,7 +45,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import shapes as S
 from .jit import helper, jit
 
 #: the decorator of the per-ray functions: IEEE division (x/0 is ±inf or NaN, as numpy
@@ -86,66 +85,6 @@ class ShapeTable(NamedTuple):
     convex: np.ndarray
 
 
-# --------------------------------------------------------------- the table
-def _row(shape: S.Shape) -> tuple[int, list]:
-    """(kind code, parameter list) of a base (untransformed) shape."""
-    if isinstance(shape, S.Sphere):
-        return SPHERE, [*shape.center, shape.radius]
-    if isinstance(shape, S.Plane):
-        return PLANE, [*shape.point, *shape.n]
-    if isinstance(shape, S.Triangle):
-        return TRIANGLE, [*shape.v.reshape(-1), *shape.n, 1.0 if shape.degenerate else 0.0]
-    if isinstance(shape, S.Box):
-        return BOX, [*shape.lo, *shape.hi, *shape.centre, *shape.half]
-    if isinstance(shape, S.Cylinder):
-        return CYLINDER, [*shape.center, shape.radius, shape.height]
-    if isinstance(shape, S.Cone):
-        return CONE, [*shape.apex, shape.k, shape.height, shape.radius, shape._cos]
-    if isinstance(shape, S.Ellipsoid):
-        return ELLIPSOID, [*shape.center, *shape.radii]
-    if isinstance(shape, S.Polygon):
-        return POLYGON, [*shape.n, *shape.origin, float(shape._axes[0]), float(shape._axes[1])]
-    raise TypeError(f"no compiled intersection for {type(shape).__name__}")
-
-
-def shape_table(shapes, ids=None, material=None) -> ShapeTable:
-    """The table of ``shapes`` (in centred coordinates, as ``Scene.shapes``) with
-    primitive ids ``ids`` (default 0..S−1) and material rows ``material`` (default 0)."""
-    shapes = list(shapes)
-    n = len(shapes)
-    kind = np.zeros(n, np.int8)
-    params = np.zeros((n, PARAMS))
-    xform = np.full(n, -1, np.int32)
-    transforms = []
-    vstart = np.zeros(n + 1, np.int64)
-    verts = []
-    for k, sh in enumerate(shapes):
-        base = sh
-        if isinstance(sh, S.Transformed):
-            base = sh.shape
-            if isinstance(base, S.Transformed):
-                raise TypeError("a transformed shape inside a transformed shape: compose the matrices")
-            xform[k] = len(transforms)
-            transforms.append(np.concatenate([sh.inv, sh.offset[:, None]], axis=1))
-        code, row = _row(base)
-        kind[k] = code
-        params[k, :len(row)] = row
-        count = 0
-        if code == POLYGON:
-            verts.append(np.asarray(base._2d, dtype=np.float64))
-            count = len(base._2d)
-        vstart[k + 1] = vstart[k] + count
-    return ShapeTable(
-        kind=kind, params=params, xform=xform,
-        transforms=np.ascontiguousarray(np.array(transforms, dtype=np.float64).reshape(-1, 3, 4)),
-        vstart=vstart,
-        verts=np.ascontiguousarray(np.concatenate(verts) if verts else np.empty((0, 2))),
-        ids=np.arange(n, dtype=np.int64) if ids is None else np.ascontiguousarray(ids, dtype=np.int64).reshape(n),
-        material=(np.zeros(n, np.int64) if material is None
-                  else np.ascontiguousarray(material, dtype=np.int64).reshape(n)),
-        convex=np.array([bool(s.convex) for s in shapes], dtype=np.bool_))
-
-
 def permuted(table: ShapeTable, order: np.ndarray) -> ShapeTable:
     """The table whose row i is row order[i] of ``table`` (``order`` a permutation of its
     rows): the same shapes, ids and materials, a polygon's vertices moved with its row."""
@@ -159,12 +98,6 @@ def permuted(table: ShapeTable, order: np.ndarray) -> ShapeTable:
                       xform=table.xform[order], transforms=table.transforms, vstart=vstart,
                       verts=np.ascontiguousarray(table.verts[src].reshape(-1, 2)), ids=table.ids[order],
                       material=table.material[order], convex=table.convex[order])
-
-
-def scene_table(scene) -> ShapeTable:
-    """The table of ``scene.shapes``: their primitive ids and material rows, built from
-    the scene's arrays (``Scene.table``, without making the shapes' objects)."""
-    return scene.table
 
 
 # ------------------------------------------------------ numpy's little helpers

@@ -31,15 +31,16 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import overload
 
-from ..accel import BSP, Grid
-from ..accel import REL_SLACK as _REL_SLACK
-from ..accel import BoxTree as _BoxTree
 from .shapes import INF, array_kernel, hit, inline, kernel, permuted
 
 #: ``Structure.kind``: every shape on every ray, a tree of boxes, a kd-tree, a grid
 NONE, TREE, KD, GRID = range(4)
 #: the ``skip`` of a nearest-hit walk (an any-hit walk skips a primitive id, or −1)
 NEAREST = -2
+#: relative slack of pruning: ``raycaster.accel`` pads item boxes by REL_SLACK × the
+#: scene's size, and the walks widen every comparison against the best t by it, so that
+#: rounding can only add shape tests, never drop one
+REL_SLACK = 1e-9
 
 
 class Structure(NamedTuple):
@@ -122,41 +123,26 @@ def _i64(a, shape=(0,)):
     return np.ascontiguousarray(np.empty(shape, np.int64) if a is None else a, dtype=np.int64)
 
 
-def structure(accel, count: int | None = None) -> Structure:
-    """The record of ``accel`` (an ``raycaster.accel.Accel``, as ``Scene.accelerator``
-    returns it) over the table its shapes were built from; for ``None`` (no structure),
-    brute force over ``count`` shapes."""
-    parts = dict(node_lo=None, node_hi=None, children=None, node_leaf=None, split_axis=None,
-                 split_pos=None, leaf_start=None, leaf_items=None, grid_lo=None, grid_hi=None,
-                 grid_h=None, grid_res=None)
-    kind, stack, arity = NONE, 1, 4
-    tree_f, tree_i = _packed_views(np.empty((0, 32)))
-    if accel is None:
-        if count is None:
-            raise ValueError("structure(None) needs the number of shapes")
-        unbounded = np.arange(count)
-    elif not accel.traversed or not len(accel.items):
-        unbounded = np.arange(accel.count) if not accel.traversed else accel.unbounded
-    else:
-        unbounded = accel.unbounded
-        parts.update(leaf_start=accel.leaf_start, leaf_items=accel.leaf_items)
-        if isinstance(accel, Grid):
-            kind = GRID
-            parts.update(grid_lo=accel.lo, grid_hi=accel.hi, grid_h=accel.h, grid_res=accel.res)
-        elif isinstance(accel, _BoxTree):
-            kind = KD if isinstance(accel, BSP) else TREE
-            parts.update(node_lo=accel.node_lo, node_hi=accel.node_hi, children=accel.children,
-                         node_leaf=accel.node_leaf)
-            if kind == KD:
-                stack = accel.depth + 2
-                parts.update(split_axis=accel.split_axis, split_pos=accel.split_pos)
-            else:  # one level more than the tree's: the row of the root
-                tree_f, tree_i, arity = packed_tree(accel.node_lo, accel.node_hi, accel.children, accel.node_leaf)
-                # a row's visit stacks at most A − 1 more entries; a path has at most depth + 1 rows
-                stack = (accel.depth + 1) * (arity - 1) + 2
-        else:
-            raise TypeError(f"no compiled walk for {type(accel).__name__}")
-    p = parts
+#: the arrays a kind's walk never reads, None in its record: each array a kernel takes
+#: from Python costs its entry code (a few milliseconds of compiling an array)
+_KD_FIELDS = ("node_lo", "node_hi", "children", "node_leaf", "split_axis", "split_pos")
+_GRID_FIELDS = ("grid_lo", "grid_hi", "grid_h", "grid_res")
+_TREE_FIELDS = ("tree_f", "tree_i")
+_UNUSED = {NONE: _KD_FIELDS + _GRID_FIELDS + _TREE_FIELDS, TREE: _KD_FIELDS + _GRID_FIELDS,
+           KD: _GRID_FIELDS + _TREE_FIELDS, GRID: _KD_FIELDS + _TREE_FIELDS}
+
+
+def record(kind: int, unbounded, stack_size: int = 1, tree_arity: int = 4, **arrays) -> Structure:
+    """The ``Structure`` of ``kind`` (``NONE``, ``TREE``, ``KD``, ``GRID``) from its arrays
+    (the fields of ``Structure``; those the kind's walk reads, the others are None): what
+    each structure of ``raycaster.accel`` exports for the walk (``Accel.walk_record``)."""
+    unknown = set(arrays) - set(Structure._fields)
+    if unknown:
+        raise TypeError(f"no Structure field {sorted(unknown)[0]!r}")
+    p = dict.fromkeys(Structure._fields) | arrays
+    tree_f, tree_i = p["tree_f"], p["tree_i"]
+    if tree_f is None:
+        tree_f, tree_i = _packed_views(np.empty((0, 32)))
     return _RECORD[kind](
         kind=kind, unbounded=_i64(unbounded),
         node_lo=_f64(p["node_lo"], (0, 3)), node_hi=_f64(p["node_hi"], (0, 3)),
@@ -165,17 +151,13 @@ def structure(accel, count: int | None = None) -> Structure:
         leaf_start=_i64(p["leaf_start"], (1,)) if p["leaf_start"] is None else _i64(p["leaf_start"]),
         leaf_items=_i64(p["leaf_items"]),
         grid_lo=_f64(p["grid_lo"], (3,)), grid_hi=_f64(p["grid_hi"], (3,)), grid_h=_f64(p["grid_h"], (3,)),
-        grid_res=_i64(p["grid_res"], (3,)), tree_f=tree_f, tree_i=tree_i, tree_arity=int(arity),
-        stack_size=int(stack))._replace(**{name: None for name in _UNUSED[kind]})
+        grid_res=_i64(p["grid_res"], (3,)), tree_f=tree_f, tree_i=tree_i, tree_arity=int(tree_arity),
+        stack_size=int(stack_size))._replace(**{name: None for name in _UNUSED[kind]})
 
 
-#: the arrays a kind's walk never reads, None in its record: each array a kernel takes
-#: from Python costs its entry code (a few milliseconds of compiling an array)
-_KD_FIELDS = ("node_lo", "node_hi", "children", "node_leaf", "split_axis", "split_pos")
-_GRID_FIELDS = ("grid_lo", "grid_hi", "grid_h", "grid_res")
-_TREE_FIELDS = ("tree_f", "tree_i")
-_UNUSED = {NONE: _KD_FIELDS + _GRID_FIELDS + _TREE_FIELDS, TREE: _KD_FIELDS + _GRID_FIELDS,
-           KD: _GRID_FIELDS + _TREE_FIELDS, GRID: _KD_FIELDS + _TREE_FIELDS}
+def brute_force(count: int) -> Structure:
+    """No structure: every one of ``count`` shapes on every ray."""
+    return record(NONE, np.arange(count))
 
 
 def in_leaf_order(s: Structure, table) -> tuple[Structure, object]:
@@ -296,7 +278,7 @@ def workspace(s: Structure) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 @inline
 def slacked(limit, onorm):  # pragma: no cover - compiled
     """``limit`` widened by the relative slack of every pruning comparison."""
-    return limit + _REL_SLACK * (limit + onorm) + 1e-300
+    return limit + REL_SLACK * (limit + onorm) + 1e-300
 
 
 @inline

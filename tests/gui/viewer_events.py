@@ -332,14 +332,14 @@ def main(workdir: str) -> int:
 
     def a_failed_render_is_shown_and_the_viewer_goes_on():
         from raycaster import Scene
-        from raycaster.kernels.tile import TileView
         from raycaster.shapes import Sphere
+        from raycaster.tracer import Tracer
 
         def boom(tracer, lats):  # the passes' tracing fails on the workers
             raise RuntimeError("boom in the kernel")
 
-        traced = TileView.trace_lattices
-        TileView.trace_lattices = boom
+        traced = Tracer.trace_lattices
+        Tracer.trace_lattices = boom
         try:
             v._set_scene(Scene([Sphere((0, 0, 0), 1.0)]), "boom.scn", None)
             for _ in range(200):
@@ -350,7 +350,7 @@ def main(workdir: str) -> int:
             assert v.message_is_error and "boom in the kernel" in v.message, v.message
             frames()  # later frames go on without raising
         finally:
-            TileView.trace_lattices = traced
+            Tracer.trace_lattices = traced
         drop(win, [scn])
         frames()
         loaded()

@@ -14,8 +14,8 @@ import numpy as np
 
 from raycaster.accel import KINDS, build_boxes, shape_boxes
 from raycaster.camera import Camera
-from raycaster.kernels import shapes as K
 from raycaster.kernels import walk as W
+from raycaster.shapearrays import shape_table
 from raycaster.shapes import Shape, Sphere
 
 from ..table import Table
@@ -121,14 +121,14 @@ def bench_rows(quick: bool) -> list[dict]:
             for layout in ("uniform", "clustered"):
                 shapes = bench_scene(count, layout)
                 lo, hi = shape_boxes(shapes)
-                table = K.shape_table(shapes)
+                table = shape_table(shapes)
                 half = 10.0 * (count / 1000.0) ** (1.0 / 3.0)
                 for kind in KINDS:
                     step = 1 if kind != "none" else max(1, int(size[0] * size[1] * count // 2e8))
                     image = Image(*_camera_rays(half, size, step), pool)
                     build_s = median_time(partial(build_boxes, lo, hi, kind), 1 if count > 1000 else repeats)
                     a = build_boxes(lo, hi, kind)
-                    s, ordered = W.in_leaf_order(W.structure(a), table)  # as Scene.compiled_walk gives them
+                    s, ordered = W.in_leaf_order(a.walk_record(), table)  # as Scene.compiled_walk gives them
                     primary = median_time(partial(image.trace, s, ordered, False), repeats)
                     both = median_time(partial(image.trace, s, ordered, True), repeats)
                     n_both = image.trace(s, ordered, True)
@@ -159,7 +159,7 @@ def spheres_rows(quick: bool) -> list[dict]:
         walks = {}
         for name, shapes in (("many", sphere_grid(count, r)), ("one", sphere_grid(1, r * math.sqrt(count)))):
             lo, hi = shape_boxes(shapes)
-            walks[name] = (W.structure(build_boxes(lo, hi, "auto")), K.shape_table(shapes))
+            walks[name] = (build_boxes(lo, hi, "auto").walk_record(), shape_table(shapes))
         times = rounds({name: partial(image.trace, *w_, True) for name, w_ in walks.items()},
                        3 if quick else 7)
         traced = {name: image.trace(*w_, True) for name, w_ in walks.items()}

@@ -8,7 +8,7 @@ timings: rays only (``kernels.rays.intersect_packets``: packets of the kernel's 
 filled from arrays in the kernel's 4×2-pixel order, hits read back, nothing else), ids
 mode (ray generation, the trace, the face and its normal, the id colour), the shaded
 frame with the headlight, and with one point light with its shadow rays off and on.
-Every row is ``TileView.render_into`` on a pool of that many threads, in the
+Every row is ``Tracer.render_into`` on a pool of that many threads, in the
 rectangles that ``render()`` hands them, into framebuffers allocated once; a last row
 is ``render()`` as a user calls it (set-up and framebuffers included).
 """
@@ -21,9 +21,10 @@ import numpy as np
 from raycaster import embree as E
 from raycaster.camera import Camera
 from raycaster.kernels import rays as R
-from raycaster.kernels import tile as K
+from raycaster.kernels.records import BLOCK_H, BLOCK_W, TFAR
 from raycaster.render import View, render
 from raycaster.scene import Scene
+from raycaster.tracer import RECT, Tracer
 
 from ..table import Table
 from .config import Config
@@ -32,16 +33,16 @@ from .timing import ratio, rounds
 
 def kernel_order_rays(cam: Camera, centre: np.ndarray, W: int, H: int) -> list[np.ndarray]:
     """The pixel-centre primary rays (float32 directions, centred), one array per
-    rectangle that ``TileView.render_into`` hands a thread, each in the order the
+    rectangle that ``Tracer.render_into`` hands a thread, each in the order the
     kernel packs its packets (BLOCK_W × BLOCK_H pixels, row-major inside a block)."""
     out = []
-    for y0 in range(0, H, K.RECT):
-        for x0 in range(0, W, K.RECT):
+    for y0 in range(0, H, RECT):
+        for x0 in range(0, W, RECT):
             xs, ys = [], []
-            x1, y1 = min(W, x0 + K.RECT), min(H, y0 + K.RECT)
-            for by in range(y0, y1, K.BLOCK_H):
-                for bx in range(x0, x1, K.BLOCK_W):
-                    j, i = np.mgrid[by:min(y1, by + K.BLOCK_H), bx:min(x1, bx + K.BLOCK_W)]
+            x1, y1 = min(W, x0 + RECT), min(H, y0 + RECT)
+            for by in range(y0, y1, BLOCK_H):
+                for bx in range(x0, x1, BLOCK_W):
+                    j, i = np.mgrid[by:min(y1, by + BLOCK_H), bx:min(x1, bx + BLOCK_W)]
                     xs.append(i.ravel())
                     ys.append(j.ravel())
             x = np.concatenate(xs) + 0.5
@@ -75,7 +76,7 @@ class _RaysOnly:
         self.tasks = []
         for d in chunks:
             n = len(d)
-            self.tasks.append((d, np.full(n, K.TFAR, np.float32), E.packet_buffer(R.WIDTH)[0],
+            self.tasks.append((d, np.full(n, TFAR, np.float32), E.packet_buffer(R.WIDTH)[0],
                                E.aligned_zeros(R.WIDTH, np.int32), np.empty(n, np.float32), np.empty(n, np.int32),
                                np.empty(n, np.int32), np.zeros(n, np.float32), np.zeros(n, np.float32)))
 
@@ -91,11 +92,11 @@ class _RaysOnly:
 
 
 class _Frame:
-    """``TileView.render_into`` of a view, into framebuffers allocated once."""
+    """``Tracer.render_into`` of a view, into framebuffers allocated once."""
 
     def __init__(self, view: View):
         W, H = view.width, view.height
-        self.mv = K.TileView(view)
+        self.mv = Tracer(view)
         self.t = np.empty((H, W), np.float64)
         self.ids = np.empty((H, W), np.int32)
         self.normals = np.empty((H, W, 3), np.float32)

@@ -1,0 +1,278 @@
+"""The named records the tile kernel's stages pass one another, and the constants the
+kernels share with the numpy code around them.
+
+A record is a ``NamedTuple`` of arrays and numbers, made by numpy before the kernel
+runs and read field by field in compiled code (``pk.normal[0, k]``), so no stage
+depends on the position of a value in a tuple. The per-scene records (``MeshTables``,
+``Materials``) are made once per scene, the per-view ones (``Rays``, ``Lights``,
+``Options``) once per camera and options; ``Packet`` is one thread's workspace, reused
+for every packet of every call; ``Lattices`` is the one description of which pixels a
+call traces, from the progressive renderer's passes to the kernel.
+
+Every record's field types are the same for every scene (empty arrays where a scene
+has no meshes or no lights), so the stages that read them compile once for all
+scenes; only the driver and the walk of the shapes' structure come in variants.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .. import embree as E
+from .jit import helper
+from .rays import WIDTH
+
+#: the display modes, as the kernel reads them
+SHADED, FLAT, NORMALS, IDS, DEPTH = range(5)
+MODE_CODES = {"shaded": SHADED, "flat": FLAT, "normals": NORMALS, "ids": IDS, "depth": DEPTH}
+#: the kinds of light (an area light shades as a point light at its centre)
+DIRECTIONAL, POINT, SPOT = range(3)
+LIGHT_CODES = {"directional": DIRECTIONAL, "point": POINT, "spot": SPOT}
+
+# Shadow-ray origins are offset along the geometric normal by an amount that scales
+# with the magnitudes involved (Ray Tracing Gems ch. 6): the error of a hit point is
+# a few ulps of |origin| + |point| + t in the precision that computed it.
+MESH_OFFSET = 2.0 ** -16    # hits computed by Embree in float32 (2^7 float32 ulps)
+SHAPE_OFFSET = 2.0 ** -40   # hits computed here in float64 (2^12 float64 ulps)
+
+#: the largest float32 far bound (Embree's rays are float32): 3e38
+F32_MAX = np.float32(3.0e38)
+#: the far bound of a primary ray that no shape has shortened: nextafter(3e38) in float32
+TFAR = np.nextafter(F32_MAX, np.float32(np.inf))
+#: the far bound of a shadow ray, clamped to float32 (3e38 in float64)
+SHADOW_TFAR_MAX = float(F32_MAX)
+#: the lanes of a packet
+PW = WIDTH
+#: the pixels of a packet of primary rays in a rectangle: BLOCK_W × BLOCK_H = WIDTH
+BLOCK_W, BLOCK_H = 4, WIDTH // 4
+
+
+@helper
+def has_value(mode):  # pragma: no cover - compiled
+    """Whether ``mode`` writes a float colour (flat, normals, shaded); from Python
+    ``has_value.py_func``."""
+    return mode <= NORMALS
+
+
+@helper
+def has_rgb(mode):  # pragma: no cover - compiled
+    """Whether ``mode`` writes 8-bit colour in the kernel (all but depth, whose grey
+    needs the whole image's range); from Python ``has_rgb.py_func``."""
+    return mode <= IDS
+
+
+class Lattices(NamedTuple):
+    """Strided lattices of pixels, one after another (each field (R,) int64, C-contiguous):
+    lattice r is the pixels (x0 + i·dx, y0 + j·dy) for i < nx, j < ny, its pixel (i, j)
+    written to row dst + j·stride + i of the outputs. ``rx0, ry0, rx1, ry1``: the region
+    of the image a coarse sample stands for (read by the progressive renderer's scatter,
+    not by the kernel). A rectangle of a W-wide image into row-major framebuffers is the
+    lattice (x0, y0, 1, 1, w, h, y0·W + x0, W)."""
+
+    x0: np.ndarray
+    y0: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    dst: np.ndarray
+    stride: np.ndarray
+    rx0: np.ndarray
+    ry0: np.ndarray
+    rx1: np.ndarray
+    ry1: np.ndarray
+
+
+def lattices(rows, dst=None, stride=None, regions=None) -> Lattices:
+    """``Lattices`` of (R, 6) int rows (x0, y0, dx, dy, nx, ny); by default the samples of
+    the lattices one after another, each row-major (dst the running count, stride nx),
+    and each lattice's region its own bounding rectangle."""
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1, 6)
+    col = [np.ascontiguousarray(rows[:, c]) for c in range(6)]
+    x0, y0, dx, dy, nx, ny = col
+    if dst is None:
+        counts = nx * ny
+        dst = np.cumsum(counts) - counts
+    if stride is None:
+        stride = nx
+    if regions is None:
+        regions = np.stack([x0, y0, x0 + (nx - 1) * dx + 1, y0 + (ny - 1) * dy + 1], axis=1)
+    regions = np.asarray(regions, dtype=np.int64).reshape(-1, 4)
+    c = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.int64), x0.shape))  # noqa: E731
+    return Lattices(x0, y0, dx, dy, nx, ny, c(dst), c(stride), *(c(regions[:, k]) for k in range(4)))
+
+
+def lattice_count(lat: Lattices) -> int:
+    """The samples of all the lattices."""
+    return int(np.sum(lat.nx * lat.ny))
+
+
+#: no lattices (a call that traces samples)
+NO_LATTICES = lattices(np.empty((0, 6), np.int64))
+#: no samples (a call that traces lattices)
+NO_SAMPLES = np.empty(0, np.float64)
+
+
+class Rays(NamedTuple):
+    """What primary rays are made of (``kernels.camera``): ``cam`` the camera constants,
+    ``a_tab`` the column table, ``eye32`` the eye in float32 (Embree's origin)."""
+
+    cam: np.ndarray
+    a_tab: np.ndarray
+    eye32: np.ndarray
+
+
+class MeshTables(NamedTuple):
+    """The meshes as the kernel reads them (empty arrays in a scene without meshes):
+    ``ids`` (G,) int32 the primitive id of Embree geometry g; ``face_offset`` (G,) int64
+    its first global face; ``first_copy`` (F,) int64 the first copy of each face, or
+    empty where no meshes share a triangle; ``corner`` (F, 9) float32 corner normals;
+    ``face`` (F, 3) float32 face normals."""
+
+    ids: np.ndarray
+    face_offset: np.ndarray
+    first_copy: np.ndarray
+    corner: np.ndarray
+    face: np.ndarray
+
+
+class Materials(NamedTuple):
+    """The materials as the kernel reads them: ``of_prim`` (P,) int64 each primitive's
+    material row; ``base`` (M, 3) float64 e + ka·ambient; ``kd``, ``ks`` (M, 3);
+    ``shiny`` (M,) the Phong exponent; ``specular`` (M,) bool: ks is not black."""
+
+    of_prim: np.ndarray
+    base: np.ndarray
+    kd: np.ndarray
+    ks: np.ndarray
+    shiny: np.ndarray
+    specular: np.ndarray
+
+
+class Lights(NamedTuple):
+    """The lights of a view, one row each (none where the mode has no lighting):
+    ``kind`` (L,) int64 (``DIRECTIONAL``, ``POINT``, ``SPOT``); ``colour``, ``position``,
+    ``direction`` (the way the light travels), ``attenuation`` (ca, la, qa) (L, 3)
+    float64; ``cos_cut`` (L,) a spot's cosine of the cutoff; ``dropoff`` (L,);
+    ``casts`` (L,) bool: it casts shadow rays."""
+
+    kind: np.ndarray
+    colour: np.ndarray
+    position: np.ndarray
+    direction: np.ndarray
+    attenuation: np.ndarray
+    cos_cut: np.ndarray
+    dropoff: np.ndarray
+    casts: np.ndarray
+
+
+class Options(NamedTuple):
+    """The view's options: ``mode`` (``SHADED`` ...), ``smooth`` (interpolated mesh
+    normals), ``off_min`` the least shadow-ray offset, ``eye_max`` the eye's largest
+    coordinate, ``background`` (3,) float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits,
+    ``thresholds``/``guess`` the sRGB tables of ``kernels.colour``."""
+
+    mode: int
+    smooth: bool
+    off_min: float
+    eye_max: float
+    background: np.ndarray
+    miss_rgb: np.ndarray
+    thresholds: np.ndarray
+    guess: np.ndarray
+
+
+class Outputs(NamedTuple):
+    """Where samples are written, row i for sample i: ``t`` (N,) float64, ``ids`` (N,)
+    int32, ``normals``, ``value`` (N, 3) float32, ``rgb`` (N, 3) uint8 (``value`` and
+    ``rgb`` empty where the mode writes none)."""
+
+    t: np.ndarray
+    ids: np.ndarray
+    normals: np.ndarray
+    value: np.ndarray
+    rgb: np.ndarray
+
+
+class Tables(NamedTuple):
+    """Everything the kernel reads of a view besides the pixels to trace: ``rays``,
+    ``shapes`` (the ``kernels.shapes.ShapeTable``, empty without shapes), ``meshes``
+    (``MeshTables``), ``materials``, ``lights``, ``options``."""
+
+    rays: Rays
+    shapes: tuple
+    meshes: MeshTables
+    materials: Materials
+    lights: Lights
+    options: Options
+
+
+class Packet(NamedTuple):
+    """One thread's workspace: the values of a packet's PW lanes, reused for every packet.
+
+    Embree's packets: ``ray`` (RTCRayHit8, uint32 words) with ``ray32`` its float32 view
+    and ``valid``; ``shadow`` (RTCRay8) with ``shadow32`` and ``svalid`` (64-byte aligned).
+    Per lane: ``x``, ``y`` the image position and ``dst`` the output row; ``d`` (3, PW)
+    the direction; ``t``, ``pid``, ``face`` (−1: a shape), ``row`` (the shape table's,
+    −1: none) of the nearest hit; ``p`` the hit point, ``normal`` the shading normal,
+    ``geometric`` a shape's normal, ``material``, ``hit`` (shaded and lit);
+    ``colour`` (3, PW) the running colour, ``offset`` the shadow ray's; for the light at
+    hand ``ldir`` its unit direction, ``nl`` N·L, ``scale`` its attenuation and spot factor,
+    ``live`` still lit. The shapes' walk reads ``wo``, ``wd`` (3, PW), ``wtmax``,
+    ``wskip`` and writes ``wt``, ``wk``, ``wblocked``. ``shadow_rays`` (1,) counts the
+    shadow rays cast."""
+
+    ray: np.ndarray
+    ray32: np.ndarray
+    valid: np.ndarray
+    shadow: np.ndarray
+    shadow32: np.ndarray
+    svalid: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    dst: np.ndarray
+    d: np.ndarray
+    t: np.ndarray
+    pid: np.ndarray
+    face: np.ndarray
+    row: np.ndarray
+    p: np.ndarray
+    normal: np.ndarray
+    geometric: np.ndarray
+    material: np.ndarray
+    hit: np.ndarray
+    colour: np.ndarray
+    offset: np.ndarray
+    ldir: np.ndarray
+    nl: np.ndarray
+    scale: np.ndarray
+    live: np.ndarray
+    wo: np.ndarray
+    wd: np.ndarray
+    wtmax: np.ndarray
+    wskip: np.ndarray
+    wt: np.ndarray
+    wk: np.ndarray
+    wblocked: np.ndarray
+    shadow_rays: np.ndarray
+
+
+#: ``Packet.wskip`` of a lane the walk passes by (``kernels.walk.OFF``)
+_OFF = -3
+
+
+def packet() -> Packet:
+    """A fresh workspace (allocated by Python, kept alive by the caller for its calls)."""
+    ray = E.packet_buffer(PW)[0]
+    shadow = E.aligned_zeros(12 * PW, np.uint32)
+    v3 = lambda: np.empty((3, PW))  # noqa: E731
+    v1 = lambda: np.empty(PW)  # noqa: E731
+    i1 = lambda: np.empty(PW, np.int64)  # noqa: E731
+    return Packet(ray=ray, ray32=ray.view(np.float32), valid=E.aligned_zeros(PW, np.int32),
+                  shadow=shadow, shadow32=shadow.view(np.float32), svalid=E.aligned_zeros(PW, np.int32),
+                  x=v1(), y=v1(), dst=i1(), d=v3(), t=v1(), pid=i1(), face=i1(), row=i1(),
+                  p=v3(), normal=v3(), geometric=v3(), material=i1(), hit=np.zeros(PW, np.bool_),
+                  colour=v3(), offset=v1(), ldir=v3(), nl=v1(), scale=v1(), live=np.zeros(PW, np.bool_),
+                  wo=v3(), wd=v3(), wtmax=v1(), wskip=np.full(PW, _OFF, np.int64), wt=v1(), wk=i1(),
+                  wblocked=np.zeros(PW, np.bool_), shadow_rays=np.zeros(1, np.int64))

@@ -1,0 +1,206 @@
+"""A view's compiled tracer: the records the tile kernel reads (``kernels.records``),
+made once per scene where they depend on the scene alone and once per view where they
+depend on the camera or the options, and the calls that trace samples, lattices and
+whole images through ``kernels.tile.trace``.
+
+Per scene (``scene_tables``, kept on the scene): the meshes' tables and the materials.
+Per view: the camera's constants, the lights resolved for the camera, the options.
+The shapes' structure and table are the scene's own (``Scene.compiled_walk``, built once
+per structure kind).
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from . import embree as E
+from .kernels import colour, records, walk
+from .kernels.camera import TX, camera_constants, column_table
+from .kernels.records import (
+    NO_LATTICES,
+    NO_SAMPLES,
+    WIDTH,
+    Lattices,
+    Lights,
+    Materials,
+    MeshTables,
+    Options,
+    Outputs,
+    Rays,
+    Tables,
+    has_rgb,
+    has_value,
+    lattice_count,
+    lattices,
+)
+from .kernels.tile import trace
+from .samples import Samples
+from .shading import srgb_encode, to_u8
+from .shapearrays import shape_table
+
+_EMPTY_F32 = np.empty((0, 3), np.float32)
+_EMPTY_U8 = np.empty((0, 3), np.uint8)
+#: the shapes of a scene without shapes: an empty table of the same types
+_NO_SHAPES = shape_table([])
+#: rectangles of the one-shot render: >= 4,096 rays each for two threads to scale
+RECT = 128
+#: the least samples a thread's buffers of ``Tracer.trace_lattices`` hold
+MIN_BUFFER = 8192
+
+
+def _mesh_tables(scene, emb) -> MeshTables:
+    """What the kernel reads of the meshes (empty tables without meshes)."""
+    if emb is None:
+        return MeshTables(np.empty(0, np.int32), np.zeros(1, np.int64), np.empty(0, np.int64),
+                          np.empty((0, 9), np.float32), np.empty((0, 3), np.float32))
+    return MeshTables(np.ascontiguousarray(scene.mesh_ids, dtype=np.int32),
+                      np.ascontiguousarray(emb.face_offset, dtype=np.int64),
+                      np.empty(0, np.int64) if emb.first_copy is None else emb.first_copy,
+                      emb.corner_normals, emb.face_normals)
+
+
+def _materials(scene) -> Materials:
+    mat = np.arange(len(scene.materials))
+    return Materials(np.ascontiguousarray(scene.prim_material, dtype=np.int64),
+                     scene.mat_e[mat] + scene.mat_ka[mat] * scene.ambient,
+                     np.ascontiguousarray(scene.mat_kd, dtype=np.float64),
+                     np.ascontiguousarray(scene.mat_ks, dtype=np.float64),
+                     np.ascontiguousarray(scene.mat_n, dtype=np.float64),
+                     np.any(scene.mat_ks > 0, axis=1))
+
+
+_TABLES_LOCK = threading.Lock()
+
+
+def scene_tables(scene) -> tuple[MeshTables, Materials]:
+    """The per-scene records (the meshes' tables, the materials), made on first use and
+    kept on the scene: every view of the scene shares them."""
+    found = scene.__dict__.get("_tile_tables")
+    if found is None:
+        with _TABLES_LOCK:
+            found = scene.__dict__.get("_tile_tables")
+            if found is None:
+                found = scene.__dict__["_tile_tables"] = (_mesh_tables(scene, scene.embree), _materials(scene))
+    return found
+
+
+def light_tables(view) -> tuple[Lights, bool]:
+    """(the view's ``Lights``, whether any casts a shadow ray): no light where the mode
+    has no lighting, and none that is black (Phong skips black lights). Tables of no
+    light rather than None: one compiled variant for every mode."""
+    lit = records.MODE_CODES[view.mode] == records.SHADED
+    lights = [lt for lt in view.lights if np.any(lt.color > 0)] if lit else []
+    vec = lambda name: np.array([np.zeros(3) if getattr(lt, name) is None else getattr(lt, name)  # noqa: E731
+                                 for lt in lights], dtype=np.float64).reshape(-1, 3)
+    casts = np.array([bool(lt.casts) and view.shadows for lt in lights], dtype=np.bool_)
+    table = Lights(np.array([records.LIGHT_CODES[lt.kind] for lt in lights], dtype=np.int64),
+                   vec("color"), vec("position"), vec("direction"),
+                   np.array([lt.attenuation for lt in lights], dtype=np.float64).reshape(-1, 3),
+                   np.array([lt.cos_cut for lt in lights], dtype=np.float64),
+                   np.array([lt.dropoff for lt in lights], dtype=np.float64), casts)
+    return table, bool(casts.any())
+
+
+class Tracer:
+    """What the kernel needs of a ``View`` (its ``Tables``, the Embree functions and the
+    shapes' structure) and the calls that trace samples, lattices and whole images."""
+
+    def __init__(self, view):
+        scene = view.scene
+        self.view = view
+        self._local = threading.local()
+        self.emb = emb = scene.embree  # None without meshes
+        W, H = view.width, view.height
+        cam = camera_constants(view.camera, W, H, view.eye)
+        self.mode = records.MODE_CODES[view.mode]
+        mesh, mats = scene_tables(scene)
+        lights, shadow_rays = light_tables(view)
+        self.structure = None
+        table = _NO_SHAPES
+        if scene.shapes:
+            self.structure, table = scene.compiled_walk(view.accel)
+        self.isect = E.intersect_function(WIDTH) if emb is not None else None
+        self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
+        bg = scene.background
+        miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
+        opts = Options(self.mode, bool(view.smooth), float(scene.radius * 2.0 ** -40), float(np.max(np.abs(view.eye))),
+                       np.asarray(bg, dtype=np.float64), miss, colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
+        self.tables = Tables(Rays(cam, column_table(W, cam[TX]), np.asarray(view.eye, dtype=np.float32)),
+                             table, mesh, mats, lights, opts)
+
+    def _outputs(self, n):
+        return (np.empty(n, np.float64), np.empty(n, np.int32), np.empty((n, 3), np.float32),
+                np.empty((n, 3), np.float32) if has_value.py_func(self.mode) else None,
+                np.empty((n, 3), np.uint8) if has_rgb.py_func(self.mode) else None)
+
+    def _handle(self):
+        return 0 if self.emb is None else self.emb.handle  # the BVH is built on first use
+
+    def _buffers(self):
+        """A fresh packet workspace and walker (structure, traversal stack), None without
+        shapes: one for primary and shadow rays (for one call on one thread)."""
+        walker = None if self.structure is None else (self.structure, walk.workspace(self.structure))
+        return records.packet(), walker
+
+    def _thread_buffers(self):
+        """This thread's workspace and walker (calls on one thread follow one another)."""
+        found = getattr(self._local, "ws", None)
+        if found is None:
+            found = self._local.ws = self._buffers()
+        return found
+
+    @staticmethod
+    def _out(t, ids, normals, value, rgb) -> Outputs:
+        return Outputs(t, ids, normals, _EMPTY_F32 if value is None else value, _EMPTY_U8 if rgb is None else rgb)
+
+    def _run(self, pk, walker, x, y, lat, out) -> None:
+        trace(self.isect, self.occl, self._handle(), walker, x, y, lat, self.tables, out, pk)
+
+    def trace(self, x: np.ndarray, y: np.ndarray) -> Samples:
+        """Samples at image positions x, y (contiguous float64, pixel units): see
+        ``View.trace``."""
+        out = self._outputs(len(x))
+        if len(x):
+            pk, walker = self._buffers()
+            self._run(pk, walker, x, y, NO_LATTICES, self._out(*out))
+            return Samples(*out, shadow_rays=int(pk.shadow_rays[0]))
+        return Samples(*out)
+
+    def trace_lattices(self, lat: Lattices) -> Samples:
+        """The samples of the lattices ``lat`` (``kernels.records.Lattices``, their
+        ``dst`` and ``stride`` the samples one lattice after another, each row-major): the
+        samples ``View.trace`` gives for the pixel centres (x0 + i·dx + ½, y0 + j·dy + ½)
+        in that order, traced in packets of 4×2 lattice points.
+
+        The arrays are this thread's buffers, reused by its next call (a progressive
+        pass's task copies them into its framebuffers first): fresh ones per call cost
+        page faults, and these stay in the cache for that copy."""
+        n = lattice_count(lat)
+        local = self._local
+        if getattr(local, "out", None) is None or len(local.out[0]) < n:
+            local.out = self._outputs(max(n, MIN_BUFFER))
+        out = tuple(None if a is None else a[:n] for a in local.out)
+        if n:
+            pk, walker = self._thread_buffers()
+            self._run(pk, walker, NO_SAMPLES, NO_SAMPLES, lat, self._out(*out))
+        return Samples(*out)
+
+    def render_into(self, executor, t, ids, normals, value, rgb) -> None:
+        """The whole image into (H, W, ...) framebuffers (``value``, ``rgb`` None where the
+        mode has none), rectangles of RECT×RECT pixels on ``executor``'s threads."""
+        W, H = self.view.width, self.view.height
+        out = self._out(t.reshape(-1), ids.reshape(-1), normals.reshape(-1, 3),
+                        None if value is None else value.reshape(-1, 3), None if rgb is None else rgb.reshape(-1, 3))
+
+        def run(rect):
+            x0, y0 = rect
+            pk, walker = self._buffers()
+            lat = lattices([[x0, y0, 1, 1, min(RECT, W - x0), min(RECT, H - y0)]], dst=y0 * W + x0, stride=W)
+            self._run(pk, walker, NO_SAMPLES, NO_SAMPLES, lat, out)
+
+        rects = [(x, y) for y in range(0, H, RECT) for x in range(0, W, RECT)]
+        if len(rects) == 1:
+            run(rects[0])
+        else:
+            list(executor.map(run, rects))
