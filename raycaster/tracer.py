@@ -34,7 +34,7 @@ from .kernels.records import (
     lattice_count,
     lattices,
 )
-from .kernels.tile import trace
+from .kernels.tile import compile_trace, trace
 from .samples import Samples
 from .shading import srgb_encode, to_u8
 from .shapearrays import shape_table
@@ -110,6 +110,7 @@ class Tracer:
         scene = view.scene
         self.view = view
         self._local = threading.local()
+        self._compiled = False
         self.emb = emb = scene.embree  # None without meshes
         W, H = view.width, view.height
         cam = camera_constants(view.camera, W, H, view.eye)
@@ -155,7 +156,11 @@ class Tracer:
         return Outputs(t, ids, normals, _EMPTY_F32 if value is None else value, _EMPTY_U8 if rgb is None else rgb)
 
     def _run(self, pk, walker, x, y, lat, out) -> None:
-        trace(self.isect, self.occl, self._handle(), walker, x, y, lat, self.tables, out, pk)
+        args = (self.isect, self.occl, self._handle(), walker, x, y, lat, self.tables, out, pk)
+        if not self._compiled:  # a variant not compiled yet: on both cores, once
+            compile_trace(*args)
+            self._compiled = True
+        trace(*args)
 
     def trace(self, x: np.ndarray, y: np.ndarray) -> Samples:
         """Samples at image positions x, y (contiguous float64, pixel units): see

@@ -6,6 +6,7 @@ give the same samples bit for bit, in every mode, with every kind of light and s
 on and off, for jittered positions as well as pixel centres, for scenes of meshes, of
 analytic shapes and of both, through every acceleration structure.
 """
+import json
 import math
 import os
 import subprocess
@@ -400,3 +401,55 @@ def test_the_kernels_cache_is_keyed_by_the_whole_package(tmp_path):
     with open(src / "raycaster" / "kernels" / "shapes.py", "a", encoding="utf-8") as f:
         f.write("\n# an edit of a callee's module\n")
     assert stamp() != before
+
+
+_TWO_CORES = """
+import json, numpy as np, trimesh
+from numba import typeof
+from numba.core import event
+from raycaster import Camera, Mesh, Scene, View, render
+from raycaster.kernels import tile
+from raycaster.kernels.records import NO_LATTICES, NO_SAMPLES
+from raycaster.scene import Light
+from raycaster.shapes import Plane, Sphere
+
+here = []
+class Compiles(event.Listener):
+    def on_start(self, e): here.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e): pass
+event.register("numba:compile", Compiles())
+ico = trimesh.creation.icosphere(1)
+scene = Scene([Sphere((0, 0, 0), 1.0), Plane((0, -1, 0), (0, 1, 0)), Mesh(ico.vertices + (2.5, 0, 0), ico.faces)],
+              [], [Light("point", (1, 1, 1), position=(0, 5, 5))])
+cam = Camera((1, 1, 8), (0, 0, -1), (0, 1, 0), 0.5)
+rgb = render(scene, cam, 48, 32).rgb
+tr = View(scene, cam, 48, 32).tracer
+pk, walker = tr._buffers()
+out = tr._out(*tr._outputs(4))
+calls = tile.calls(walker, NO_SAMPLES, NO_LATTICES, tr.tables, out, pk)
+wrong = [fn.py_func.__name__ for fn, ex in calls if fn.signatures != [tuple(typeof(a) for a in ex)]]
+print(json.dumps({"here": here, "callees": [fn.py_func.__name__ for fn, _ in calls], "wrong": wrong,
+                  "rgb": int(rgb.astype(np.int64).sum())}))
+"""
+
+
+def test_a_cold_variant_compiles_its_callees_on_two_processes_and_a_warm_one_nothing(tmp_path):
+    """From an empty cache the driver's callees are split between this process and a
+    second one (some are never compiled here, yet each ends up compiled with the very
+    types ``trace`` calls it with: ``tile.calls`` is that list); the next process loads
+    the variant and compiles nothing, and both draw the same image."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    cold = _run(_TWO_CORES, env)
+    assert cold.returncode == 0, cold.stderr
+    a = json.loads(cold.stdout.splitlines()[-1])
+    assert a["wrong"] == []
+    callees = set(a["callees"])
+    assert "walk_lanes" in callees and "surface" in callees
+    assert "trace" in a["here"]
+    elsewhere = callees - set(a["here"])
+    assert elsewhere and elsewhere != callees  # both processes compiled a share
+    warm = _run(_TWO_CORES, env)
+    assert warm.returncode == 0, warm.stderr
+    b = json.loads(warm.stdout.splitlines()[-1])
+    assert b["here"] == []
+    assert b["rgb"] == a["rgb"]

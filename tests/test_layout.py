@@ -131,3 +131,40 @@ def test_import_raycaster_is_lazy_and_its_names_stay_what_they_are():
     r = run_python(code)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split("\n")[:3] == ["False", "raycaster.render render True", "True"]
+
+
+#: the modules outside ``raycaster/kernels/`` that the kernels may import
+KERNEL_IMPORTS_ALLOWED = {"raycaster.embree"}
+#: the longest function allowed in ``raycaster/kernels/``, in lines (the docstring counted)
+KERNEL_FUNCTION_LINES = 120
+
+
+def test_the_kernels_import_only_kernels_and_embree():
+    """``raycaster/kernels/`` is a closed boundary: what compiled code reads comes in as
+    flat records, never by importing the rest of the core."""
+    graph = import_graph(modules())
+    kernels = {m for m in graph if m == "raycaster.kernels" or m.startswith("raycaster.kernels.")}
+    assert "raycaster.kernels.tile" in kernels and "raycaster.kernels.records" in kernels
+    outside = {(m, t) for m in kernels for t in graph[m] if t not in kernels and t not in KERNEL_IMPORTS_ALLOWED}
+    assert outside == set()
+
+
+def function_lengths(path: str) -> dict[str, int]:
+    """The lines of every function (and method) of a module, nested ones included."""
+    tree = ast.parse(open(path).read(), path)
+    return {f"{node.name}:{node.lineno}": node.end_lineno - node.lineno + 1 for node in ast.walk(tree)
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
+
+
+def test_the_length_rule_sees_a_long_function(tmp_path):
+    (tmp_path / "long.py").write_text("def f():\n" + "    x = 1\n" * 130 + "\n\ndef g():\n    pass\n")
+    assert function_lengths(str(tmp_path / "long.py")) == {"f:1": 131, "g:134": 2}
+
+
+def test_no_kernel_function_is_longer_than_the_rule():
+    long = {}
+    for mod, path in modules().items():
+        if mod.startswith("raycaster.kernels"):
+            long.update({f"{mod}.{name}": n for name, n in function_lengths(path).items()
+                         if n > KERNEL_FUNCTION_LINES})
+    assert long == {}

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import walk
+from . import precompile, walk
 from .jit import kernel, unmanaged
 from .lights import light_lanes, phong, shadow_blocked, shadow_rays
 from .nearest import end_walks, mesh_rays, nearest, prefetch_corners
@@ -89,3 +89,33 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
                         shadow_blocked(pk)
                 phong(j, pk, mats, lights)
             shaded(pk, n, out, opts)
+
+
+#: rough compile times of the callees, relative (for splitting them over two processes)
+WEIGHTS = {"walk_lanes": 5.0, "surface": 1.4, "light_lanes": 1.2, "record": 0.7, "phong": 0.6, "primary": 0.6,
+           "nearest": 0.5, "lattice_packet": 0.4, "mesh_rays": 0.3, "shadow_rays": 0.3, "sample_packet": 0.3}
+
+
+def calls(walker, sx, lat, tables, out, pk) -> list:
+    """(callee, example arguments) of every compiled function ``trace`` calls, with the
+    types it calls them with (``precompile`` compiles them ahead of the driver)."""
+    i, yes = np.int64(0), True
+    rays, table, mesh, mats, lights, opts = tables
+    found = [(lattice_packets, (lat, i)), (lattice_packet, (lat, i, i, pk)), (sample_packet, (sx, sx, i, pk)),
+             (primary, (pk, i, rays)), (end_walks, (pk, i)), (mesh_rays, (pk, i, rays)),
+             (prefetch_corners, (pk, i, mesh)), (nearest, (pk, i, table.ids, mesh, yes)),
+             (surface, (pk, i, rays, table, mesh, opts)), (record, (pk, i, mats, out, opts)),
+             (light_lanes, (i, pk, lights, mesh)), (shadow_rays, (pk, yes, yes)), (shadow_blocked, (pk,)),
+             (phong, (i, pk, mats, lights)), (shaded, (pk, i, out, opts))]
+    if walker is not None:
+        found.append((walk.walk_lanes, (walker[0], table, walker[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, i, pk.wt,
+                                        pk.wk, pk.wblocked)))
+    return found
+
+
+def compile_trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk) -> bool:
+    """Compile the variant of ``trace`` for these arguments unless it is compiled or
+    cached, its callees on both cores (``precompile``); whether anything was compiled."""
+    return precompile.compile_variant(trace, (isect, occl, scene, walker, sx, sy, lat, tables, out, pk),
+                                      calls(walker, sx, lat, tables, out, pk), WEIGHTS)
+

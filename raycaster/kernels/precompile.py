@@ -1,0 +1,159 @@
+"""Compiling a variant of the tile kernel on both cores.
+
+numba compiles one function at a time under one lock, in Python, so a first run spends
+its seconds on a single core. The driver's callees (the stages and the shapes' walk)
+are separate functions whose argument types are known before the driver is compiled,
+so ``compile_variant`` splits them between this process and a second one
+(``python -m raycaster.kernels.precompile``), which compiles its share and sends the
+results back as numba's disk cache stores them; this process installs them (and saves
+them in its own cache, so that only one process ever writes it), then compiles the
+driver, which links the stages it finds compiled. The code is the same as if this
+process had compiled everything itself: the same functions, types and options, and
+the same machine.
+
+Nothing is done twice on a warm cache: a variant found there is loaded as numba would.
+Where no second process can be started, or it fails, this process compiles the rest.
+"""
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+from importlib import import_module
+
+from numba import typeof
+from numba.core import compiler
+
+_LOCK = threading.Lock()
+#: the file (in the second process's own cache folder) its results are written to
+_RESULT = "results.pickle"
+#: the second process's start (interpreter, numba and the package imported), in the
+#: units of ``WEIGHTS``
+CHILD_START = 1.0
+
+
+def _install(fn, cres) -> None:
+    """``cres`` as ``fn``'s compiled overload, as numba installs one loaded from its cache."""
+    fn.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+    fn.add_overload(cres)
+
+
+def load_cached(fn, sig) -> bool:
+    """Whether ``fn`` has ``sig`` compiled, in this process or in its disk cache (then
+    loaded)."""
+    if sig in fn.overloads:
+        return True
+    cres = fn._cache.load_overload(sig, fn.targetctx)
+    if cres is None:
+        return False
+    _install(fn, cres)
+    return True
+
+
+def _save(fn, sig, cres, payload) -> None:
+    """``payload`` (a compile result as numba's cache stores it) into ``fn``'s disk cache,
+    as numba saves an overload it compiled (a rebuilt result cannot be stored again)."""
+    cache = fn._cache
+    if not cache._enabled or not cache._impl.check_cachable(cres):
+        return
+    try:
+        cache._impl.locator.ensure_cache_path()
+        cache._cache_file.save(cache._index_key(sig, cres.codegen), payload)
+    except OSError:  # a cache that cannot be written: compiled again next time
+        pass
+
+
+def _split(jobs, weights):
+    """(this process's jobs, the second process's): the heaviest first, each to the side
+    that will be done sooner (the second starts ``CHILD_START`` late)."""
+    mine, theirs = [], []
+    load = [0.0, CHILD_START]
+    for job in sorted(jobs, key=lambda j: -weights.get(j[0].py_func.__name__, 0.3)):
+        side = 0 if load[0] <= load[1] else 1
+        (mine, theirs)[side].append(job)
+        load[side] += weights.get(job[0].py_func.__name__, 0.3)
+    return mine, theirs
+
+
+def _start_child(jobs):
+    """The second process, given ``jobs`` ((function, signature) pairs), or None."""
+    payload = pickle.dumps([(fn.py_func.__module__, fn.py_func.__qualname__, sig) for fn, sig in jobs])
+    env = dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="raycast-compile-"))
+    try:
+        child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    except OSError:
+        return None, env["NUMBA_CACHE_DIR"]
+    child.stdin.write(payload)
+    child.stdin.close()
+    return child, env["NUMBA_CACHE_DIR"]
+
+
+def _collect(child, folder, jobs) -> None:
+    """Install what the second process compiled; compile here whatever it did not."""
+    results = {}
+    if child is not None:
+        try:
+            if child.wait() == 0:
+                with open(os.path.join(folder, _RESULT), "rb") as f:
+                    results = pickle.load(f)
+        except Exception:  # noqa: BLE001 - a broken second process: compile here instead
+            results = {}
+    for k, (fn, sig) in enumerate(jobs):
+        payload = results.get(k)
+        if payload is not None and sig not in fn.overloads:
+            cres = compiler.CompileResult._rebuild(fn.targetctx, *payload)
+            _install(fn, cres)
+            _save(fn, sig, cres, payload)
+        else:
+            fn.compile(sig)
+
+
+def compile_variant(entry, args, calls, weights) -> bool:
+    """Compile ``entry`` (a dispatcher) for the types of ``args`` unless it is compiled or
+    cached, first its ``calls`` ((callee, example arguments) as ``entry`` calls them)
+    split over this process and a second one. Returns whether anything was compiled."""
+    sig = tuple(typeof(a) for a in args)
+    with _LOCK:
+        if load_cached(entry, sig):
+            return False
+        jobs = [(fn, tuple(typeof(a) for a in example)) for fn, example in calls]
+        jobs = [(fn, s) for fn, s in jobs if not load_cached(fn, s)]
+        cacheable = all(hasattr(fn._cache, "_impl") for fn, _ in jobs)
+        mine, theirs = _split(jobs, weights) if cacheable and len(jobs) > 1 else (jobs, [])
+        child, folder = _start_child(theirs) if theirs else (None, None)
+        try:
+            for fn, s in mine:
+                fn.compile(s)
+            _collect(child, folder, theirs)
+        finally:
+            if child is not None and child.poll() is None:
+                child.kill()
+            if folder:
+                shutil.rmtree(folder, ignore_errors=True)
+        entry.compile(sig)
+        return True
+
+
+def _child() -> int:
+    """The second process: compile the jobs read from stdin, write their results into
+    its cache folder (its own: a cache that one process writes at a time)."""
+    jobs = pickle.loads(sys.stdin.buffer.read())
+    out = {}
+    for k, (module, name, sig) in enumerate(jobs):
+        fn = import_module(module)
+        for part in name.split("."):
+            fn = getattr(fn, part)
+        fn.compile(sig)
+        out[k] = fn.overloads[sig]._reduce()
+    with open(os.path.join(os.environ["NUMBA_CACHE_DIR"], _RESULT), "wb") as f:
+        pickle.dump(out, f)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_child())
