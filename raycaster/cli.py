@@ -85,6 +85,9 @@ def cmd_render(args) -> int:
     if not os.path.isdir(outdir):
         raise CliError(f"{out}: folder {outdir} does not exist")
     check_image(args.width, args.height)
+    from .tracer import start_compiling
+
+    start_compiling()  # a first run: the shared kernels compile on the other core while the scene loads
     scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
     res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,

@@ -90,16 +90,51 @@ def light_tables(view) -> tuple[Lights, bool]:
     has no lighting, and none that is black (Phong skips black lights). Tables of no
     light rather than None: one compiled variant for every mode."""
     lit = records.MODE_CODES[view.mode] == records.SHADED
-    lights = [lt for lt in view.lights if np.any(lt.color > 0)] if lit else []
+    return _lights([lt for lt in view.lights if np.any(lt.color > 0)] if lit else [], view.shadows)
+
+
+def _lights(lights, shadows: bool) -> tuple[Lights, bool]:
     vec = lambda name: np.array([np.zeros(3) if getattr(lt, name) is None else getattr(lt, name)  # noqa: E731
                                  for lt in lights], dtype=np.float64).reshape(-1, 3)
-    casts = np.array([bool(lt.casts) and view.shadows for lt in lights], dtype=np.bool_)
+    casts = np.array([bool(lt.casts) and shadows for lt in lights], dtype=np.bool_)
     table = Lights(np.array([records.LIGHT_CODES[lt.kind] for lt in lights], dtype=np.int64),
                    vec("color"), vec("position"), vec("direction"),
                    np.array([lt.attenuation for lt in lights], dtype=np.float64).reshape(-1, 3),
                    np.array([lt.cos_cut for lt in lights], dtype=np.float64),
                    np.array([lt.dropoff for lt in lights], dtype=np.float64), casts)
     return table, bool(casts.any())
+
+
+def _options(mode, smooth, off_min, eye_max, background, miss_rgb) -> Options:
+    return Options(int(mode), bool(smooth), float(off_min), float(eye_max), np.asarray(background, dtype=np.float64),
+                   np.asarray(miss_rgb, dtype=np.uint8), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
+
+
+def _rays(cam, a_tab, eye) -> Rays:
+    return Rays(np.asarray(cam, dtype=np.float64), np.asarray(a_tab, dtype=np.float64),
+                np.asarray(eye, dtype=np.float32))
+
+
+def example_records() -> tuple[Tables, Outputs, records.Packet]:
+    """Records of the types every view's tracer passes (empty tables, no light): the
+    callees of the kernel that every scene shares compile from their types alone."""
+    no_mats = Materials(np.zeros(1, np.int64), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1),
+                        np.zeros(1, np.bool_))
+    tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _NO_SHAPES, _mesh_tables(None, None), no_mats,
+                    _lights([], False)[0], _options(records.SHADED, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
+    out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
+    return tables, out, records.packet()
+
+
+def start_compiling() -> bool:
+    """Where the kernels every scene shares are not in the disk cache yet, start
+    compiling them on a second core now, while the scene loads (``kernels.precompile``);
+    the first view's tracer collects them. Whether anything was started."""
+    from .kernels import precompile
+    from .kernels.tile import calls
+
+    tables, out, pk = example_records()
+    return precompile.start(calls(None, NO_SAMPLES, NO_LATTICES, tables, out, pk))
 
 
 class Tracer:
@@ -125,10 +160,8 @@ class Tracer:
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
         miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
-        opts = Options(self.mode, bool(view.smooth), float(scene.radius * 2.0 ** -40), float(np.max(np.abs(view.eye))),
-                       np.asarray(bg, dtype=np.float64), miss, colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
-        self.tables = Tables(Rays(cam, column_table(W, cam[TX]), np.asarray(view.eye, dtype=np.float32)),
-                             table, mesh, mats, lights, opts)
+        opts = _options(self.mode, view.smooth, scene.radius * 2.0 ** -40, np.max(np.abs(view.eye)), bg, miss)
+        self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), table, mesh, mats, lights, opts)
 
     def _outputs(self, n):
         return (np.empty(n, np.float64), np.empty(n, np.int32), np.empty((n, 3), np.float32),

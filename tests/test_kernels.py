@@ -16,7 +16,7 @@ import numpy as np
 import numpy_path
 import pytest
 import trimesh
-from numba import njit
+from numba import njit, typeof
 
 from raycaster import Camera, Light, Material, Mesh, Scene, View, render
 from raycaster.kernels import camera as kcamera
@@ -453,3 +453,18 @@ def test_a_cold_variant_compiles_its_callees_on_two_processes_and_a_warm_one_not
     b = json.loads(warm.stdout.splitlines()[-1])
     assert b["here"] == []
     assert b["rgb"] == a["rgb"]
+
+
+def test_the_example_records_have_the_types_of_a_real_view():
+    """The shared callees compiled ahead of the scene (``tracer.start_compiling``) are
+    those a real view's kernel calls: the example records type as a view's do."""
+    from raycaster.tracer import example_records
+
+    ico = trimesh.creation.icosphere(1)
+    scene = Scene([Sphere((0, 0, 0), 1.0), Mesh(ico.vertices + (2.5, 0, 0), ico.faces)], [],
+                  [Light("point", (1, 1, 1), position=(0, 5, 5))])
+    tr = View(scene, scene.default_camera(16, 12), 16, 12, "flat").tracer
+    tables, out, pk = example_records()
+    assert typeof(tables) == typeof(tr.tables)
+    assert typeof(pk) == typeof(tr._buffers()[0])
+    assert typeof(out) == typeof(tr._out(*tr._outputs(4)))

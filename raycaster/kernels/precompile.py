@@ -16,6 +16,7 @@ Where no second process can be started, or it fails, this process compiles the r
 """
 from __future__ import annotations
 
+import atexit
 import os
 import pickle
 import shutil
@@ -88,8 +89,13 @@ def _start_child(jobs):
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     except OSError:
         return None, env["NUMBA_CACHE_DIR"]
-    child.stdin.write(payload)
-    child.stdin.close()
+    try:
+        child.stdin.write(payload)
+        child.stdin.close()
+    except OSError:
+        child.kill()
+        child.wait()
+        return None, env["NUMBA_CACHE_DIR"]
     return child, env["NUMBA_CACHE_DIR"]
 
 
@@ -113,30 +119,106 @@ def _collect(child, folder, jobs) -> None:
             fn.compile(sig)
 
 
+def _signatures(calls):
+    return [(fn, tuple(typeof(a) for a in example)) for fn, example in calls]
+
+
+def _in_cache(fn, sig) -> bool:
+    """Whether ``fn``'s disk cache holds ``sig`` (its index read, nothing loaded)."""
+    cache = fn._cache
+    if not hasattr(cache, "_impl"):
+        return False
+    try:
+        return cache._index_key(sig, fn.targetctx.codegen()) in cache._cache_file._load_index()
+    except Exception:  # noqa: BLE001 - an unreadable index: as if not cached
+        return False
+
+
+def _cacheable(jobs) -> bool:
+    """Whether every job's function has a disk cache (a second process's work can be
+    handed over only as a cache entry)."""
+    return all(hasattr(fn._cache, "_impl") for fn, _ in jobs)
+
+
+class _Second:
+    """A second process compiling ``jobs``; ``collect`` installs its results here."""
+
+    def __init__(self, jobs):
+        self.jobs = jobs
+        self.child, self.folder = _start_child(jobs)
+
+    def collect(self) -> None:
+        try:
+            _collect(self.child, self.folder, self.jobs)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self.child is not None and self.child.poll() is None:
+            self.child.kill()
+            self.child.wait()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+#: a second process started ahead of the variant that needs its work (``start``)
+_early: _Second | None = None
+
+
+@atexit.register
+def _end_early() -> None:
+    """A process that never traced: its second process ended, its folder removed."""
+    if _early is not None:
+        _early.close()
+
+
+def start(calls) -> bool:
+    """Start compiling ``calls`` ((callee, example arguments)) in a second process now,
+    where the disk cache lacks them and this machine has a second core: the callees every
+    variant shares, ahead of the scene (whose load and structure this process does
+    meanwhile). ``compile_variant`` collects them. Whether a process was started."""
+    global _early
+    with _LOCK:
+        if _early is not None or (os.cpu_count() or 1) < 2:
+            return False
+        jobs = _signatures(calls)
+        if not jobs or not _cacheable(jobs) or _in_cache(*jobs[0]):  # warm: the shared callees compile together
+            return False
+        jobs = [(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)]
+        _early = _Second(jobs)
+        return True
+
+
 def compile_variant(entry, args, calls, weights) -> bool:
     """Compile ``entry`` (a dispatcher) for the types of ``args`` unless it is compiled or
     cached, first its ``calls`` ((callee, example arguments) as ``entry`` calls them)
-    split over this process and a second one. Returns whether anything was compiled."""
+    split over this process and a second one (the one ``start`` began, if any). Returns
+    whether anything was compiled."""
+    global _early
     sig = tuple(typeof(a) for a in args)
     with _LOCK:
-        if load_cached(entry, sig):
-            return False
-        jobs = [(fn, tuple(typeof(a) for a in example)) for fn, example in calls]
-        jobs = [(fn, s) for fn, s in jobs if not load_cached(fn, s)]
-        cacheable = all(hasattr(fn._cache, "_impl") for fn, _ in jobs)
-        mine, theirs = _split(jobs, weights) if cacheable and len(jobs) > 1 else (jobs, [])
-        child, folder = _start_child(theirs) if theirs else (None, None)
+        early, _early = _early, None
         try:
-            for fn, s in mine:
-                fn.compile(s)
-            _collect(child, folder, theirs)
+            if load_cached(entry, sig):
+                return False
+            pending = set() if early is None else set(early.jobs)
+            jobs = [j for j in _signatures(calls) if j not in pending and not load_cached(*j)]
+            two = early is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1
+            mine, theirs = _split(jobs, weights) if two else (jobs, [])
+            second = _Second(theirs) if theirs else None
+            try:
+                for fn, s in mine:
+                    fn.compile(s)
+                for other in (early, second):
+                    if other is not None:
+                        other.collect()
+            finally:
+                if second is not None:
+                    second.close()
+            entry.compile(sig)
+            return True
         finally:
-            if child is not None and child.poll() is None:
-                child.kill()
-            if folder:
-                shutil.rmtree(folder, ignore_errors=True)
-        entry.compile(sig)
-        return True
+            if early is not None:
+                early.close()
 
 
 def _child() -> int:
