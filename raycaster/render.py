@@ -74,10 +74,12 @@ class View:
     accel : the acceleration structure the compiled walk traces primary and shadow
         rays over the analytic shapes through (raycaster.accel.CHOICES; every choice
         gives the same image).
+    appearance : draw the meshes' own appearance (their parts' materials, vertex and
+        face colours, textures); False draws every part in its primitive's material.
     """
 
     def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
-                 shadows: bool = True, smooth: bool = True, accel: str = "auto"):
+                 shadows: bool = True, smooth: bool = True, accel: str = "auto", appearance: bool = True):
         width, height = image_size(width, height)  # whole numbers within raycaster.limits, else Type/ValueError
         if not isinstance(camera, Camera):
             raise TypeError("camera must be a raycaster.Camera")
@@ -89,6 +91,7 @@ class View:
         self.shadows = bool(shadows)
         self.smooth = bool(smooth)
         self.accel = check_accel(accel)
+        self.appearance = bool(appearance)
         self.eye = camera.eye - scene.centre  # float64, centred
         self.lights = self._resolve_lights()
         self.background_rgb = to_u8(srgb_encode(scene.background) if mode == "shaded" else scene.background)
@@ -159,11 +162,13 @@ def depth_range(t: np.ndarray) -> tuple[float, float]:
 
 
 def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
-           shadows: bool = True, smooth: bool = True, accel: str = "auto") -> RenderResult:
+           shadows: bool = True, smooth: bool = True, accel: str = "auto", appearance: bool = True) -> RenderResult:
     """Ray-cast a whole image (the scene format's conventions), tiles on a thread pool.
     ``accel`` picks the structure the analytic shapes' primary and shadow rays go through
-    (raycaster.accel.CHOICES; every choice gives the same image)."""
-    view = View(scene, camera, width, height, mode, shadows=shadows, smooth=smooth, accel=accel)
+    (raycaster.accel.CHOICES; every choice gives the same image); ``appearance`` False
+    draws every mesh part in its primitive's material."""
+    view = View(scene, camera, width, height, mode, shadows=shadows, smooth=smooth, accel=accel,
+                appearance=appearance)
     W, H = view.width, view.height
     rgb = np.empty((H, W, 3), np.uint8)
     t = np.empty((H, W), np.float64)

@@ -21,6 +21,7 @@ from .kernels.records import (
     NO_LATTICES,
     NO_SAMPLES,
     WIDTH,
+    Appearance,
     Lattices,
     Lights,
     Materials,
@@ -60,28 +61,61 @@ def _mesh_tables(scene, emb) -> MeshTables:
                       emb.corner_normals, emb.face_normals)
 
 
+def _f64(a, shape=None):
+    return np.ascontiguousarray(np.zeros(shape) if a is None else a, dtype=np.float64)
+
+
 def _materials(scene) -> Materials:
     mat = np.arange(len(scene.materials))
     return Materials(np.ascontiguousarray(scene.prim_material, dtype=np.int64),
                      scene.mat_e[mat] + scene.mat_ka[mat] * scene.ambient,
-                     np.ascontiguousarray(scene.mat_kd, dtype=np.float64),
-                     np.ascontiguousarray(scene.mat_ks, dtype=np.float64),
-                     np.ascontiguousarray(scene.mat_n, dtype=np.float64),
-                     np.any(scene.mat_ks > 0, axis=1))
+                     _f64(scene.mat_kd), _f64(scene.mat_ks), _f64(scene.mat_n), np.any(scene.mat_ks > 0, axis=1),
+                     _f64(scene.mat_ka), _f64(scene.mat_e), np.ascontiguousarray(scene.mat_unlit, dtype=np.bool_),
+                     np.ascontiguousarray(scene.mat_base_tex, dtype=np.int32),
+                     np.ascontiguousarray(scene.mat_emissive_tex, dtype=np.int32))
+
+
+def _appearance(app, ambient) -> Appearance:
+    """The kernel's record of a scene's ``raycaster.appearance.SceneAppearance`` (None:
+    none drawn)."""
+    from .textures import SRGB_TO_LINEAR, empty_tables
+
+    get = (lambda name: None) if app is None else (lambda name: getattr(app, name))  # noqa: E731
+    t = empty_tables() if app is None else app.textures
+    face = get("face_material")
+    return Appearance(np.ascontiguousarray(np.empty(0, np.int32) if face is None else face, dtype=np.int32),
+                      _f64(get("corner_uv"), (0, 6)), _f64(get("corner_colour"), (0, 12)),
+                      _f64(get("face_colour"), (0, 4)), np.ascontiguousarray(t.img_data, dtype=np.uint8),
+                      np.ascontiguousarray(t.img_offset, dtype=np.int64),
+                      np.ascontiguousarray(t.img_size, dtype=np.int64).reshape(-1, 2),
+                      np.ascontiguousarray(t.slot_image, dtype=np.int64),
+                      np.ascontiguousarray(t.slot_wrap, dtype=np.int8).reshape(-1, 2),
+                      _f64(t.slot_xform).reshape(-1, 2, 3), np.array(SRGB_TO_LINEAR, dtype=np.float64),
+                      _f64(ambient))
+
+
+def _has_appearance(app) -> bool:
+    """Whether a scene's appearance tables hold anything the kernel draws."""
+    return app is not None and any(getattr(app, k) is not None
+                                   for k in ("face_material", "corner_uv", "corner_colour", "face_colour"))
 
 
 _TABLES_LOCK = threading.Lock()
 
 
-def scene_tables(scene) -> tuple[MeshTables, Materials]:
-    """The per-scene records (the meshes' tables, the materials), made on first use and
-    kept on the scene: every view of the scene shares them."""
+def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance, Appearance]:
+    """The per-scene records (the meshes' tables, the materials, the appearance drawn
+    and not drawn), made on first use and kept on the scene: every view of the scene
+    shares them."""
     found = scene.__dict__.get("_tile_tables")
     if found is None:
         with _TABLES_LOCK:
             found = scene.__dict__.get("_tile_tables")
             if found is None:
-                found = scene.__dict__["_tile_tables"] = (_mesh_tables(scene, scene.embree), _materials(scene))
+                app = getattr(scene, "appearance", None)
+                found = scene.__dict__["_tile_tables"] = (
+                    _mesh_tables(scene, scene.embree), _materials(scene),
+                    _appearance(app if _has_appearance(app) else None, scene.ambient), _appearance(None, scene.ambient))
     return found
 
 
@@ -105,8 +139,9 @@ def _lights(lights, shadows: bool) -> tuple[Lights, bool]:
     return table, bool(casts.any())
 
 
-def _options(mode, smooth, off_min, eye_max, background, miss_rgb) -> Options:
-    return Options(int(mode), bool(smooth), float(off_min), float(eye_max), np.asarray(background, dtype=np.float64),
+def _options(mode, smooth, appearance, off_min, eye_max, background, miss_rgb) -> Options:
+    return Options(int(mode), bool(smooth), bool(appearance), float(off_min), float(eye_max),
+                   np.asarray(background, dtype=np.float64),
                    np.asarray(miss_rgb, dtype=np.uint8), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
 
 
@@ -118,10 +153,12 @@ def _rays(cam, a_tab, eye) -> Rays:
 def example_records() -> tuple[Tables, Outputs, records.Packet]:
     """Records of the types every view's tracer passes (empty tables, no light): the
     callees of the kernel that every scene shares compile from their types alone."""
-    no_mats = Materials(np.zeros(1, np.int64), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1),
-                        np.zeros(1, np.bool_))
+    z3, i32 = np.zeros((1, 3)), np.zeros(1, np.int32)
+    no_mats = Materials(np.zeros(1, np.int64), z3, z3, z3, np.zeros(1), np.zeros(1, np.bool_), z3, z3,
+                        np.zeros(1, np.bool_), i32, i32)
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _NO_SHAPES, _mesh_tables(None, None), no_mats,
-                    _lights([], False)[0], _options(records.SHADED, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
+                    _lights([], False)[0], _options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)),
+                    _appearance(None, np.zeros(3)))
     out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
     return tables, out, records.packet()
 
@@ -150,7 +187,9 @@ class Tracer:
         W, H = view.width, view.height
         cam = camera_constants(view.camera, W, H, view.eye)
         self.mode = records.MODE_CODES[view.mode]
-        mesh, mats = scene_tables(scene)
+        mesh, mats, drawn, plain = scene_tables(scene)
+        appearance = bool(view.appearance) and len(drawn.face_material) + len(drawn.corner_uv) + len(
+            drawn.corner_colour) + len(drawn.face_colour) > 0
         lights, shadow_rays = light_tables(view)
         self.structure = None
         table = _NO_SHAPES
@@ -160,8 +199,10 @@ class Tracer:
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
         miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
-        opts = _options(self.mode, view.smooth, scene.radius * 2.0 ** -40, np.max(np.abs(view.eye)), bg, miss)
-        self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), table, mesh, mats, lights, opts)
+        opts = _options(self.mode, view.smooth, appearance, scene.radius * 2.0 ** -40, np.max(np.abs(view.eye)), bg,
+                        miss)
+        self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), table, mesh, mats, lights, opts,
+                             drawn if appearance else plain)
 
     def _outputs(self, n):
         return (np.empty(n, np.float64), np.empty(n, np.int32), np.empty((n, 3), np.float32),

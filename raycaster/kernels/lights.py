@@ -61,7 +61,7 @@ def light_lanes(j, pk, lights, mesh):  # pragma: no cover - compiled
     the lane's shadow ray where the light casts one."""
     kind = lights.kind[j]
     for k in range(PW):
-        pk.live[k] = pk.hit[k]
+        pk.live[k] = pk.hit[k] and not pk.unlit[k]
         pk.svalid[k] = 0
         if not pk.live[k]:
             continue
@@ -136,16 +136,16 @@ def shadow_blocked(pk):  # pragma: no cover - compiled
 
 @helper
 def phong(j, pk, mats, lights):  # pragma: no cover - compiled
-    """Light j's kd·(N·L) + ks·max(V·R, 0)^n, times its colour (and scale), added to the
-    colour of each lane still lit."""
+    """Light j's kd·(N·L) + ks·max(V·R, 0)^n (kd the lane's base colour B), times its
+    colour (and scale), added to the colour of each lane still lit."""
     for k in range(PW):
         if not pk.live[k]:
             continue
         m = pk.material[k]
         nl = pk.nl[k]
-        e0 = mats.kd[m, 0] * nl
-        e1 = mats.kd[m, 1] * nl
-        e2 = mats.kd[m, 2] * nl
+        e0 = pk.kd[0, k] * nl
+        e1 = pk.kd[1, k] * nl
+        e2 = pk.kd[2, k] * nl
         if mats.specular[m]:
             # R = 2(N·L)N − L, V = −d
             q0 = 2.0 * nl * pk.normal[0, k] - pk.ldir[0, k]

@@ -139,8 +139,10 @@ class MeshTables(NamedTuple):
 
 class Materials(NamedTuple):
     """The materials as the kernel reads them: ``of_prim`` (P,) int64 each primitive's
-    material row; ``base`` (M, 3) float64 e + ka·ambient; ``kd``, ``ks`` (M, 3);
-    ``shiny`` (M,) the Phong exponent; ``specular`` (M,) bool: ks is not black."""
+    material row; ``base`` (M, 3) float64 e + ka·ambient; ``kd``, ``ks``, ``ka``, ``e``
+    (M, 3); ``shiny`` (M,) the Phong exponent; ``specular`` (M,) bool: ks is not black;
+    ``unlit`` (M,) bool: B + e, no lighting; ``base_tex``, ``emissive_tex`` (M,) int32
+    the texture slots (−1: none)."""
 
     of_prim: np.ndarray
     base: np.ndarray
@@ -148,6 +150,35 @@ class Materials(NamedTuple):
     ks: np.ndarray
     shiny: np.ndarray
     specular: np.ndarray
+    ka: np.ndarray
+    e: np.ndarray
+    unlit: np.ndarray
+    base_tex: np.ndarray
+    emissive_tex: np.ndarray
+
+
+class Appearance(NamedTuple):
+    """The meshes' own appearance, in the global face order (each array empty where no
+    mesh has the thing, or where the view draws every part in its ``.scn`` material):
+    ``face_material`` (F,) int32 a face's own material (−1: the primitive's);
+    ``corner_uv`` (F, 6), ``corner_colour`` (F, 12) RGBA, ``face_colour`` (F, 4) RGBA
+    float64. The textures: ``img_data`` uint8 RGBA8 rows of every image,
+    ``img_offset`` (I,) int64, ``img_size`` (I, 2) int64 (width, height);
+    ``slot_image`` (S,) int64, ``slot_wrap`` (S, 2) int8, ``slot_xform`` (S, 2, 3)
+    float64; ``srgb`` (256,) the 8-bit sRGB decode; ``ambient`` (3,) the scene's."""
+
+    face_material: np.ndarray
+    corner_uv: np.ndarray
+    corner_colour: np.ndarray
+    face_colour: np.ndarray
+    img_data: np.ndarray
+    img_offset: np.ndarray
+    img_size: np.ndarray
+    slot_image: np.ndarray
+    slot_wrap: np.ndarray
+    slot_xform: np.ndarray
+    srgb: np.ndarray
+    ambient: np.ndarray
 
 
 class Lights(NamedTuple):
@@ -169,12 +200,14 @@ class Lights(NamedTuple):
 
 class Options(NamedTuple):
     """The view's options: ``mode`` (``SHADED`` ...), ``smooth`` (interpolated mesh
-    normals), ``off_min`` the least shadow-ray offset, ``eye_max`` the eye's largest
-    coordinate, ``background`` (3,) float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits,
-    ``thresholds``/``guess`` the sRGB tables of ``kernels.colour``."""
+    normals), ``appearance`` (the meshes' own appearance drawn), ``off_min`` the least
+    shadow-ray offset, ``eye_max`` the eye's largest coordinate, ``background`` (3,)
+    float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits, ``thresholds``/``guess`` the sRGB
+    tables of ``kernels.colour``."""
 
     mode: int
     smooth: bool
+    appearance: bool
     off_min: float
     eye_max: float
     background: np.ndarray
@@ -198,7 +231,7 @@ class Outputs(NamedTuple):
 class Tables(NamedTuple):
     """Everything the kernel reads of a view besides the pixels to trace: ``rays``,
     ``shapes`` (the ``kernels.shapes.ShapeTable``, empty without shapes), ``meshes``
-    (``MeshTables``), ``materials``, ``lights``, ``options``."""
+    (``MeshTables``), ``materials``, ``lights``, ``options``, ``appearance``."""
 
     rays: Rays
     shapes: tuple
@@ -206,6 +239,7 @@ class Tables(NamedTuple):
     materials: Materials
     lights: Lights
     options: Options
+    appearance: Appearance
 
 
 class Packet(NamedTuple):
@@ -216,7 +250,9 @@ class Packet(NamedTuple):
     Per lane: ``x``, ``y`` the image position and ``dst`` the output row; ``d`` (3, PW)
     the direction; ``t``, ``pid``, ``face`` (−1: a shape), ``row`` (the shape table's,
     −1: none) of the nearest hit; ``p`` the hit point, ``normal`` the shading normal,
-    ``geometric`` a shape's normal, ``material``, ``hit`` (shaded and lit);
+    ``geometric`` a shape's normal, ``material``, ``hit`` (a hit, shaded);
+    ``kd`` (3, PW) the base colour B, ``flat`` the flat mode's colour, ``unlit`` (B + e,
+    no lights), ``uv`` (2, PW) the texture coordinates (NaN: none);
     ``colour`` (3, PW) the running colour, ``offset`` the shadow ray's; for the light at
     hand ``ldir`` its unit direction, ``nl`` N·L, ``scale`` its attenuation and spot factor,
     ``live`` still lit. The shapes' walk reads ``wo``, ``wd`` (3, PW), ``wtmax``,
@@ -242,6 +278,10 @@ class Packet(NamedTuple):
     geometric: np.ndarray
     material: np.ndarray
     hit: np.ndarray
+    kd: np.ndarray
+    flat: np.ndarray
+    unlit: np.ndarray
+    uv: np.ndarray
     colour: np.ndarray
     offset: np.ndarray
     ldir: np.ndarray
@@ -273,6 +313,7 @@ def packet() -> Packet:
                   shadow=shadow, shadow32=shadow.view(np.float32), svalid=E.aligned_zeros(PW, np.int32),
                   x=v1(), y=v1(), dst=i1(), d=v3(), t=v1(), pid=i1(), face=i1(), row=i1(),
                   p=v3(), normal=v3(), geometric=v3(), material=i1(), hit=np.zeros(PW, np.bool_),
+                  kd=v3(), flat=v3(), unlit=np.zeros(PW, np.bool_), uv=np.empty((2, PW)),
                   colour=v3(), offset=v1(), ldir=v3(), nl=v1(), scale=v1(), live=np.zeros(PW, np.bool_),
                   wo=v3(), wd=v3(), wtmax=v1(), wskip=np.full(PW, _OFF, np.int64), wt=v1(), wk=i1(),
                   wblocked=np.zeros(PW, np.bool_), shadow_rays=np.zeros(1, np.int64))

@@ -9,8 +9,10 @@ viewer. Shadow rays leave the point offset along the geometric normal by
 ``SHAPE_OFFSET`` (a shape's float64 hit) or ``MESH_OFFSET`` (Embree's float32 hit) times
 the magnitudes involved, at least ``Options.off_min``.
 
-The surface's appearance beyond its normal (texture coordinates, the texel, the base
-colour) is the next step after the normal, in ``surface`` below.
+Then the surface's appearance (``kernels.texture``): the material (a mesh part's own,
+else the primitive's), and with the view's appearance on a mesh hit's texture
+coordinates, vertex and face colours and texels, giving the base colour B, the flat
+mode's colour and the colour the lights' sum starts from.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ from .camera import EYE
 from .jit import helper
 from .records import MESH_OFFSET, PW, SHAPE_OFFSET
 from .shapes import normal as shape_normal
+from .texture import material_of, mesh_appearance, plain
 
 
 @helper
@@ -61,10 +64,11 @@ def face_viewer(k, pk):  # pragma: no cover - compiled
 
 
 @helper
-def surface(pk, n, rays, table, mesh, opts):  # pragma: no cover - compiled
+def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - compiled
     """The surface of every hit lane k < n (``pk.pid[k]`` >= 0): ``pk.p``, ``pk.normal``
     (facing the viewer), ``pk.geometric`` (a shape's; a mesh's is its face normal,
-    read where a shadow ray needs it) and ``pk.offset``."""
+    read where a shadow ray needs it), ``pk.offset``, and its appearance:
+    ``pk.material``, ``pk.kd``, ``pk.flat``, ``pk.colour``, ``pk.unlit``, ``pk.uv``."""
     cam = rays.cam
     for k in range(n):
         if pk.pid[k] < 0:
@@ -88,4 +92,9 @@ def surface(pk, n, rays, table, mesh, opts):  # pragma: no cover - compiled
         face_viewer(k, pk)
         off = scale * (po + opts.eye_max + t)
         pk.offset[k] = max(off, opts.off_min)
-        # the surface's appearance (texture coordinates, texel, base colour) goes here
+        m = material_of(f, pk.pid[k], app, mats)
+        pk.material[k] = m
+        if f >= 0 and opts.appearance:
+            mesh_appearance(k, f, m, pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app, mats, pk)
+        else:
+            plain(k, m, mats, pk)

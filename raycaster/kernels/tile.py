@@ -56,7 +56,7 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
     # numba drops the code of ``walker is not None`` at compile time only while walker
     # is the argument itself, never assigned: the stripped copy has another name
     wk, sx, sy, lat, tables, out, pk = unmanaged((walker, sx, sy, lat, tables, out, pk))
-    rays, table, mesh, mats, lights, opts = tables
+    rays, table, mesh, mats, lights, opts, app = tables
     count = sx.shape[0]
     for r in range(1 if count else lat.x0.shape[0]):
         packets = (count + PW - 1) // PW if count else lattice_packets(lat, r)
@@ -73,8 +73,8 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
                 if opts.smooth:
                     prefetch_corners(pk, n, mesh)
             nearest(pk, n, table.ids, mesh, isect is not None)
-            surface(pk, n, rays, table, mesh, opts)
-            record(pk, n, mats, out, opts)
+            surface(pk, n, rays, table, mesh, mats, app, opts)
+            record(pk, n, out, opts)
             if opts.mode != SHADED:
                 continue
             for j in range(lights.kind.shape[0]):
@@ -100,11 +100,11 @@ def calls(walker, sx, lat, tables, out, pk) -> list:
     """(callee, example arguments) of every compiled function ``trace`` calls, with the
     types it calls them with (``precompile`` compiles them ahead of the driver)."""
     i, yes = np.int64(0), True
-    rays, table, mesh, mats, lights, opts = tables
+    rays, table, mesh, mats, lights, opts, app = tables
     found = [(lattice_packets, (lat, i)), (lattice_packet, (lat, i, i, pk)), (sample_packet, (sx, sx, i, pk)),
              (primary, (pk, i, rays)), (end_walks, (pk, i)), (mesh_rays, (pk, i, rays)),
              (prefetch_corners, (pk, i, mesh)), (nearest, (pk, i, table.ids, mesh, yes)),
-             (surface, (pk, i, rays, table, mesh, opts)), (record, (pk, i, mats, out, opts)),
+             (surface, (pk, i, rays, table, mesh, mats, app, opts)), (record, (pk, i, out, opts)),
              (light_lanes, (i, pk, lights, mesh)), (shadow_rays, (pk, yes, yes)), (shadow_blocked, (pk,)),
              (phong, (i, pk, mats, lights)), (shaded, (pk, i, out, opts))]
     if walker is not None:

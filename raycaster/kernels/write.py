@@ -29,10 +29,10 @@ def miss(i, out, opts):  # pragma: no cover - compiled
 
 
 @helper
-def record(pk, n, mats, out, opts):  # pragma: no cover - compiled
+def record(pk, n, out, opts):  # pragma: no cover - compiled
     """Lanes k < n into their output rows ``pk.dst[k]``: misses whole, hits finished in
-    every mode but shaded, where the lane is marked lit (``pk.hit``), its material
-    noted and its colour started at the material's e + ka·ambient."""
+    every mode but shaded, where the lane is marked as a hit (``pk.hit``) for the lights
+    (its colour started by the surface stage)."""
     mode = opts.mode
     for k in range(n):
         i = pk.dst[k]
@@ -55,16 +55,11 @@ def record(pk, n, mats, out, opts):  # pragma: no cover - compiled
                 out.value[i, c] = np.float32(v)
                 out.rgb[i, c] = colour.u8(v)
         elif mode == FLAT:
-            m = mats.of_prim[pid]
             for c in range(3):
-                out.value[i, c] = np.float32(mats.kd[m, c])
-                out.rgb[i, c] = colour.u8(mats.kd[m, c])
+                out.value[i, c] = np.float32(pk.flat[c, k])
+                out.rgb[i, c] = colour.u8(pk.flat[c, k])
         elif mode == SHADED:
-            m = mats.of_prim[pid]
-            pk.material[k] = m
             pk.hit[k] = True
-            for c in range(3):
-                pk.colour[c, k] = mats.base[m, c]
 
 
 @helper

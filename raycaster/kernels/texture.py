@@ -1,0 +1,164 @@
+"""The surface's appearance in the tile kernel: a mesh hit's texture coordinates,
+colours and texels, and from them the base colour and what each mode writes.
+
+The rules, in float64, operation by operation:
+
+* interpolation with Embree's barycentrics (b1, b2; b0 = 1 − b1 − b2):
+  b0·x0 + b1·x1 + b2·x2 of the corners' UVs and vertex colours;
+* the texel T of a slot at (u, v) (v up): the slot's ``KHR_texture_transform`` applied
+  in glTF's UV space (u, 1 − v), then bilinear in linear colour over the four texels
+  around (x, y) = (u·W − ½, (1 − v)·H − ½), texel (i, j) centred at ((i + ½)/W,
+  1 − (j + ½)/H), each index wrapped by the slot's mode (repeat, clamp to edge,
+  mirrored repeat), colour decoded by the 8-bit sRGB table, alpha a / 255;
+* B = factor × vertex colour × face colour × T; ka × vertex colour × face colour × T
+  for the ambient term; e × the emissive texel; the flat mode's factor × vertex
+  colour × face colour × sRGB-encode(T). A missing piece is 1 and is not multiplied
+  in at all, so an untextured material's values are its own, exactly.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import helper
+
+REPEAT, CLAMP, MIRROR = 0, 1, 2
+
+
+@helper
+def wrap(i, n, mode):  # pragma: no cover - compiled
+    """Texel index i (any integer) onto 0 … n − 1 by the wrap mode."""
+    if mode == CLAMP:
+        return min(max(i, 0), n - 1)
+    if mode == MIRROR:
+        m = i % (2 * n)
+        return m if m < n else 2 * n - 1 - m
+    return i % n
+
+
+@helper
+def texel(app, slot, u, v, decode):  # pragma: no cover - compiled
+    """(r, g, b, a) of texture slot ``slot`` at (u, v): colour through the sRGB table
+    where ``decode``, else v / 255 (data); alpha a / 255."""
+    A = app.slot_xform
+    gv = 1.0 - v
+    tu = A[slot, 0, 0] * u + A[slot, 0, 1] * gv + A[slot, 0, 2]
+    tv = A[slot, 1, 0] * u + A[slot, 1, 1] * gv + A[slot, 1, 2]
+    v = 1.0 - tv
+    img = app.slot_image[slot]
+    w = app.img_size[img, 0]
+    h = app.img_size[img, 1]
+    start = app.img_offset[img]
+    x = tu * w - 0.5
+    y = (1.0 - v) * h - 0.5
+    xf = math.floor(x)
+    yf = math.floor(y)
+    fx = x - xf
+    fy = y - yf
+    i0 = np.int64(xf)
+    j0 = np.int64(yf)
+    ws = np.int64(app.slot_wrap[slot, 0])
+    wt = np.int64(app.slot_wrap[slot, 1])
+    data = app.img_data
+    r = g = b = a = 0.0
+    for q in range(4):
+        di = q & 1
+        dj = q >> 1
+        wgt = (fx if di else 1.0 - fx) * (fy if dj else 1.0 - fy)
+        p = start + 4 * (wrap(j0 + dj, h, wt) * w + wrap(i0 + di, w, ws))
+        if decode:
+            r += wgt * app.srgb[data[p]]
+            g += wgt * app.srgb[data[p + 1]]
+            b += wgt * app.srgb[data[p + 2]]
+        else:
+            r += wgt * (data[p] / 255.0)
+            g += wgt * (data[p + 1] / 255.0)
+            b += wgt * (data[p + 2] / 255.0)
+        a += wgt * (data[p + 3] / 255.0)
+    return r, g, b, a
+
+
+@helper
+def srgb_encode(c):  # pragma: no cover - compiled
+    """Linear [0, 1] -> sRGB-encoded [0, 1], the formula."""
+    if c <= 0.0031308:
+        return 12.92 * c
+    return 1.055 * abs(c) ** (1.0 / 2.4) - 0.055
+
+
+@helper
+def _corner(a, f, col, width, b0, b1, b2):  # pragma: no cover - compiled
+    """Column ``col`` of face f's three corners (rows of ``width``) interpolated."""
+    return b0 * a[f, col] + b1 * a[f, width + col] + b2 * a[f, 2 * width + col]
+
+
+@helper
+def material_of(f, pid, app, mats):  # pragma: no cover - compiled
+    """The material of a hit on global face f (−1: a shape) of primitive pid: the face's
+    part's own, else the primitive's."""
+    if f >= 0 and app.face_material.shape[0]:
+        own = app.face_material[f]
+        if own >= 0:
+            return np.int64(own)
+    return np.int64(mats.of_prim[pid])
+
+
+@helper
+def plain(k, m, mats, pk):  # pragma: no cover - compiled
+    """Lane k's colours from material m alone (no texture, no vertex or face colour)."""
+    for c in range(3):
+        pk.kd[c, k] = mats.kd[m, c]
+        pk.flat[c, k] = mats.kd[m, c]
+        pk.colour[c, k] = mats.base[m, c]
+    pk.unlit[k] = False
+    pk.uv[0, k] = np.nan
+    pk.uv[1, k] = np.nan
+
+
+@helper
+def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compiled
+    """Lane k's hit on face f (barycentrics bu, bv, float32) in material m: its UV, B
+    (``pk.kd``), the flat colour, and the colour its lighting starts from (``pk.colour``:
+    e + ka·ambient with the surface's factors; B + e where the material is unlit)."""
+    b1 = np.float64(bu)
+    b2 = np.float64(bv)
+    b0 = 1.0 - b1 - b2
+    u = v = np.nan
+    if app.corner_uv.shape[0]:
+        u = _corner(app.corner_uv, f, 0, 2, b0, b1, b2)
+        v = _corner(app.corner_uv, f, 1, 2, b0, b1, b2)
+    pk.uv[0, k] = u
+    pk.uv[1, k] = v
+    has_uv = u == u and v == v
+    slot = mats.base_tex[m]
+    textured = slot >= 0 and has_uv
+    t0 = t1 = t2 = 1.0
+    if textured:
+        t0, t1, t2, _ = texel(app, slot, u, v, True)
+    eslot = mats.emissive_tex[m]
+    e0, e1, e2 = mats.e[m, 0], mats.e[m, 1], mats.e[m, 2]
+    if eslot >= 0 and has_uv:
+        x0, x1, x2, _ = texel(app, eslot, u, v, True)
+        e0, e1, e2 = e0 * x0, e1 * x1, e2 * x2
+    texs = (t0, t1, t2)
+    es = (e0, e1, e2)
+    for c in range(3):
+        col = mats.kd[m, c]
+        amb = mats.ka[m, c]
+        if app.corner_colour.shape[0]:
+            vc = _corner(app.corner_colour, f, c, 4, b0, b1, b2)
+            col = col * vc
+            amb = amb * vc
+        if app.face_colour.shape[0]:
+            col = col * app.face_colour[f, c]
+            amb = amb * app.face_colour[f, c]
+        flat = col
+        if textured:
+            flat = col * srgb_encode(texs[c])
+            col = col * texs[c]
+            amb = amb * texs[c]
+        pk.kd[c, k] = col
+        pk.flat[c, k] = flat
+        pk.colour[c, k] = col + es[c] if mats.unlit[m] else es[c] + amb * app.ambient[c]
+    pk.unlit[k] = mats.unlit[m]
