@@ -104,7 +104,7 @@ def image_memory_problem(width: int, height: int) -> str | None:
 
 
 # ------------------------------------------------------------------ mesh files
-# Checked by raycaster.meshes.load_mesh_file before (and, for archives, while) trimesh reads a
+# Checked by raycaster.meshfiles.load_mesh_file before (and, for archives, while) trimesh reads a
 # mesh. Ten times the largest mesh the benchmark renders (4M triangles) fits each of them: a
 # 40M-triangle mesh is about 1.6 GB as .obj, 2.0 GB as binary .stl, 0.8 GB as .ply or .glb,
 # and unpacks to 3.5 GB from .3mf.
@@ -129,6 +129,10 @@ MAX_MESH_TRIANGLES = 2 ** 26
 #: factor of 100 from those.
 MAX_MESH_COORDINATE = 1e11
 MIN_MESH_SIZE = 1e-17
+#: the most pixels of one texture image (a material's texture file, an image a mesh file
+#: names or embeds), checked from the image's header before it is decoded: 2^26, an 8192×8192
+#: image (256 MiB as RGBA); a larger one is a notice and is not drawn
+MAX_TEXTURE_PIXELS = 2 ** 26
 
 
 # ------------------------------------------------------------------ scene files

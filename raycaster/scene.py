@@ -17,6 +17,7 @@ import math
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -41,7 +42,15 @@ def _rgb(value, name="colour") -> np.ndarray:
 
 @dataclass
 class Material:
-    """COS 426 material. Colours are linear RGB in [0, 1] (kt, ir, texture kept, not rendered)."""
+    """COS 426 material. Colours are linear RGB in [0, 1] (kt, ir kept, not rendered).
+
+    ``texture`` is a ``.scn`` material's texture path as written (resolved); the fields
+    after it are a mesh part's appearance, or a ``.scn`` texture's slot: ``alpha`` the
+    factor's alpha, ``alpha_mode`` 0 opaque, 1 cut-out (``MASK``: alpha < ``cutoff`` is
+    absent), 2 blend (drawn opaque); ``unlit`` (``KHR_materials_unlit``: B + e, no
+    lighting); ``base_tex``, ``emissive_tex``, ``normal_tex`` ``raycaster.textures.TextureRef``
+    or None; ``normal_scale`` the normal map's scale; ``name`` the file's name for it.
+    """
 
     ka: np.ndarray = field(default_factory=lambda: np.full(3, 0.2))
     kd: np.ndarray = field(default_factory=lambda: np.full(3, 0.5))
@@ -51,6 +60,15 @@ class Material:
     n: float = 10.0
     ir: float = 1.0
     texture: str | None = None
+    alpha: float = 1.0
+    alpha_mode: int = 0
+    cutoff: float = 0.5
+    unlit: bool = False
+    base_tex: Any = None
+    emissive_tex: Any = None
+    normal_tex: Any = None
+    normal_scale: float = 1.0
+    name: str | None = None
 
     def __post_init__(self):
         for name in ("ka", "kd", "ks", "kt", "e"):
@@ -347,6 +365,17 @@ class Scene:
         self._table: ShapeTable | None = None  # the shapes as the kernels read them
         self._boxes = None
 
+        # The meshes' own materials follow the scene's and the default one (a mesh read
+        # once and used by several `mesh` lines shares its materials' rows).
+        self.scene_material_count = default_index
+        part_base, first_row = [], {}
+        for mesh in self.meshes:
+            app = mesh.appearance
+            if app is not None and app.materials and id(app.materials) not in first_row:
+                first_row[id(app.materials)] = len(self.materials)
+                self.materials.extend(app.materials)
+            part_base.append(first_row.get(id(app.materials), 0) if app is not None else 0)
+
         # Per-material tables for shading (index by prim_material[prim]).
         m = self.materials
         self.mat_ka = np.array([x.ka for x in m])
@@ -354,7 +383,28 @@ class Scene:
         self.mat_ks = np.array([x.ks for x in m])
         self.mat_e = np.array([x.e for x in m])
         self.mat_n = np.array([x.n for x in m])
+        self._appearance_tables(part_base)
         self.camera = camera
+
+    def _appearance_tables(self, part_base: list[int]) -> None:
+        """The materials' appearance arrays (``raycaster.appearance.MATERIAL_ARRAYS``:
+        ``mat_alpha``, ``mat_alpha_mode``, ``mat_cutoff``, ``mat_unlit``,
+        ``mat_normal_scale``, ``mat_base_tex``, ``mat_emissive_tex``, ``mat_normal_tex``),
+        the texture images decoded once, and ``appearance``, the meshes' tables in the
+        global face order (``raycaster.appearance.SceneAppearance``); what cannot be
+        read joins the notices."""
+        from .appearance import material_arrays, scene_appearance
+
+        arrays, textures, notes = material_arrays(self.materials)
+        for name, a in arrays.items():
+            setattr(self, name, a)
+        for mesh in self.meshes:
+            if mesh.appearance is not None:
+                notes = list(mesh.appearance.notices) + notes
+        for n in notes:
+            if n not in self.notices:
+                self.notices.append(n)
+        self.appearance = scene_appearance(self.meshes, part_base, textures)
 
     # ------------------------------------------------------------ the shapes
     @property
@@ -482,9 +532,12 @@ class Scene:
             f"triangles: {self.triangle_count}",
             f"bounds: ({lo[0]:.6g}, {lo[1]:.6g}, {lo[2]:.6g}) .. ({hi[0]:.6g}, {hi[1]:.6g}, {hi[2]:.6g})",
             f"centre: ({self.centre[0]:.6g}, {self.centre[1]:.6g}, {self.centre[2]:.6g})  radius {self.radius:.6g}",
-            f"materials: {len(self.materials) - 1}  lights: {len(self.lights)}"
+            f"materials: {self.scene_material_count}  lights: {len(self.lights)}"
             + ("  (headlight)" if self.has_headlight else ""),
         ]
+        from .appearance import describe_parts
+
+        lines += describe_parts(self)
         if self.lines:
             lines.append(f"lines: {len(self.lines)} (kept, not rendered)")
         lines.append("camera: " + (self.camera.describe() if self.camera is not None

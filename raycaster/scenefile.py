@@ -30,7 +30,8 @@ from . import shapearrays as A
 from . import shapes as S
 from .camera import Camera
 from .confine import PathRefused, confine, escaped, folders, shown
-from .meshes import Mesh, MeshError, load_mesh_file, range_problem
+from .meshes import Mesh, MeshError, range_problem
+from .meshfiles import load_mesh
 from .scene import Light, Material, Scene, headlight
 from .scenefile_tokens import Tokens
 
@@ -407,28 +408,40 @@ class _Reader:
     def cmd_material(self, cmd):
         v = self.numbers(cmd, 17)
         tex = self.word(cmd, "a texture name (or 0)")
-        texture = None if self.t.toks[tex] == b"0" else self.texture(tex)
+        texture, ref = (None, None) if self.t.toks[tex] == b"0" else self.texture(tex)
         mat = Material(ka=v[0:3], kd=v[3:6], ks=v[6:9], kt=v[9:12], e=v[12:15], n=v[15], ir=v[16],
-                       texture=texture)
+                       texture=texture, base_tex=ref)
         if np.any(mat.kt != 0) or mat.ir != 1.0:
             self.b.note("transmission (kt) and refraction (ir) are read but not rendered")
         self.b.materials.append(mat)
         self._mapped([len(self.b.materials) - 1])
 
-    def texture(self, tok: int) -> str | None:
-        """A material's texture path (kept, never read). A texture that is missing or
-        refused is a notice, not an error; a refused one is dropped (None)."""
+    def texture(self, tok: int):
+        """A material's texture: (its path, resolved, or None where it is refused; its
+        ``raycaster.textures.TextureRef``, repeat in both directions, or None where it
+        cannot be read). An image that is missing, refused, not an image Pillow reads
+        (``textures.IMAGE_SUFFIXES``) or past ``MAX_TEXTURE_PIXELS`` (checked from its
+        header) is a notice, not an error."""
+        from .textures import ImageSource, TextureError, TextureRef, probe
+
         self.b.note("textures are read but not rendered")
         name = self.t.name(tok)
+        path = os.path.normpath(os.path.join(self.dir, name))
         try:
-            confine(name, self.dir, self.b.root, self.b.allowed)
+            real = confine(name, self.dir, self.b.root, self.b.allowed)
         except PathRefused as exc:
             if exc.reason == "missing":
                 self.b.note(f"{self.at(tok)}: {exc.phrase('texture file')}")
-                return os.path.normpath(os.path.join(self.dir, name))
+                return path, None
             self.b.note(f"{self.at(tok)}: {exc.phrase('texture file')}: not read")
-            return None
-        return os.path.normpath(os.path.join(self.dir, name))
+            return None, None
+        source = ImageSource.file(real, shown(name))
+        try:
+            probe(source)
+        except TextureError as exc:
+            self.b.note(f"{self.at(tok)}: {exc}: not read")
+            return path, None
+        return path, TextureRef(source)
 
     def _light(self, cmd, **kw):
         try:
@@ -540,7 +553,8 @@ class _Reader:
             mesh = self.b.load_mesh(real, path)
         except MeshError as exc:
             raise self.error(tok, f"cannot load mesh ({exc})") from None
-        mesh = Mesh(mesh.vertices, mesh.faces, mesh.file_normals, m, name=path, _clean=False)
+        mesh = Mesh(mesh.vertices, mesh.faces, mesh.file_normals, m, name=path, _clean=False,
+                    appearance=mesh.appearance)
         M = self.b.matrix()
         if not np.array_equal(M, np.eye(4)):
             mesh = mesh.transformed(M)
@@ -697,8 +711,7 @@ class _Builder:
     def load_mesh(self, real: str, name: str) -> Mesh:
         """The mesh at real path ``real`` (read once per scene); ``name`` is how it is shown."""
         if real not in self._mesh_cache:
-            v, f, vn = load_mesh_file(real, root=self.root, allowed=self.allowed)
-            self._mesh_cache[real] = Mesh(v, f, vn, -1, name=name)
+            self._mesh_cache[real] = load_mesh(real, root=self.root, allowed=self.allowed, name=name)
         return self._mesh_cache[real]
 
 
@@ -728,8 +741,7 @@ def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike |
 def mesh_scene(path: str, mesh: Mesh | None = None) -> Scene:
     """A mesh file on its own: one mesh, the default material, a headlight, ambient 0.3."""
     if mesh is None:
-        v, f, vn = load_mesh_file(path)
-        mesh = Mesh(v, f, vn, -1, name=path)
+        mesh = load_mesh(path)
     problem = range_problem(mesh)
     if problem is not None:
         raise MeshError(f"{path}: cannot use this mesh: {problem}")

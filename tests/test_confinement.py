@@ -320,7 +320,7 @@ def test_a_gltf_buffer_inside_the_root_is_read(tree):
     path = gltf_with_buffer(tree / "scene" / "sub", "../buffers/m.bin")
     gltf_with_buffer(tree / "scene" / "beside", "m.bin")
     assert load_scene(write(tree / "scene" / "s.scn", "mesh -1 beside/m.gltf\n")).triangle_count == 1
-    from raycaster.meshes import load_mesh_file
+    from raycaster.meshfiles import load_mesh_file
 
     # the mesh on its own: its own folder is the root, so ../buffers is outside
     with pytest.raises(ValueError, match=r"m.gltf: referenced file '../buffers/m.bin' is outside the scene's folder"):
@@ -337,7 +337,7 @@ def test_a_gltf_buffer_outside_is_refused_naming_the_mesh_and_the_uri(tree):
     assert "referenced file '../outside/m.bin' is outside the scene's folder" in msg, msg
     assert "--allow-path DIR" in msg and "\n" not in msg
     # an allowed folder lets it through, on the command line as in the API
-    from raycaster.meshes import load_mesh_file
+    from raycaster.meshfiles import load_mesh_file
 
     path = str(tree / "scene" / "m.gltf")
     assert len(load_mesh_file(path, allowed=[str(tree / "outside")])[1]) == 1
@@ -352,7 +352,7 @@ def test_a_gltf_buffer_outside_is_refused_naming_the_mesh_and_the_uri(tree):
 
 
 def test_a_gltf_buffer_through_a_link_out_or_on_a_device_is_refused(tree):
-    from raycaster.meshes import load_mesh_file
+    from raycaster.meshfiles import load_mesh_file
 
     os.symlink(tree / "outside" / "secret.txt", tree / "scene" / "link.bin")
     path = gltf_with_buffer(tree / "scene", "link.bin")

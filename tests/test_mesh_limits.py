@@ -16,8 +16,9 @@ import pytest
 import trimesh
 
 import raycaster.limits as limits
-import raycaster.meshes as meshes
-from raycaster.meshes import MeshError, load_mesh_file
+import raycaster.meshfiles as meshes
+from raycaster.meshes import MeshError
+from raycaster.meshfiles import load_mesh_file
 from raycaster.scenefile import SceneError, load_scene
 
 OBJ = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"

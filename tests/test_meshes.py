@@ -8,7 +8,8 @@ import trimesh
 
 import raycaster
 from raycaster import Camera, Mesh, MeshError, Scene, render
-from raycaster.meshes import angle_weighted_normals, load_mesh_file
+from raycaster.meshes import angle_weighted_normals
+from raycaster.meshfiles import load_mesh_file
 
 
 @pytest.mark.parametrize("ext", ["obj", "off", "ply", "stl", "glb"])

@@ -417,7 +417,8 @@ def _plain_reader(path):
     by their transformed vertices). Returns the Scene made from those objects."""
     from raycaster import shapes as S
     from raycaster.camera import Camera
-    from raycaster.meshes import Mesh, load_mesh_file
+    from raycaster.meshes import Mesh
+    from raycaster.meshfiles import load_mesh_file
     from raycaster.scene import Light, Material, Scene
 
     words = []

@@ -10,7 +10,8 @@ import numpy as np
 
 from raycaster import shapes as S
 from raycaster.camera import Camera
-from raycaster.meshes import Mesh, load_mesh_file
+from raycaster.meshes import Mesh
+from raycaster.meshfiles import load_mesh_file
 from raycaster.scene import Scene
 
 
