@@ -106,6 +106,10 @@ def route(argv: list[str], commands: list[str] | None = None,
                 return Route("viewer", rest)
             if is_file(word):
                 return Route("viewer", argv)
+            if os.path.isdir(word):
+                raise CliError(f"{word}: is a folder, not a scene or mesh file")
+            if os.path.splitext(word)[1] or os.sep in word:  # a file's name, not a mistyped command
+                raise CliError(f"{word}: no such file")
             raise CliError(f"{word!r} is neither a command ({', '.join([*commands, VIEW])}) nor a file")
         i += 1
     return Route("viewer", argv)

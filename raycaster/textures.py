@@ -90,6 +90,8 @@ def _wrap_problem(exc: BaseException) -> str:
 def probe(source: ImageSource) -> tuple[int, int]:
     """(width, height) of ``source`` from its header, checked against
     ``MAX_TEXTURE_PIXELS``; TextureError naming the image otherwise."""
+    from PIL import Image
+
     from . import limits as L
 
     try:
@@ -97,6 +99,9 @@ def probe(source: ImageSource) -> tuple[int, int]:
             w, h = img.size
     except FileNotFoundError:
         raise TextureError(f"texture {source.name}: not found") from None
+    except Image.UnidentifiedImageError:
+        raise TextureError(f"texture {source.name}: not an image that can be read "
+                           "(.png, .jpg, .bmp and .tga are)") from None
     except Exception as exc:  # Pillow raises many kinds for what is not an image
         raise TextureError(f"texture {source.name}: not a readable image ({_wrap_problem(exc)})") from None
     if w * h > L.MAX_TEXTURE_PIXELS:

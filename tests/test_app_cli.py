@@ -77,9 +77,14 @@ def test_an_unknown_option_is_left_to_the_viewer_parser():
     assert go("--bogus", "3", "teapot.off") == Route("viewer", ["--bogus", "3", "teapot.off"])
 
 
+@pytest.mark.parametrize("argv", [["foo.obj"], ["--width", "800", "foo.obj"]])
+def test_a_missing_file_is_no_such_file(argv):
+    with pytest.raises(CliError) as info:
+        go(*argv)
+    assert str(info.value) == "foo.obj: no such file"
+
+
 @pytest.mark.parametrize("argv, word", [
-    (["foo.obj"], "foo.obj"),
-    (["--width", "800", "foo.obj"], "foo.obj"),
     (["rendr", "-o", "x.png"], "rendr"),
     (["scenes"], "scenes"),  # a folder is not a file
 ])
@@ -94,14 +99,14 @@ def test_the_default_commands_are_the_core_parsers():
 
     assert list(core_commands()) == COMMANDS
     with pytest.raises(CliError, match=r"\(render, info, bench, view\)"):
-        route(["nosuch.obj"])
+        route(["nosuch"])
 
 
 def test_a_real_file_is_found(tmp_path):
     mesh = tmp_path / "m.off"
     mesh.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
     assert route([str(mesh), "--aa"]) == Route("viewer", [str(mesh), "--aa"])
-    with pytest.raises(CliError):
+    with pytest.raises(CliError, match="is a folder, not a scene or mesh file"):
         route([str(tmp_path)])
 
 
@@ -118,7 +123,7 @@ def test_raycast_nosuchfile_is_one_line_and_exit_2(argv, tmp_path):
     proc = run(*argv, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.splitlines() == [
-        "raycast: error: 'nosuchfile.obj' is neither a command (render, info, bench, view) nor a file"]
+        "raycast: error: nosuchfile.obj: no such file"]
     assert proc.stdout == ""
 
 
