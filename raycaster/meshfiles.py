@@ -23,9 +23,14 @@ import numpy as np
 from .meshes import Mesh, MeshError
 
 # ----------------------------------------------------------------- unpacking archives
-# trimesh unpacks every archive it reads (.zip, .3mf, .3dxml, .zae, .tar.gz, .bz2, and the
-# archives inside them) whole, through trimesh.util.decompress. load_mesh_file puts
-# _bounded_decompress in its place: the same result, within the budget of raycaster.limits.
+# An archive of mesh files (.zip, .tar.gz, .tar.bz2, .bz2) is unpacked here, within the
+# budget of raycaster.limits (_bounded_decompress), and each member handed to trimesh as a
+# stream with a resolver over the archive's members (_load_archive): trimesh's own
+# unpacking (trimesh.util.decompress) is never used for them, and nothing of trimesh is
+# replaced. The formats that are zip archives inside (.3mf, .3dxml, .zae, a zipped .dae,
+# which trimesh's and pycollada's readers unpack themselves, with no hook to pass a budget)
+# are checked from their declared sizes before they are read (_check_zip, _check_zip_member):
+# zipfile never unpacks a member past its declared size, so that bounds them too.
 
 _state = threading.local()
 
@@ -195,9 +200,75 @@ def _bounded_decompress(file_obj, file_type: str) -> dict:
         archive.close()
 
 
-def _install_bounded_decompress(trimesh) -> None:
-    if trimesh.util.decompress is not _bounded_decompress:
-        trimesh.util.decompress = _bounded_decompress
+#: what trimesh reads as an archive of mesh files (each member by its own suffix)
+ARCHIVES = ("zip", "tar.gz", "tar.bz2", "bz2")
+
+
+def _check_zip_member(stream) -> None:
+    """A member of an archive that is a zip itself (a .3mf in a .zip): its declared
+    sizes against the budget, as an archive inside the first, before it is read."""
+    import zipfile
+
+    if not zipfile.is_zipfile(stream):
+        stream.seek(0)
+        return
+    stream.seek(0)
+    try:
+        declared = sum(i.file_size for i in zipfile.ZipFile(stream).infolist())
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return
+    finally:
+        stream.seek(0)
+    budget = _budget()
+    budget.archives += 1
+    _Archive(budget, _size_of(stream)).declare(declared)
+
+
+def _load_archive(trimesh, stream, kind: str, path: str) -> list:
+    """The triangle parts of every mesh file in the archive ``stream`` (of type
+    ``kind``), unpacked within the budget; members that are archives themselves are
+    unpacked the same way, sharing the budget. A member trimesh cannot read is skipped
+    (as trimesh does); a member past the budget refuses the whole file."""
+    from trimesh.resolvers import ZipResolver
+
+    members = _bounded_decompress(stream, kind)
+    resolver = ZipResolver(members)
+    readable = set(trimesh.available_formats()) - set(ARCHIVES)
+    parts = []
+    for name, member in members.items():
+        sub = _suffix(name)
+        if sub in ARCHIVES:
+            parts += _load_archive(trimesh, member, sub, path)
+            continue
+        if sub not in readable:
+            continue
+        _check_zip_member(member)
+        try:
+            loaded = trimesh.load(file_obj=member, file_type=sub, resolver=resolver, process=False)
+        except MeshError:
+            raise
+        except Exception:  # trimesh skips a member it cannot read; so does this
+            continue
+        parts += _triangle_parts(trimesh, loaded, path)
+    return parts
+
+
+def _triangle_parts(trimesh, loaded, path: str) -> list:
+    """The Trimesh parts of what trimesh loaded (a Scene's instances with their node
+    transforms), the scene's triangles counted against the limit before it is copied out."""
+    from .limits import MAX_MESH_TRIANGLES
+
+    if isinstance(loaded, trimesh.Scene):
+        count = sum(len(getattr(loaded.geometry.get(name), "faces", ())) * len(nodes)
+                    for name, nodes in loaded.graph.geometry_nodes.items())
+        if count > MAX_MESH_TRIANGLES:
+            raise MeshError(_too_many(path, count))
+        parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
+    elif isinstance(loaded, trimesh.Trimesh):
+        parts = [loaded]
+    else:
+        parts = []
+    return [p for p in parts if len(p.faces)]
 
 
 def _check_zip(path: str) -> None:
@@ -597,20 +668,26 @@ def _open(path: str, root: str | None, allowed) -> tuple[list, object, list[str]
     if root is None:
         root = os.path.dirname(os.path.abspath(path))
     resolver = _resolver_class()(path, os.path.realpath(root), [os.path.realpath(a) for a in allowed])
-    _install_bounded_decompress(trimesh)
     outer, _state.budget = getattr(_state, "budget", None), _Budget()
     budget = _state.budget
     notes: list[str] = []
+    kind = _suffix(path)
     try:
         _check_zip(path)
         with warnings.catch_warnings(record=True) as caught, captured(notes, path):
             warnings.simplefilter("always")
-            loaded = trimesh.load(path, process=False, resolver=resolver)
+            if kind in ARCHIVES:
+                with open(path, "rb") as fh:
+                    parts = _load_archive(trimesh, fh, kind, path)
+            else:
+                parts = _triangle_parts(trimesh, trimesh.load(path, process=False, resolver=resolver), path)
         for w in caught:
             text = f"{path}: {_one_line(w.message)}"
             if text not in notes:
                 notes.append(text)
     except MeshError as exc:
+        if not budget.problem and str(exc).startswith(f"{path}: "):
+            raise  # the triangle limit: the message names the file already
         raise MeshError(f"{path}: {budget.problem or exc}") from None
     except Exception as exc:  # trimesh raises many kinds
         if budget.problem:
@@ -631,17 +708,6 @@ def _open(path: str, root: str | None, allowed) -> tuple[list, object, list[str]
         _state.budget = outer
     if budget.problem:  # an archive member refused, the others read
         raise MeshError(f"{path}: {budget.problem}")
-    if isinstance(loaded, trimesh.Scene):
-        count = sum(len(getattr(loaded.geometry.get(name), "faces", ())) * len(nodes)
-                    for name, nodes in loaded.graph.geometry_nodes.items())
-        if count > MAX_MESH_TRIANGLES:
-            raise MeshError(_too_many(path, count))
-        parts = [g for g in loaded.dump(concatenate=False) if isinstance(g, trimesh.Trimesh)]
-    elif isinstance(loaded, trimesh.Trimesh):
-        parts = [loaded]
-    else:
-        parts = []
-    parts = [p for p in parts if len(p.faces)]
     if not parts:
         missing = [n for n in notes if "No module named" in n]
         if missing:  # a reader that logged its missing package and read nothing

@@ -209,3 +209,29 @@ def test_a_mesh_outside_the_float32_range_is_refused_not_rendered_blank(tmp_path
             load_scene(off)
         with pytest.raises(SceneError, match=r"grouped\.scn:2: .*(MAX_MESH_COORDINATE|MIN_MESH_SIZE)"):
             load_scene(scn)
+
+
+def test_archives_are_unpacked_without_replacing_trimeshs_decompress(tmp_path):
+    before = trimesh.util.decompress
+    assert len(load_mesh_file(zipped(tmp_path / "m.zip", {"m.obj": OBJ}))[1]) == 1
+    inner = io.BytesIO()
+    zipped(inner, {"a.obj": OBJ})
+    assert len(load_mesh_file(zipped(tmp_path / "nest.zip", {"in.zip": inner.getvalue()}))[1]) == 1
+    assert trimesh.util.decompress is before
+
+
+def test_a_missing_package_is_named_in_one_line(tmp_path, monkeypatch):
+    from trimesh.exceptions import ExceptionWrapper
+
+    def missing(*a, **k):
+        try:
+            import scipy_is_not_here  # noqa: F401
+        except ImportError as exc:
+            ExceptionWrapper(exc)()  # how trimesh raises a reader's missing import
+    monkeypatch.setattr(trimesh, "load", missing)
+    path = tmp_path / "m.dae"
+    path.write_text("<COLLADA/>")
+    with pytest.raises(MeshError) as info:
+        load_mesh_file(str(path))
+    assert str(info.value) == (f"{path}: reading COLLADA files needs the Python package scipy_is_not_here, which is "
+                               "not installed (pip install scipy_is_not_here)")
