@@ -9,7 +9,8 @@ axis, a UV transform); a scene gathers the references of all its materials into
   image after another; ``img_offset`` (I,) int64 where image k starts in it (in
   bytes), ``img_size`` (I, 2) int64 its (width, height) in pixels. An image is stored
   once however many slots use it (an image file by its real path, an image embedded
-  in a mesh file by that file and its index there).
+  in a mesh file by that file and its index there; two sources of the same pixels are
+  one image too).
 - ``slot_image`` (S,) int64 the image of each slot; ``slot_wrap`` (S, 2) int8 the wrap
   mode in s (u) and t (v): ``REPEAT`` 0, ``CLAMP`` 1 (clamp to edge), ``MIRROR`` 2
   (mirrored repeat); ``slot_xform`` (S, 2, 3) float64 the affine map
@@ -30,6 +31,7 @@ absent (-1), never an error.
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import os
 from dataclasses import dataclass, field
@@ -168,6 +170,7 @@ def build_tables(refs: list[TextureRef | None]) -> tuple[TextureTables, list[int
     and the notices: one per image that cannot be used, naming it."""
     slot_of: dict[TextureRef, int] = {}
     image_of: dict[tuple, int] = {}
+    by_content: dict[tuple, int] = {}  # the same pixels from two sources (a file and its copy in a .glb)
     bad: set[tuple] = set()
     images: list[np.ndarray] = []
     notices: list[str] = []
@@ -183,13 +186,16 @@ def build_tables(refs: list[TextureRef | None]) -> tuple[TextureTables, list[int
             k = image_of.get(ref.source.key)
             if k is None:
                 try:
-                    images.append(decode(ref.source))
+                    pixels = decode(ref.source)
                 except TextureError as exc:
                     bad.add(ref.source.key)
                     notices.append(f"{exc}: not drawn")
                     out.append(-1)
                     continue
-                k = image_of[ref.source.key] = len(images) - 1
+                same = (pixels.shape, hashlib.sha256(pixels.tobytes()).digest())
+                k = image_of[ref.source.key] = by_content.setdefault(same, len(images))
+                if k == len(images):
+                    images.append(pixels)
             found = slot_of[ref] = len(slots)
             slots.append(ref)
             slot_images.append(k)
