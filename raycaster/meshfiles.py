@@ -593,6 +593,10 @@ class _LogSink(logging.Handler):
             text = _one_line(record.getMessage())
         except Exception:  # a record whose arguments do not format
             text = _one_line(str(record.msg))
+        exc = record.exc_info[1] if record.exc_info else None
+        package = _missing_package(exc) if exc is not None else None
+        if package:  # a traceback of a missing optional package: its name, not the traceback
+            text = f"{text} (the optional Python package {package} is not installed)"
         path = getattr(_state, "path", "")
         line = f"{path}: {text}" if path else text
         if line not in sink:

@@ -56,6 +56,18 @@ def _material(**kw):
     return Material(**kw)
 
 
+def _unread(exc: BaseException) -> str | None:
+    """What a texture file that could not be read is told as, or None for a refused
+    one (``raycaster.meshfiles`` warns about those once)."""
+    from .confine import PathRefused
+
+    if isinstance(exc, PathRefused):
+        return exc.phrase("texture file") if exc.reason == "missing" else None
+    if type(exc).__name__ == "MeshError":
+        return None  # past MAX_MESH_FILE_BYTES: the resolver has recorded it, and it is warned about
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 # ------------------------------------------------------------------ glTF
 _COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -238,10 +250,9 @@ class _GltfMaterials:
                     name = f"{os.path.basename(self.path)}: {uri}"
                 src = ImageSource(("gltf", os.path.realpath(self.path), k), name, data=self.g._uri(uri))
         except Exception as exc:  # a refused or missing file: the resolver's words
-            from .confine import PathRefused
-
-            text = exc.phrase("texture file") if isinstance(exc, PathRefused) else str(exc)
-            self.note(f"{self.path}: {text}: not drawn")
+            text = _unread(exc)
+            if text:
+                self.note(f"{self.path}: {text}: not drawn")
         self._sources[k] = src
         return src
 
@@ -432,10 +443,9 @@ def _obj_texture(name: str | None, resolver, path: str, notes: list[str]) -> Tex
     try:
         data = resolver.get(name)
     except Exception as exc:
-        from .confine import PathRefused
-
-        text = exc.phrase("texture file") if isinstance(exc, PathRefused) else str(exc)
-        notes.append(f"{path}: {text}: not drawn")
+        text = _unread(exc)
+        if text:
+            notes.append(f"{path}: {text}: not drawn")
         return None
     key = ("file", os.path.realpath(os.path.join(os.path.dirname(path), name)))
     return TextureRef(ImageSource(key, f"{os.path.basename(path)}: {name}", data=data))
@@ -495,6 +505,53 @@ def _trimesh_material(material, key: tuple, name: str):
     return None
 
 
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+
+
+def _ply_float_colours(path: str, count: int) -> np.ndarray | None:
+    """(V, 4) the exact vertex colours of a PLY file whose colours are floats (trimesh
+    keeps them to 8 bits), or None where they are not floats or the vertex element is
+    not the first with scalar properties only (then trimesh's stand)."""
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    end = head.find(b"end_header")
+    if end < 0:
+        return None
+    stop = head.index(b"\n", end) + 1
+    lines = head[:stop].decode("ascii", "replace").splitlines()
+    fmt = next((ln.split()[1] for ln in lines if ln.startswith("format")), None)
+    props, n, first = [], None, None
+    for ln in lines:
+        w = ln.split()
+        if w[:1] == ["element"]:
+            if first is not None:
+                break
+            first, n = w[1], int(w[2])
+        elif w[:1] == ["property"] and first == "vertex":
+            if w[1] == "list" or w[1] not in _PLY_TYPES:
+                return None
+            props.append((w[2], _PLY_TYPES[w[1]]))
+    names = [p for p, _ in props]
+    if first != "vertex" or n != count or not {"red", "green", "blue"} <= set(names):
+        return None
+    if not all(t.startswith("f") for p, t in props if p in ("red", "green", "blue", "alpha")):
+        return None
+    keys = [k for k in ("red", "green", "blue", "alpha") if k in names]
+    if fmt == "ascii":
+        with open(path, "rb") as fh:
+            fh.seek(stop)
+            rows = [fh.readline().split() for _ in range(n)]
+        data = np.array([[float(r[names.index(k)]) for k in keys] for r in rows], np.float64)
+    else:
+        order = "<" if fmt == "binary_little_endian" else ">"
+        dtype = np.dtype([(p, order + t) for p, t in props])
+        raw = np.fromfile(path, dtype=dtype, count=n, offset=stop)
+        data = np.stack([raw[k].astype(np.float64) for k in keys], 1)
+    return data if data.shape[1] == 4 else np.c_[data, np.ones(n)]
+
+
 def _trimesh_parts(path: str, geoms: list, resolver, notes: list[str], obj: bool) -> tuple[list[_Part], list]:
     mtl = _obj_materials(path, resolver, notes) if obj else {}
     materials: list = []
@@ -512,6 +569,11 @@ def _trimesh_parts(path: str, geoms: list, resolver, notes: list[str], obj: bool
         material = -1
         if kind == "vertex":
             colour = np.asarray(visual.vertex_colors, np.float64) / 255.0
+            if path.lower().endswith(".ply") and len(geoms) == 1:
+                exact = _ply_float_colours(path, len(v))
+                colour = colour if exact is None else exact
+            elif obj:
+                notes.append(f"{path}: vertex colours are read to 8 bits")
         elif kind == "face":
             face_colour = np.asarray(visual.face_colors, np.float64) / 255.0
         elif kind == "texture":

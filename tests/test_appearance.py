@@ -491,3 +491,99 @@ def test_make_assets_reproduces_the_committed_appearance_assets(tmp_path):
         else:
             assert made == committed, f"{name} differs from what make_assets.py makes"
     assert Image.open(io.BytesIO(open(os.path.join(ASSETS, "checker.png"), "rb").read())).size == (64, 64)
+
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian"])
+def test_ply_float_vertex_colours_are_read_at_full_precision(tmp_path, fmt):
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    c = np.array([[0.3, 0.123456, 1.0], [0.001, 0.5, 0.25], [0.7, 0.8, 0.9]], np.float32)
+    head = (f"ply\nformat {fmt} 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+            "property float red\nproperty float green\nproperty float blue\n"
+            "element face 1\nproperty list uchar int vertex_indices\nend_header\n")
+    path = tmp_path / "c.ply"
+    if fmt == "ascii":
+        body = "".join(" ".join(repr(float(x)) for x in np.r_[p, q]) + "\n" for p, q in zip(v, c, strict=True))
+        path.write_text(head + body + "3 0 1 2\n")
+    else:
+        path.write_bytes(head.encode() + np.c_[v, c].astype("<f4").tobytes()
+                         + np.array([3], "u1").tobytes() + np.array([0, 1, 2], "<i4").tobytes())
+    s = raycaster.load_scene(str(path))
+    got = s.appearance.corner_colour.reshape(3, 4)
+    assert np.array_equal(got[:, :3], c.astype(np.float64)) and np.all(got[:, 3] == 1)
+
+
+def test_what_a_reader_logs_while_loading_is_a_notice_not_a_traceback(tmp_path, monkeypatch, capsys):
+    real = trimesh.load
+    log = logging.getLogger("trimesh.exchange.dae")
+
+    def noisy(*a, **k):
+        log.warning("Invalid shininess value: %s, using default roughness", "<param>")
+        try:
+            import scipy_is_not_here  # noqa: F401
+        except ImportError:
+            log.warning("unable to use sparse matrix, falling back!", exc_info=True)
+        return real(*a, **k)
+    monkeypatch.setattr(trimesh, "load", noisy)
+    path = tmp_path / "m.off"
+    path.write_text("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    from raycaster.cli import run
+
+    assert run(["info", str(path)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"raycast: notice: {path}: Invalid shininess value: <param>, using default roughness",
+                   f"raycast: notice: {path}: unable to use sparse matrix, falling back! (the optional Python "
+                   "package scipy_is_not_here is not installed)"]
+
+
+def test_the_cube_slot_reads_its_texel_through_transform_and_mirror(cube):
+    """The reader's slot (scale 2, offset 0.25 in glTF's space; repeat in s, mirror in t)
+    through the oracle: hand-picked points land on texel centres of the checker."""
+    t = cube.appearance.textures
+    slot = int(cube.mat_base_tex[cube.scene_material_count + 1])
+    img = M.checker()
+
+    def at(i, j, tile_u=0, tile_v=0):
+        gu = ((i + 0.5) / 64 + tile_u - 0.25) / 2  # glTF u before the transform
+        gv = ((j + 0.5) / 64 + tile_v) / 2
+        return O.texel(t, slot, gu, 1 - gv)[0]
+    assert np.array_equal(at(3, 5), np.r_[SRGB_TO_LINEAR[img[5, 3, :3]], 1.0])
+    assert np.array_equal(at(3, 5, tile_u=1), at(3, 5))  # repeat in s
+    assert np.array_equal(at(3, 5, tile_v=1), np.r_[SRGB_TO_LINEAR[img[63 - 5, 3, :3]], 1.0])  # mirrored in t
+
+
+def test_the_oracles_normal_map_tilt_by_hand():
+    from types import SimpleNamespace
+
+    px = np.array([[[191, 128, 255, 255]]], np.uint8)  # one texel: x = 0.498, y = 0.0039, z = 1
+    x, y, z = 191 / 255 * 2 - 1, 128 / 255 * 2 - 1, 1.0
+    for w, scale in ((1.0, 1.0), (-1.0, 2.0)):
+        tangent = np.tile([0.6, 0.0, -0.8, w], 3).astype(np.float32)[None]  # T in the plane y = 0
+        app = SimpleNamespace(corner_uv=np.full((1, 6), 0.5), corner_tangent=tangent, textures=tables(px))
+        scene = SimpleNamespace(appearance=app, mat_normal_tex=np.array([0]), mat_normal_scale=np.array([scale]))
+        n = np.array([[0.8, 0.0, 0.6]])  # N ⟂ T
+        got = O.normal_mapped(scene, np.array([0]), np.array([0.2]), np.array([0.3]), np.array([0]), n)[0]
+        T, N = np.array([0.6, 0, -0.8]), n[0]
+        B = w * np.cross(N, T)  # (0, 1, 0) for w = 1
+        want = scale * x * T + scale * y * B + z * N
+        assert np.allclose(got, want / np.linalg.norm(want), rtol=0, atol=1e-7)
+        assert np.sign(got[1]) == w  # the green channel tilts towards B
+
+
+def test_an_obj_texture_missing_or_outside_is_said_once(tmp_path, capsys):
+    from raycaster.cli import run
+
+    obj, mtl = M.can_obj()
+    inside = tmp_path / "scene"
+    inside.mkdir()
+    (inside / "textured-can.obj").write_text(obj)
+    (inside / "textured-can.mtl").write_text(mtl)
+    assert run(["info", str(inside / "textured-can.obj")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert [e for e in err if "textured-can.png" in e] == [
+        f"raycast: notice: {inside / 'textured-can.obj'}: texture file 'textured-can.png' not found: not drawn"]
+    shutil.copy(os.path.join(ASSETS, "textured-can.png"), tmp_path)
+    (inside / "textured-can.mtl").write_text(mtl.replace("map_Kd textured-can.png", "map_Kd ../textured-can.png"))
+    assert run(["info", str(inside / "textured-can.obj")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    hits = [e for e in err if "textured-can.png" in e]
+    assert len(hits) == 1 and "is outside the scene's folder" in hits[0] and hits[0].startswith("raycast: warning:")
