@@ -471,13 +471,8 @@ def _obj_material(spec: dict, name: str, resolver, path: str, notes: list[str]):
 
 # ------------------------------------------------------------------ any format through trimesh
 def _pil_source(image, key: tuple, name: str) -> ImageSource | None:
-    import io
-
-    if image is None:
-        return None
-    out = io.BytesIO()
-    image.save(out, "PNG", compress_level=1)  # decoded by trimesh already; kept as PNG until the scene's tables
-    return ImageSource(key, name, data=out.getvalue())
+    """An image trimesh opened (Pillow opens lazily: its size is checked before it is decoded)."""
+    return None if image is None else ImageSource(key, name, image=image)
 
 
 def _trimesh_material(material, key: tuple, name: str):

@@ -223,7 +223,9 @@ class Scene:
         arrays: ``raycaster.shapearrays``) and meshes in world coordinates, in id order;
         a run takes an id per shape, or the ids it carries (``ShapeRun.ids``).
     materials : the scene's materials; a primitive's ``material`` indexes them,
-        −1 meaning the default material.
+        −1 meaning the default material. ``Scene.materials`` is these, the default
+        material, then the meshes' own materials (their parts'), each mesh's once;
+        ``scene_material_count`` is the number given here.
     lights : the lights; an empty list means the two default directional lights.
     camera : the scene's camera, or None (a bare mesh).
     background, ambient : linear RGB.

@@ -31,10 +31,12 @@ absent (-1), never an error.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -63,14 +65,17 @@ class TextureError(ValueError):
 
 @dataclass(frozen=True)
 class ImageSource:
-    """Where an image's bytes are: a file (``path``) or bytes held in memory (``data``,
-    e.g. an image embedded in a ``.glb``). ``key`` identifies the image in a scene (two
-    sources with the same key are one image); ``name`` is how messages show it."""
+    """Where an image's bytes are: a file (``path``), bytes held in memory (``data``,
+    e.g. an image embedded in a ``.glb``) or an image opened by Pillow (``image``).
+    ``key`` identifies the image in a scene (two sources with the same key are one
+    image); ``name`` is how messages show it."""
 
     key: tuple
     name: str
     path: str | None = None
     data: bytes | None = field(default=None, repr=False, compare=False)
+    #: an image another reader has opened (trimesh's, for the formats whose materials it reads)
+    image: Any = field(default=None, repr=False, compare=False)
 
     @classmethod
     def file(cls, path: str, name: str | None = None) -> ImageSource:
@@ -78,9 +83,11 @@ class ImageSource:
         return cls(("file", real), name or path, path=real)
 
     def open(self):
-        """The image opened lazily with Pillow (nothing decoded yet)."""
+        """The image opened lazily with Pillow (nothing decoded yet), as a context."""
         from PIL import Image
 
+        if self.image is not None:
+            return contextlib.nullcontext(self.image)  # not ours to close
         return Image.open(self.path if self.path is not None else io.BytesIO(self.data))
 
 

@@ -587,3 +587,27 @@ def test_an_obj_texture_missing_or_outside_is_said_once(tmp_path, capsys):
     err = capsys.readouterr().err.splitlines()
     hits = [e for e in err if "textured-can.png" in e]
     assert len(hits) == 1 and "is outside the scene's folder" in hits[0] and hits[0].startswith("raycast: warning:")
+
+
+def test_a_gltf_with_its_buffer_and_images_in_files_reads_as_the_glb(tmp_path, cube):
+    import json
+    import struct
+
+    data = open(os.path.join(ASSETS, "textured-cube.glb"), "rb").read()
+    (n,) = struct.unpack_from("<I", data, 12)
+    doc = json.loads(data[20:20 + n])
+    binary = data[20 + n + 8:]
+    for k, img in enumerate(doc["images"]):
+        view = doc["bufferViews"][img.pop("bufferView")]
+        (tmp_path / f"image {k}.png").write_bytes(binary[view["byteOffset"]:view["byteOffset"] + view["byteLength"]])
+        img["uri"] = f"image%20{k}.png"  # a URI: the space escaped
+    doc["buffers"][0]["uri"] = "cube.bin"
+    (tmp_path / "cube.bin").write_bytes(binary)
+    (tmp_path / "cube.gltf").write_text(json.dumps(doc))
+    s = raycaster.load_scene(str(tmp_path / "cube.gltf"))
+    a, b = s.appearance, cube.appearance
+    for name in ("face_material", "corner_uv", "corner_colour", "corner_tangent"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+    for name in ("img_data", "img_offset", "img_size", "slot_image", "slot_wrap", "slot_xform"):
+        assert np.array_equal(getattr(a.textures, name), getattr(b.textures, name)), name
+    assert np.array_equal(s.meshes[0].vertices + s.centre, cube.meshes[0].vertices + cube.centre)
