@@ -4,10 +4,12 @@ within a budget, and the reasons a file cannot be read, in words.
 
 ``load_mesh`` reads a mesh file into a :class:`raycaster.meshes.Mesh` with its
 appearance (``raycaster.appearance``: the parts' materials, UVs, colours, textures);
-``load_mesh_file`` the bare geometry. What trimesh and the libraries under it log or
-warn while a file is read is gathered (``captured``: a logging handler and
-``warnings.catch_warnings`` for the reading thread's own records, no swap of
-``sys.stdout``) and becomes one notice each, the ``raycast: notice:`` lines.
+``load_mesh_file`` the bare geometry. What trimesh and the libraries under it log
+while a file is read (pycollada's material complaints, a reader's missing optional
+package) is gathered by a logging handler that keeps the records of the reading
+thread only (``captured``; the viewer reads on a thread of its own, and no stream such
+as ``sys.stdout`` is swapped), and what they warn by ``warnings.catch_warnings``
+around the read; each becomes one notice, a ``raycast: notice:`` line.
 """
 from __future__ import annotations
 

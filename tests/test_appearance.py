@@ -611,3 +611,20 @@ def test_a_gltf_with_its_buffer_and_images_in_files_reads_as_the_glb(tmp_path, c
     for name in ("img_data", "img_offset", "img_size", "slot_image", "slot_wrap", "slot_xform"):
         assert np.array_equal(getattr(a.textures, name), getattr(b.textures, name)), name
     assert np.array_equal(s.meshes[0].vertices + s.centre, cube.meshes[0].vertices + cube.centre)
+
+
+def test_a_scn_texture_on_a_mesh_without_materials_uses_the_meshs_uvs(tmp_path):
+    (tmp_path / "quad.obj").write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                                       "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    s = _scene(tmp_path, MAT.format("checker.png") + "mesh 0 quad.obj\n", ["checker.png"])
+    app = s.appearance
+    assert app.face_material is None and app.corner_uv.shape == (2, 6)
+    mesh = s.meshes[0]
+    # the face whose corners are (0,0) (1,1) (0,1): b1 = u, b2 = v - u at (u, v)
+    k = next(i for i, f in enumerate(mesh.faces) if np.allclose(app.corner_uv[i], [0, 0, 1, 1, 0, 1]))
+    u, v = (2.5 / 64), 1 - (0.5 / 64)  # texel (2, 0): the red mark's row
+    surf = O.surface(s, np.array([k]), np.array([u]), np.array([v - u]), s.prim_material[[0]])
+    texel = SRGB_TO_LINEAR[M.checker()[0, 2, :3]]
+    assert np.allclose(surf.base[0, :3], np.array([0.5, 0.6, 0.7]) * texel, rtol=0, atol=1e-15)
+    assert np.allclose(surf.ka[0], 0.1 * texel, rtol=0, atol=1e-15)
+    assert np.allclose(surf.flat[0], np.array([0.5, 0.6, 0.7]) * M.checker()[0, 2, :3] / 255, rtol=0, atol=1e-12)
