@@ -437,6 +437,37 @@ def _obj_materials(path: str, resolver, notes: list[str]) -> dict[str, dict]:
     return found
 
 
+def _obj_vertex_colours(path: str, vertices: np.ndarray) -> np.ndarray | None:
+    """(V, 4) the exact colours of ``vertices`` (trimesh's, in any order) from the OBJ
+    file's ``v x y z r g b`` lines, each matched by its position; None where a
+    position is missing or two vertices at one position differ in colour."""
+    import mmap
+
+    rows = []
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        for m in re.finditer(rb"^[ \t]*v[ \t]+([^\r\n#]+)", mm, re.M):
+            w = m.group(1).split()
+            if len(w) not in (6, 7):
+                return None
+            rows.append([float(x) for x in w])
+    if not rows:
+        return None
+    a = np.array(rows, np.float64)
+    pos, col = np.ascontiguousarray(a[:, :3]), a[:, 3:]
+    if col.shape[1] == 3:
+        col = np.c_[col, np.ones(len(col))]
+    void = np.dtype((np.void, 24))
+    keys = np.concatenate([pos.view(void).ravel(), np.ascontiguousarray(vertices, np.float64).view(void).ravel()])
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    owner = first[inverse]  # the first row with the same position: a file vertex if any has it
+    if np.any(owner[len(pos):] >= len(pos)):
+        return None
+    if np.any(col[owner[:len(pos)]] != col):
+        return None
+    return col[owner[len(pos):]]
+
+
 def _obj_texture(name: str | None, resolver, path: str, notes: list[str]) -> TextureRef | None:
     if not name:
         return None
@@ -568,7 +599,11 @@ def _trimesh_parts(path: str, geoms: list, resolver, notes: list[str], obj: bool
                 exact = _ply_float_colours(path, len(v))
                 colour = colour if exact is None else exact
             elif obj:
-                notes.append(f"{path}: vertex colours are read to 8 bits")
+                exact = _obj_vertex_colours(path, v)
+                if exact is None:
+                    notes.append(f"{path}: vertex colours are read to 8 bits")
+                else:
+                    colour = exact
         elif kind == "face":
             face_colour = np.asarray(visual.face_colors, np.float64) / 255.0
         elif kind == "texture":

@@ -628,3 +628,18 @@ def test_a_scn_texture_on_a_mesh_without_materials_uses_the_meshs_uvs(tmp_path):
     assert np.allclose(surf.base[0, :3], np.array([0.5, 0.6, 0.7]) * texel, rtol=0, atol=1e-15)
     assert np.allclose(surf.ka[0], 0.1 * texel, rtol=0, atol=1e-15)
     assert np.allclose(surf.flat[0], np.array([0.5, 0.6, 0.7]) * M.checker()[0, 2, :3] / 255, rtol=0, atol=1e-12)
+
+
+def test_obj_vertex_colours_are_read_at_full_precision(tmp_path):
+    c = [(0.3, 0.123456, 1.0), (0.001, 0.5, 0.25), (0.7, 0.8, 0.9), (0.2, 0.2, 0.2)]
+    v = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    text = "".join(f"v {p[0]} {p[1]} {p[2]} {q[0]} {q[1]} {q[2]}\n" for p, q in zip(v, c, strict=True))
+    (tmp_path / "c.obj").write_text(text + "f 1 2 3\nf 1 3 4\n")
+    s = raycaster.load_scene(str(tmp_path / "c.obj"))
+    mesh = s.meshes[0]
+    got = s.appearance.corner_colour.reshape(-1, 3, 4)
+    for f, row in zip(mesh.faces, got, strict=True):
+        for corner, colour in zip(mesh.vertices[f] + s.centre, row, strict=True):
+            k = [i for i, p in enumerate(v) if np.allclose(p, corner)][0]
+            assert colour.tolist() == [*c[k], 1.0]  # 0.123456, not 31/255
+    assert not any("8 bits" in n for n in s.notices)
