@@ -81,20 +81,25 @@ class _Gltf:
     """A glTF document with its buffers, read through ``resolver``."""
 
     def __init__(self, path: str, resolver):
+        import mmap
+
         self.path, self.resolver = path, resolver
         with open(path, "rb") as fh:
-            data = fh.read()
+            # mapped, not read: a large .glb's binary chunk is not copied (the map closes with
+            # the last array that views it)
+            data = memoryview(mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)) if os.path.getsize(path) \
+                else memoryview(b"")
         self.bin = None
         if data[:4] == b"glTF":
             (length,) = struct.unpack_from("<I", data, 12)
-            self.doc = json.loads(data[20:20 + length].decode("utf-8"))
+            self.doc = json.loads(bytes(data[20:20 + length]).decode("utf-8"))
             rest = 20 + length
             if rest + 8 <= len(data):
                 blen, kind = struct.unpack_from("<II", data, rest)
                 if kind == 0x004E4942:
                     self.bin = data[rest + 8:rest + 8 + blen]
         else:
-            self.doc = json.loads(data.decode("utf-8-sig"))
+            self.doc = json.loads(bytes(data).decode("utf-8-sig"))
         self._buffers: dict[int, bytes] = {}
         self._accessors: dict[int, np.ndarray] = {}
 
