@@ -133,7 +133,8 @@ class RenderResult:
 
     rgb (H, W, 3) uint8; t (H, W) float64 (inf at a miss); ids (H, W) int32 (−1 at a
     miss); normals (H, W, 3) float32 (viewer-facing unit normal, 0 at a miss);
-    ``value`` the float colour before clamping (flat, normals, shaded; else None).
+    ``value`` the float colour before clamping (flat, normals, shaded; else None); in
+    uv mode (u, v, 0), NaN at a miss or where the surface has no texture coordinates.
     """
 
     rgb: np.ndarray
@@ -151,6 +152,8 @@ class RenderResult:
             return self.ids
         if self.mode == "normals":
             return self.normals
+        if self.mode == "uv":
+            return self.value[..., :2]
         return self.value
 
 
@@ -174,7 +177,7 @@ def render(scene: Scene, camera: Camera, width: int, height: int, mode: str = "s
     t = np.empty((H, W), np.float64)
     ids = np.empty((H, W), np.int32)
     normals = np.empty((H, W, 3), np.float32)
-    value = np.empty((H, W, 3), np.float32) if mode in ("flat", "normals", "shaded") else None
+    value = np.empty((H, W, 3), np.float32) if mode in ("flat", "normals", "shaded", "uv") else None
 
     view.tracer.render_into(pool(), t, ids, normals, value, None if mode == "depth" else rgb)
     if mode == "depth":

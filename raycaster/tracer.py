@@ -75,7 +75,7 @@ def _materials(scene) -> Materials:
                      np.ascontiguousarray(scene.mat_emissive_tex, dtype=np.int32))
 
 
-def _appearance(app, ambient) -> Appearance:
+def _appearance(app, ambient, centre) -> Appearance:
     """The kernel's record of a scene's ``raycaster.appearance.SceneAppearance`` (None:
     none drawn)."""
     from .textures import SRGB_TO_LINEAR, empty_tables
@@ -91,31 +91,31 @@ def _appearance(app, ambient) -> Appearance:
                       np.ascontiguousarray(t.slot_image, dtype=np.int64),
                       np.ascontiguousarray(t.slot_wrap, dtype=np.int8).reshape(-1, 2),
                       _f64(t.slot_xform).reshape(-1, 2, 3), np.array(SRGB_TO_LINEAR, dtype=np.float64),
-                      _f64(ambient))
+                      _f64(ambient), _f64(centre))
 
 
 def _has_appearance(app) -> bool:
     """Whether a scene's appearance tables hold anything the kernel draws."""
-    return app is not None and any(getattr(app, k) is not None
-                                   for k in ("face_material", "corner_uv", "corner_colour", "face_colour"))
+    return app is not None and (len(app.textures.slot_image) > 0 or any(
+        getattr(app, k) is not None for k in ("face_material", "corner_uv", "corner_colour", "face_colour")))
 
 
 _TABLES_LOCK = threading.Lock()
 
 
-def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance, Appearance]:
+def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance | None, Appearance]:
     """The per-scene records (the meshes' tables, the materials, the appearance drawn
-    and not drawn), made on first use and kept on the scene: every view of the scene
-    shares them."""
+    (None: the scene has none) and the empty one), made on first use and kept on the
+    scene: every view of the scene shares them."""
     found = scene.__dict__.get("_tile_tables")
     if found is None:
         with _TABLES_LOCK:
             found = scene.__dict__.get("_tile_tables")
             if found is None:
                 app = getattr(scene, "appearance", None)
-                found = scene.__dict__["_tile_tables"] = (
-                    _mesh_tables(scene, scene.embree), _materials(scene),
-                    _appearance(app if _has_appearance(app) else None, scene.ambient), _appearance(None, scene.ambient))
+                drawn = _appearance(app, scene.ambient, scene.centre) if _has_appearance(app) else None
+                found = scene.__dict__["_tile_tables"] = (_mesh_tables(scene, scene.embree), _materials(scene), drawn,
+                                                          _appearance(None, scene.ambient, scene.centre))
     return found
 
 
@@ -158,7 +158,7 @@ def example_records() -> tuple[Tables, Outputs, records.Packet]:
                         np.zeros(1, np.bool_), i32, i32)
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _NO_SHAPES, _mesh_tables(None, None), no_mats,
                     _lights([], False)[0], _options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)),
-                    _appearance(None, np.zeros(3)))
+                    _appearance(None, np.zeros(3), np.zeros(3)))
     out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
     return tables, out, records.packet()
 
@@ -188,8 +188,7 @@ class Tracer:
         cam = camera_constants(view.camera, W, H, view.eye)
         self.mode = records.MODE_CODES[view.mode]
         mesh, mats, drawn, plain = scene_tables(scene)
-        appearance = bool(view.appearance) and len(drawn.face_material) + len(drawn.corner_uv) + len(
-            drawn.corner_colour) + len(drawn.face_colour) > 0
+        appearance = bool(view.appearance) and drawn is not None
         lights, shadow_rays = light_tables(view)
         self.structure = None
         table = _NO_SHAPES

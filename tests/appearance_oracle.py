@@ -116,10 +116,12 @@ def surface(scene, face, b1, b2, prim_material) -> Surface:
     vc = np.ones((n, 4)) if app.corner_colour is None else corners(app.corner_colour, face, b1, b2, 4)
     fc = np.ones((n, 4)) if app.face_colour is None else app.face_colour[face]
     tex = np.ones((n, 4))
+    textured = np.zeros(n, bool)
     for k in range(n):
         slot = int(scene.mat_base_tex[mat[k]])
         if slot >= 0 and np.all(np.isfinite(uv[k])):
             tex[k] = texel(app.textures, slot, uv[k, 0], uv[k, 1])[0]
+            textured[k] = True
     etex = np.ones((n, 3))
     for k in range(n):
         slot = int(scene.mat_emissive_tex[mat[k]])
@@ -128,7 +130,8 @@ def surface(scene, face, b1, b2, prim_material) -> Surface:
     factor = np.c_[scene.mat_kd[mat], scene.mat_alpha[mat]]
     colour = factor * vc * fc
     base = colour * tex
-    flat = colour[:, :3] * srgb_encode(tex[:, :3])
+    # an absent texture is 1 and not encoded: an untextured kd stays exactly kd
+    flat = np.where(textured[:, None], colour[:, :3] * srgb_encode(tex[:, :3]), colour[:, :3])
     ka = scene.mat_ka[mat] * vc[:, :3] * fc[:, :3] * tex[:, :3]
     cut = (scene.mat_alpha_mode[mat] == 1) & (base[:, 3] < scene.mat_cutoff[mat])
     return Surface(mat, uv, base, flat, ka, base[:, :3].copy(), scene.mat_e[mat] * etex,

@@ -24,8 +24,8 @@ from .jit import helper
 from .rays import WIDTH
 
 #: the display modes, as the kernel reads them
-SHADED, FLAT, NORMALS, IDS, DEPTH = range(5)
-MODE_CODES = {"shaded": SHADED, "flat": FLAT, "normals": NORMALS, "ids": IDS, "depth": DEPTH}
+SHADED, FLAT, NORMALS, IDS, DEPTH, UV = range(6)
+MODE_CODES = {"shaded": SHADED, "flat": FLAT, "normals": NORMALS, "ids": IDS, "depth": DEPTH, "uv": UV}
 #: the kinds of light (an area light shades as a point light at its centre)
 DIRECTIONAL, POINT, SPOT = range(3)
 LIGHT_CODES = {"directional": DIRECTIONAL, "point": POINT, "spot": SPOT}
@@ -50,16 +50,16 @@ BLOCK_W, BLOCK_H = 4, WIDTH // 4
 
 @helper
 def has_value(mode):  # pragma: no cover - compiled
-    """Whether ``mode`` writes a float colour (flat, normals, shaded); from Python
-    ``has_value.py_func``."""
-    return mode <= NORMALS
+    """Whether ``mode`` writes a float value (flat, normals, shaded: the colour; uv: the
+    texture coordinates); from Python ``has_value.py_func``."""
+    return mode <= NORMALS or mode == UV
 
 
 @helper
 def has_rgb(mode):  # pragma: no cover - compiled
     """Whether ``mode`` writes 8-bit colour in the kernel (all but depth, whose grey
     needs the whole image's range); from Python ``has_rgb.py_func``."""
-    return mode <= IDS
+    return mode != DEPTH
 
 
 class Lattices(NamedTuple):
@@ -165,7 +165,8 @@ class Appearance(NamedTuple):
     float64. The textures: ``img_data`` uint8 RGBA8 rows of every image,
     ``img_offset`` (I,) int64, ``img_size`` (I, 2) int64 (width, height);
     ``slot_image`` (S,) int64, ``slot_wrap`` (S, 2) int8, ``slot_xform`` (S, 2, 3)
-    float64; ``srgb`` (256,) the 8-bit sRGB decode; ``ambient`` (3,) the scene's."""
+    float64; ``srgb`` (256,) the 8-bit sRGB decode; ``ambient`` (3,) the scene's;
+    ``centre`` (3,) the scene's centre (a plane's texture counts in scene units)."""
 
     face_material: np.ndarray
     corner_uv: np.ndarray
@@ -179,6 +180,7 @@ class Appearance(NamedTuple):
     slot_xform: np.ndarray
     srgb: np.ndarray
     ambient: np.ndarray
+    centre: np.ndarray
 
 
 class Lights(NamedTuple):
@@ -218,8 +220,8 @@ class Options(NamedTuple):
 
 class Outputs(NamedTuple):
     """Where samples are written, row i for sample i: ``t`` (N,) float64, ``ids`` (N,)
-    int32, ``normals``, ``value`` (N, 3) float32, ``rgb`` (N, 3) uint8 (``value`` and
-    ``rgb`` empty where the mode writes none)."""
+    int32, ``normals``, ``value`` (N, 3) float32 (the uv mode: u, v, 0), ``rgb`` (N, 3)
+    uint8 (``value`` and ``rgb`` empty where the mode writes none)."""
 
     t: np.ndarray
     ids: np.ndarray

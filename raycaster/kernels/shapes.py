@@ -520,6 +520,104 @@ def normal(table, k, p):  # pragma: no cover - compiled
     return unit(_apply_transpose(M, x, base_normal(table, k, _to_object(M, x, p))))
 
 
+# ------------------------------------------------------ texture coordinates
+@kernel
+def _sphere_uv(n0, n1, n2):  # pragma: no cover - compiled
+    """(u, v) of the unit sphere's normal n: θ = acos(−n_y), φ = atan2(−n_z, n_x) + π,
+    u = φ/2π, v = θ/π."""
+    theta = math.acos(min(max(-n1, -1.0), 1.0))
+    phi = math.atan2(-n2, n0) + math.pi
+    return phi / (2.0 * math.pi), theta / math.pi
+
+
+@kernel
+def _round_uv(d, r, h, ny):  # pragma: no cover - compiled
+    """(u, v) of a cylinder's or cone's point at d from its centre (radius r, height
+    h): the side by φ as the sphere and by height; a cap (ny = ±1, the normal's y) over
+    the square of side 2r, the top seen with −z up, the bottom with +z up."""
+    if ny == 0.0:
+        return (math.atan2(-d[2], d[0]) + math.pi) / (2.0 * math.pi), (d[1] + h / 2.0) / h
+    x = (d[0] + r) / (2.0 * r)
+    z = (d[2] + r) / (2.0 * r)
+    return x, (1.0 - z if ny > 0 else z)
+
+
+@kernel
+def _box_uv(P, k, p, n):  # pragma: no cover - compiled
+    """(u, v) of a box's point on the face of outward normal n: the face [0, 1]², u to
+    the right and v up seen from outside (side faces y up; the top seen with −z up, the
+    bottom with +z up)."""
+    x = (p[0] - P[k, 0]) / (P[k, 3] - P[k, 0])
+    y = (p[1] - P[k, 1]) / (P[k, 4] - P[k, 1])
+    z = (p[2] - P[k, 2]) / (P[k, 5] - P[k, 2])
+    if n[0] != 0.0:
+        return (1.0 - z if n[0] > 0 else z), y
+    if n[2] != 0.0:
+        return (x if n[2] > 0 else 1.0 - x), y
+    return x, (1.0 - z if n[1] > 0 else z)
+
+
+@kernel
+def _planar_uv(n, p):  # pragma: no cover - compiled
+    """(u, v) in scene units along the two axes other than the normal's largest
+    component (the first at a tie), in axis order."""
+    a0, a1, a2 = abs(n[0]), abs(n[1]), abs(n[2])
+    if a0 >= a1 and a0 >= a2:
+        return p[1], p[2]
+    if a1 >= a2:
+        return p[0], p[2]
+    return p[0], p[1]
+
+
+@kernel
+def _triangle_uv(P, k, p):  # pragma: no cover - compiled
+    """(b1, b2): the barycentric weights of corners 1 and 2 at p."""
+    e1 = (P[k, 3] - P[k, 0], P[k, 4] - P[k, 1], P[k, 5] - P[k, 2])
+    e2 = (P[k, 6] - P[k, 0], P[k, 7] - P[k, 1], P[k, 8] - P[k, 2])
+    q = (p[0] - P[k, 0], p[1] - P[k, 1], p[2] - P[k, 2])
+    d11, d12, d22 = dot(e1, e1), dot(e1, e2), dot(e2, e2)
+    dq1, dq2 = dot(q, e1), dot(q, e2)
+    den = d11 * d22 - d12 * d12
+    return (d22 * dq1 - d12 * dq2) / den, (d11 * dq2 - d12 * dq1) / den
+
+
+@kernel
+def base_uv(table, k, p, centre):  # pragma: no cover - compiled
+    """(u, v) of shape k's own primitive at a point p on it, in the primitive's frame
+    (``centre`` added where that frame is the scene's: the plane and polygon count in
+    scene units)."""
+    P = table.params
+    kind = table.kind[k]
+    if kind == SPHERE:
+        r = P[k, 3]
+        return _sphere_uv((p[0] - P[k, 0]) / r, (p[1] - P[k, 1]) / r, (p[2] - P[k, 2]) / r)
+    if kind == ELLIPSOID:
+        return _sphere_uv((p[0] - P[k, 0]) / P[k, 3], (p[1] - P[k, 1]) / P[k, 4], (p[2] - P[k, 2]) / P[k, 5])
+    if kind == BOX:
+        return _box_uv(P, k, p, base_normal(table, k, p))
+    if kind == CYLINDER:
+        return _round_uv(sub(p, _v3(P, k, np.int64(0))), P[k, 3], P[k, 4], base_normal(table, k, p)[1])
+    if kind == CONE:
+        h = P[k, 4]
+        c = (P[k, 0], P[k, 1] - 0.5 * h, P[k, 2])
+        ny = -1.0 if base_normal(table, k, p)[1] == -1.0 else 0.0
+        return _round_uv(sub(p, c), P[k, 5], h, ny)
+    if kind == TRIANGLE:
+        return _triangle_uv(P, k, p)
+    q = (p[0] + centre[0], p[1] + centre[1], p[2] + centre[2])
+    return _planar_uv(base_normal(table, k, p), q)
+
+
+@llvm_inline
+def uv(table, k, p, centre):  # pragma: no cover - compiled
+    """Texture coordinates (u, v) of shape k at the hit point p (centred coordinates),
+    in its own frame: a transformed shape's after the inverse of its transform."""
+    x = table.xform[k]
+    if x < 0:
+        return base_uv(table, k, p, centre)
+    return base_uv(table, k, _to_object(table.transforms, x, p), (0.0, 0.0, 0.0))
+
+
 # ------------------------------------------------------ over arrays of rays
 @array_kernel
 def hits(table, k, o, d, out):  # pragma: no cover - compiled

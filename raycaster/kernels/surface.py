@@ -11,8 +11,9 @@ the magnitudes involved, at least ``Options.off_min``.
 
 Then the surface's appearance (``kernels.texture``): the material (a mesh part's own,
 else the primitive's), and with the view's appearance on a mesh hit's texture
-coordinates, vertex and face colours and texels, giving the base colour B, the flat
-mode's colour and the colour the lights' sum starts from.
+coordinates, vertex and face colours and texels (a shape's texture coordinates in its
+own frame, ``kernels.shapes.uv``), giving the base colour B, the flat mode's colour and
+the colour the lights' sum starts from.
 """
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ from .camera import EYE
 from .jit import helper
 from .records import MESH_OFFSET, PW, SHAPE_OFFSET
 from .shapes import normal as shape_normal
-from .texture import material_of, mesh_appearance, plain
+from .shapes import uv as shape_uv
+from .texture import colours, material_of, mesh_appearance, plain, textured
 
 
 @helper
@@ -94,7 +96,11 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
         pk.offset[k] = max(off, opts.off_min)
         m = material_of(f, pk.pid[k], app, mats)
         pk.material[k] = m
-        if f >= 0 and opts.appearance:
+        if opts.appearance and f >= 0:
             mesh_appearance(k, f, m, pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app, mats, pk)
+        elif opts.appearance and textured(m, mats):
+            u, v = shape_uv(table, pk.row[k], (pk.p[0, k], pk.p[1, k], pk.p[2, k]),
+                            (app.centre[0], app.centre[1], app.centre[2]))
+            colours(k, np.int64(-1), m, u, v, 0.0, 0.0, 0.0, app, mats, pk)
         else:
             plain(k, m, mats, pk)

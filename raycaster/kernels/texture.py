@@ -118,9 +118,8 @@ def plain(k, m, mats, pk):  # pragma: no cover - compiled
 
 @helper
 def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compiled
-    """Lane k's hit on face f (barycentrics bu, bv, float32) in material m: its UV, B
-    (``pk.kd``), the flat colour, and the colour its lighting starts from (``pk.colour``:
-    e + ka·ambient with the surface's factors; B + e where the material is unlit)."""
+    """Lane k's hit on face f (barycentrics bu, bv, float32) in material m: its UV
+    interpolated, then ``colours``."""
     b1 = np.float64(bu)
     b2 = np.float64(bv)
     b0 = 1.0 - b1 - b2
@@ -128,6 +127,16 @@ def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compi
     if app.corner_uv.shape[0]:
         u = _corner(app.corner_uv, f, 0, 2, b0, b1, b2)
         v = _corner(app.corner_uv, f, 1, 2, b0, b1, b2)
+    colours(k, f, m, u, v, b0, b1, b2, app, mats, pk)
+
+
+@helper
+def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - compiled
+    """Lane k's surface in material m at texture coordinates (u, v) (NaN: none): B
+    (``pk.kd``), the flat colour, and the colour its lighting starts from
+    (``pk.colour``: e + ka·ambient with the surface's factors; B + e where the material
+    is unlit). On a mesh's face f (>= 0) with barycentrics b0, b1, b2, its vertex and
+    face colours too."""
     pk.uv[0, k] = u
     pk.uv[1, k] = v
     has_uv = u == u and v == v
@@ -143,14 +152,16 @@ def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compi
         e0, e1, e2 = e0 * x0, e1 * x1, e2 * x2
     texs = (t0, t1, t2)
     es = (e0, e1, e2)
+    vertex = f >= 0 and app.corner_colour.shape[0] > 0
+    face = f >= 0 and app.face_colour.shape[0] > 0
     for c in range(3):
         col = mats.kd[m, c]
         amb = mats.ka[m, c]
-        if app.corner_colour.shape[0]:
+        if vertex:
             vc = _corner(app.corner_colour, f, c, 4, b0, b1, b2)
             col = col * vc
             amb = amb * vc
-        if app.face_colour.shape[0]:
+        if face:
             col = col * app.face_colour[f, c]
             amb = amb * app.face_colour[f, c]
         flat = col
@@ -162,3 +173,9 @@ def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compi
         pk.flat[c, k] = flat
         pk.colour[c, k] = col + es[c] if mats.unlit[m] else es[c] + amb * app.ambient[c]
     pk.unlit[k] = mats.unlit[m]
+
+
+@helper
+def textured(m, mats):  # pragma: no cover - compiled
+    """Whether material m has a texture to draw on a shape."""
+    return mats.base_tex[m] >= 0 or mats.emissive_tex[m] >= 0

@@ -10,7 +10,7 @@ import numpy as np
 
 from . import colour
 from .jit import helper
-from .records import FLAT, IDS, NORMALS, SHADED, has_rgb, has_value
+from .records import FLAT, IDS, NORMALS, SHADED, UV, has_rgb, has_value
 
 INF = np.inf
 
@@ -22,9 +22,29 @@ def miss(i, out, opts):  # pragma: no cover - compiled
     out.ids[i] = -1
     for c in range(3):
         out.normals[i, c] = 0.0
-        if has_value(opts.mode):
+        if opts.mode == UV:
+            out.value[i, c] = np.nan
+        elif has_value(opts.mode):
             out.value[i, c] = opts.background[c]
         if has_rgb(opts.mode):
+            out.rgb[i, c] = opts.miss_rgb[c]
+
+
+@helper
+def uv_sample(i, k, pk, out, opts):  # pragma: no cover - compiled
+    """The uv mode's row i: (u, v, 0) as float (NaN where the surface has none), and as 8
+    bits (u mod 1, v mod 1, 0), the background's where it has none."""
+    u = pk.uv[0, k]
+    v = pk.uv[1, k]
+    out.value[i, 0] = np.float32(u)
+    out.value[i, 1] = np.float32(v)
+    out.value[i, 2] = np.float32(0.0)
+    if u == u and v == v:
+        out.rgb[i, 0] = colour.u8(u % 1.0)
+        out.rgb[i, 1] = colour.u8(v % 1.0)
+        out.rgb[i, 2] = np.uint8(0)
+    else:
+        for c in range(3):
             out.rgb[i, c] = opts.miss_rgb[c]
 
 
@@ -60,6 +80,8 @@ def record(pk, n, out, opts):  # pragma: no cover - compiled
                 out.rgb[i, c] = colour.u8(pk.flat[c, k])
         elif mode == SHADED:
             pk.hit[k] = True
+        elif mode == UV:
+            uv_sample(i, k, pk, out, opts)
 
 
 @helper
