@@ -15,6 +15,7 @@ import threading
 import numpy as np
 
 from . import embree as E
+from .appearance import MASK
 from .kernels import colour, records, walk
 from .kernels.camera import TX, camera_constants, column_table
 from .kernels.records import (
@@ -72,7 +73,8 @@ def _materials(scene) -> Materials:
                      _f64(scene.mat_kd), _f64(scene.mat_ks), _f64(scene.mat_n), np.any(scene.mat_ks > 0, axis=1),
                      _f64(scene.mat_ka), _f64(scene.mat_e), np.ascontiguousarray(scene.mat_unlit, dtype=np.bool_),
                      np.ascontiguousarray(scene.mat_base_tex, dtype=np.int32),
-                     np.ascontiguousarray(scene.mat_emissive_tex, dtype=np.int32))
+                     np.ascontiguousarray(scene.mat_emissive_tex, dtype=np.int32), _f64(scene.mat_alpha),
+                     np.ascontiguousarray(scene.mat_alpha_mode == MASK, dtype=np.bool_), _f64(scene.mat_cutoff))
 
 
 def _appearance(app, ambient, centre) -> Appearance:
@@ -139,8 +141,8 @@ def _lights(lights, shadows: bool) -> tuple[Lights, bool]:
     return table, bool(casts.any())
 
 
-def _options(mode, smooth, appearance, off_min, eye_max, background, miss_rgb) -> Options:
-    return Options(int(mode), bool(smooth), bool(appearance), float(off_min), float(eye_max),
+def _options(mode, smooth, appearance, cut_outs, off_min, eye_max, background, miss_rgb) -> Options:
+    return Options(int(mode), bool(smooth), bool(appearance), bool(cut_outs), float(off_min), float(eye_max),
                    np.asarray(background, dtype=np.float64),
                    np.asarray(miss_rgb, dtype=np.uint8), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
 
@@ -153,11 +155,12 @@ def _rays(cam, a_tab, eye) -> Rays:
 def example_records() -> tuple[Tables, Outputs, records.Packet]:
     """Records of the types every view's tracer passes (empty tables, no light): the
     callees of the kernel that every scene shares compile from their types alone."""
-    z3, i32 = np.zeros((1, 3)), np.zeros(1, np.int32)
-    no_mats = Materials(np.zeros(1, np.int64), z3, z3, z3, np.zeros(1), np.zeros(1, np.bool_), z3, z3,
-                        np.zeros(1, np.bool_), i32, i32)
+    z3, i32, no = np.zeros((1, 3)), np.zeros(1, np.int32), np.zeros(1, np.bool_)
+    no_mats = Materials(np.zeros(1, np.int64), z3, z3, z3, np.zeros(1), no, z3, z3, no, i32, i32, np.zeros(1), no,
+                        np.zeros(1))
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _NO_SHAPES, _mesh_tables(None, None), no_mats,
-                    _lights([], False)[0], _options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)),
+                    _lights([], False)[0],
+                    _options(records.SHADED, True, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)),
                     _appearance(None, np.zeros(3), np.zeros(3)))
     out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
     return tables, out, records.packet()
@@ -189,6 +192,7 @@ class Tracer:
         self.mode = records.MODE_CODES[view.mode]
         mesh, mats, drawn, plain = scene_tables(scene)
         appearance = bool(view.appearance) and drawn is not None
+        cut_outs = appearance and emb is not None and bool(mats.cut_out.any())
         lights, shadow_rays = light_tables(view)
         self.structure = None
         table = _NO_SHAPES
@@ -198,8 +202,8 @@ class Tracer:
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
         miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
-        opts = _options(self.mode, view.smooth, appearance, scene.radius * 2.0 ** -40, np.max(np.abs(view.eye)), bg,
-                        miss)
+        opts = _options(self.mode, view.smooth, appearance, cut_outs, scene.radius * 2.0 ** -40,
+                        np.max(np.abs(view.eye)), bg, miss)
         self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), table, mesh, mats, lights, opts,
                              drawn if appearance else plain)
 

@@ -193,3 +193,47 @@ def test_the_uv_mode_writes_the_interpolated_uvs_and_nan_elsewhere(asset):
     assert (rgb[have, 2] == 0).all()
     none = np.setdiff1d(np.flatnonzero(~miss), have)
     assert (rgb[none] == view.miss_rgb()).all() and (rgb[miss] == view.miss_rgb()).all()
+
+
+def test_a_cut_out_surface_is_seen_through():
+    """Where the first surface a ray meets is cut out (the oracle's rule on its texel),
+    the kernel reports what lies beyond (a larger t, or a miss); elsewhere that first
+    surface itself."""
+    scene = load_scene(os.path.join(ASSETS, "textured-cube.glb"))
+    assert scene.mat_alpha_mode.max() >= 1
+    view = View(scene, scene.default_camera(W, H), W, H, "depth")
+    x, y, hits = _rays(view)
+    s = view.trace(x, y)
+    rows, surf = _oracle_at_hits(scene, hits)
+    cut = rows[surf.cut]
+    kept = rows[~surf.cut]
+    assert len(cut) > 20 and len(kept) > 200
+    assert np.all(s.t[cut] > hits.t[cut])
+    np.testing.assert_array_equal(s.t[kept], hits.t[kept])
+    off = View(scene, view.camera, W, H, "depth", appearance=False).trace(x, y)
+    np.testing.assert_array_equal(off.t, hits.t)  # without appearance nothing is cut out
+
+
+def test_shadow_rays_pass_through_a_cut_out(tmp_path):
+    import shutil
+
+    shutil.copy(os.path.join(ASSETS, "textured-cube.glb"), tmp_path / "cube.glb")
+    (tmp_path / "s.scn").write_text("""
+camera 0 0.4 3.2  0 -0.1 -1  0 1 0  0.55  0.01 100
+point_light 1 1 1  0 0.5 2.5  1 0 0
+material 0.1 0.1 0.1  0.8 0.8 0.8  0 0 0  0 0 0  0 0 0  10 1 0
+box 0  -3 -3 -1.5  3 3 -1.4
+mesh -1 cube.glb
+""")
+    scene = load_scene(str(tmp_path / "s.scn"))
+    w, h = 120, 90
+    cam = scene.camera
+    lit = render(scene, cam, w, h, "shaded").value
+    wall = render(scene, cam, w, h, "ids").ids == 0
+    scene.mat_alpha_mode[:] = 0  # the same scene with nothing cut out
+    scene.__dict__.pop("_tile_tables", None)
+    solid = render(scene, cam, w, h, "shaded").value
+    wall &= render(scene, cam, w, h, "ids").ids == 0  # the wall seen in both: only its shadow differs
+    brighter = (lit > solid + 1e-6).any(axis=2) & wall
+    assert brighter.sum() > 10  # the light through the card's hole
+    assert not ((lit < solid - 1e-6).any(axis=2) & wall).any()

@@ -4,7 +4,10 @@ The shapes' walk (``kernels.walk.walk_lanes``, called by the driver: its code de
 the structure's kind) leaves each lane's nearest shape t and table row; the meshes'
 packet goes to Embree with the far bound of that t rounded up to float32 (``mesh_rays``),
 so that a mesh hit at the same distance is still reported; ``nearest`` keeps the nearer
-of both, the lower primitive id at equal t. Where meshes share a triangle (the same
+of both, the lower primitive id at equal t. A mesh surface cut out where it is hit (a
+``MASK`` material's alpha below its cutoff) is as if absent: the ray is traced again
+from just beyond it (``beyond_cut_outs``), and so are shadow rays, by nearest-hit
+queries (``shadows_beyond_cut_outs``). Where meshes share a triangle (the same
 float32 vertices), the face hit is replaced by its first copy, so the lowest mesh id
 wins (the ``first_copy`` table).
 """
@@ -16,6 +19,7 @@ from .. import embree as E
 from .jit import helper, prefetch
 from .rays import set_ray
 from .records import PW, SHADOW_TFAR_MAX, TFAR
+from .texture import cut_out
 from .walk import OFF
 
 INF = np.inf
@@ -113,3 +117,78 @@ def nearest(pk, n, shape_ids, mesh, meshes):  # pragma: no cover - compiled
         pk.pid[k] = pid
         pk.face[k] = f
         pk.row[k] = row
+
+
+#: the most cut-out surfaces a ray is traced through (beyond them, the last one is drawn)
+MAX_LAYERS = 64
+
+
+@helper
+def beyond_cut_outs(pk, n, mesh, app, mats):  # pragma: no cover - compiled
+    """Lanes k < n whose mesh hit is cut out (``texture.cut_out``) set to be traced again
+    from just beyond it to their former far bound (Embree's ``valid``); returns them."""
+    count = 0
+    for k in range(PW):
+        pk.valid[k] = 0
+        if k >= n:
+            continue
+        g = pk.ray[E.HIT_GEOM_ID * PW + k]
+        if g == _INVALID:
+            continue
+        f, geom = face_of_hit(np.int64(g), np.int64(pk.ray[E.HIT_PRIM_ID * PW + k]), mesh.face_offset,
+                              mesh.first_copy)
+        if not cut_out(f, np.int64(mesh.ids[geom]), pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app,
+                       mats):
+            continue
+        t = pk.ray32[E.RAY_TFAR * PW + k]
+        pk.ray32[E.RAY_TNEAR * PW + k] = np.nextafter(t, np.float32(INF))
+        ts = pk.wt[k]
+        pk.ray32[E.RAY_TFAR * PW + k] = TFAR if ts == INF else next_up(ts)
+        pk.ray[E.HIT_GEOM_ID * PW + k] = _INVALID
+        pk.valid[k] = -1
+        count += 1
+    return count
+
+
+@helper
+def shadows_as_hits(pk):  # pragma: no cover - compiled
+    """The shadow packet's rays into the primary packet for a nearest-hit query (where
+    a surface may be cut out, the first one met is not necessarily what blocks)."""
+    s = pk.shadow32
+    for k in range(PW):
+        if pk.svalid[k]:
+            set_ray(pk.ray, pk.ray32, PW, k, s[E.RAY_ORG_X * PW + k], s[E.RAY_ORG_Y * PW + k],
+                    s[E.RAY_ORG_Z * PW + k], s[E.RAY_DIR_X * PW + k], s[E.RAY_DIR_Y * PW + k],
+                    s[E.RAY_DIR_Z * PW + k], s[E.RAY_TFAR * PW + k])
+            pk.ray[E.HIT_GEOM_ID * PW + k] = _INVALID
+            pk.valid[k] = -1
+        else:
+            pk.valid[k] = 0
+
+
+@helper
+def shadows_beyond_cut_outs(pk, mesh, app, mats):  # pragma: no cover - compiled
+    """After a nearest-hit query of shadow rays: a lane that met a surface not cut out
+    is dark; one that met a cut-out surface is set to be traced again beyond it (to the
+    light); returns those."""
+    count = 0
+    for k in range(PW):
+        if not pk.valid[k]:
+            continue
+        pk.valid[k] = 0
+        g = pk.ray[E.HIT_GEOM_ID * PW + k]
+        if g == _INVALID:
+            continue
+        f, geom = face_of_hit(np.int64(g), np.int64(pk.ray[E.HIT_PRIM_ID * PW + k]), mesh.face_offset,
+                              mesh.first_copy)
+        if not cut_out(f, np.int64(mesh.ids[geom]), pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app,
+                       mats):
+            pk.live[k] = False
+            continue
+        t = pk.ray32[E.RAY_TFAR * PW + k]
+        pk.ray32[E.RAY_TNEAR * PW + k] = np.nextafter(t, np.float32(INF))
+        pk.ray32[E.RAY_TFAR * PW + k] = pk.shadow32[E.RAY_TFAR * PW + k]
+        pk.ray[E.HIT_GEOM_ID * PW + k] = _INVALID
+        pk.valid[k] = -1
+        count += 1
+    return count

@@ -142,7 +142,8 @@ class Materials(NamedTuple):
     material row; ``base`` (M, 3) float64 e + ka·ambient; ``kd``, ``ks``, ``ka``, ``e``
     (M, 3); ``shiny`` (M,) the Phong exponent; ``specular`` (M,) bool: ks is not black;
     ``unlit`` (M,) bool: B + e, no lighting; ``base_tex``, ``emissive_tex`` (M,) int32
-    the texture slots (−1: none)."""
+    the texture slots (−1: none); ``alpha`` (M,) the factor's alpha, ``cut_out`` (M,)
+    bool: alpha below ``cutoff`` (M,) is absent (glTF ``MASK``)."""
 
     of_prim: np.ndarray
     base: np.ndarray
@@ -155,6 +156,9 @@ class Materials(NamedTuple):
     unlit: np.ndarray
     base_tex: np.ndarray
     emissive_tex: np.ndarray
+    alpha: np.ndarray
+    cut_out: np.ndarray
+    cutoff: np.ndarray
 
 
 class Appearance(NamedTuple):
@@ -202,7 +206,8 @@ class Lights(NamedTuple):
 
 class Options(NamedTuple):
     """The view's options: ``mode`` (``SHADED`` ...), ``smooth`` (interpolated mesh
-    normals), ``appearance`` (the meshes' own appearance drawn), ``off_min`` the least
+    normals), ``appearance`` (the meshes' own appearance drawn), ``cut_outs`` (and some of
+    it cut out), ``off_min`` the least
     shadow-ray offset, ``eye_max`` the eye's largest coordinate, ``background`` (3,)
     float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits, ``thresholds``/``guess`` the sRGB
     tables of ``kernels.colour``."""
@@ -210,6 +215,7 @@ class Options(NamedTuple):
     mode: int
     smooth: bool
     appearance: bool
+    cut_outs: bool
     off_min: float
     eye_max: float
     background: np.ndarray

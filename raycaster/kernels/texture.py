@@ -179,3 +179,28 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
 def textured(m, mats):  # pragma: no cover - compiled
     """Whether material m has a texture to draw on a shape."""
     return mats.base_tex[m] >= 0 or mats.emissive_tex[m] >= 0
+
+
+@helper
+def cut_out(f, pid, bu, bv, app, mats):  # pragma: no cover - compiled
+    """Whether a hit on global face f of mesh primitive pid (barycentrics bu, bv) is cut
+    out: its material is a cut-out one and the alpha there (the factor's × the vertex
+    colour's × the face colour's × the texel's) is below its cutoff."""
+    m = material_of(f, pid, app, mats)
+    if not mats.cut_out[m]:
+        return False
+    b1 = np.float64(bu)
+    b2 = np.float64(bv)
+    b0 = 1.0 - b1 - b2
+    a = mats.alpha[m]
+    if app.corner_colour.shape[0]:
+        a = a * _corner(app.corner_colour, f, 3, 4, b0, b1, b2)
+    if app.face_colour.shape[0]:
+        a = a * app.face_colour[f, 3]
+    slot = mats.base_tex[m]
+    if slot >= 0 and app.corner_uv.shape[0]:
+        u = _corner(app.corner_uv, f, 0, 2, b0, b1, b2)
+        v = _corner(app.corner_uv, f, 1, 2, b0, b1, b2)
+        if u == u and v == v:
+            a = a * texel(app, slot, u, v, True)[3]
+    return a < mats.cutoff[m]

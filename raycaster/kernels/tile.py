@@ -8,7 +8,7 @@ at a time:
 1. rays (``kernels.primary``): the packet's image positions and directions;
 2. nearest hit (``kernels.nearest``): the shapes through the compiled walk of their
    structure (``kernels.walk``), the meshes through Embree's packet query
-   (``rtcIntersect8``), the nearer of both;
+   (``rtcIntersect8``, again beyond a cut-out surface), the nearer of both;
 3. surface (``kernels.surface``): the point, the normals, the shadow rays' offset;
 4. lights (``kernels.lights``, shaded mode): Phong light by light, with shadow rays
    through the walk and then Embree's ``rtcOccluded8`` for those no shape blocked;
@@ -35,7 +35,16 @@ import numpy as np
 from . import precompile, walk
 from .jit import kernel, unmanaged
 from .lights import light_lanes, phong, shadow_blocked, shadow_rays
-from .nearest import end_walks, mesh_rays, nearest, prefetch_corners
+from .nearest import (
+    MAX_LAYERS,
+    beyond_cut_outs,
+    end_walks,
+    mesh_rays,
+    nearest,
+    prefetch_corners,
+    shadows_as_hits,
+    shadows_beyond_cut_outs,
+)
 from .primary import lattice_packet, lattice_packets, primary, sample_packet
 from .records import PW, SHADED
 from .surface import surface
@@ -70,6 +79,11 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
             if isect is not None:
                 mesh_rays(pk, n, rays)
                 isect(pk.valid.ctypes.data, scene, pk.ray.ctypes.data, 0)
+                if opts.cut_outs:
+                    for _ in range(MAX_LAYERS):
+                        if not beyond_cut_outs(pk, n, mesh, app, mats):
+                            break
+                        isect(pk.valid.ctypes.data, scene, pk.ray.ctypes.data, 0)
                 if opts.smooth:
                     prefetch_corners(pk, n, mesh)
             nearest(pk, n, table.ids, mesh, isect is not None)
@@ -83,8 +97,14 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
                     walk.walk_lanes(wk[0], table, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(PW), pk.wt, pk.wk,
                                     pk.wblocked)
                 cast = shadow_rays(pk, walker is not None, occl is not None)
-                if occl is not None:
-                    if cast:
+                if occl is not None and cast:
+                    if opts.cut_outs:  # the first surface met may be cut out: nearest hits, layer by layer
+                        shadows_as_hits(pk)
+                        for _ in range(MAX_LAYERS):
+                            isect(pk.valid.ctypes.data, scene, pk.ray.ctypes.data, 0)
+                            if not shadows_beyond_cut_outs(pk, mesh, app, mats):
+                                break
+                    else:
                         occl(pk.svalid.ctypes.data, scene, pk.shadow.ctypes.data, 0)
                         shadow_blocked(pk)
                 phong(j, pk, mats, lights)
@@ -106,7 +126,9 @@ def calls(walker, sx, lat, tables, out, pk) -> list:
              (prefetch_corners, (pk, i, mesh)), (nearest, (pk, i, table.ids, mesh, yes)),
              (surface, (pk, i, rays, table, mesh, mats, app, opts)), (record, (pk, i, out, opts)),
              (light_lanes, (i, pk, lights, mesh)), (shadow_rays, (pk, yes, yes)), (shadow_blocked, (pk,)),
-             (phong, (i, pk, mats, lights)), (shaded, (pk, i, out, opts))]
+             (phong, (i, pk, mats, lights)), (shaded, (pk, i, out, opts)),
+             (beyond_cut_outs, (pk, i, mesh, app, mats)), (shadows_as_hits, (pk,)),
+             (shadows_beyond_cut_outs, (pk, mesh, app, mats))]
     if walker is not None:
         found.append((walk.walk_lanes, (walker[0], table, walker[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, i, pk.wt,
                                         pk.wk, pk.wblocked)))
