@@ -74,7 +74,8 @@ def _materials(scene) -> Materials:
                      _f64(scene.mat_ka), _f64(scene.mat_e), np.ascontiguousarray(scene.mat_unlit, dtype=np.bool_),
                      np.ascontiguousarray(scene.mat_base_tex, dtype=np.int32),
                      np.ascontiguousarray(scene.mat_emissive_tex, dtype=np.int32), _f64(scene.mat_alpha),
-                     np.ascontiguousarray(scene.mat_alpha_mode == MASK, dtype=np.bool_), _f64(scene.mat_cutoff))
+                     np.ascontiguousarray(scene.mat_alpha_mode == MASK, dtype=np.bool_), _f64(scene.mat_cutoff),
+                     np.ascontiguousarray(scene.mat_normal_tex, dtype=np.int32), _f64(scene.mat_normal_scale))
 
 
 def _appearance(app, ambient, centre) -> Appearance:
@@ -85,9 +86,12 @@ def _appearance(app, ambient, centre) -> Appearance:
     get = (lambda name: None) if app is None else (lambda name: getattr(app, name))  # noqa: E731
     t = empty_tables() if app is None else app.textures
     face = get("face_material")
+    tangent = get("corner_tangent")
     return Appearance(np.ascontiguousarray(np.empty(0, np.int32) if face is None else face, dtype=np.int32),
                       _f64(get("corner_uv"), (0, 6)), _f64(get("corner_colour"), (0, 12)),
-                      _f64(get("face_colour"), (0, 4)), np.ascontiguousarray(t.img_data, dtype=np.uint8),
+                      _f64(get("face_colour"), (0, 4)),
+                      np.ascontiguousarray(np.zeros((0, 12)) if tangent is None else tangent, dtype=np.float32),
+                      np.ascontiguousarray(t.img_data, dtype=np.uint8),
                       np.ascontiguousarray(t.img_offset, dtype=np.int64),
                       np.ascontiguousarray(t.img_size, dtype=np.int64).reshape(-1, 2),
                       np.ascontiguousarray(t.slot_image, dtype=np.int64),
@@ -157,7 +161,7 @@ def example_records() -> tuple[Tables, Outputs, records.Packet]:
     callees of the kernel that every scene shares compile from their types alone."""
     z3, i32, no = np.zeros((1, 3)), np.zeros(1, np.int32), np.zeros(1, np.bool_)
     no_mats = Materials(np.zeros(1, np.int64), z3, z3, z3, np.zeros(1), no, z3, z3, no, i32, i32, np.zeros(1), no,
-                        np.zeros(1))
+                        np.zeros(1), i32, np.zeros(1))
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _NO_SHAPES, _mesh_tables(None, None), no_mats,
                     _lights([], False)[0],
                     _options(records.SHADED, True, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)),

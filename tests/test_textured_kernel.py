@@ -237,3 +237,29 @@ mesh -1 cube.glb
     brighter = (lit > solid + 1e-6).any(axis=2) & wall
     assert brighter.sum() > 10  # the light through the card's hole
     assert not ((lit < solid - 1e-6).any(axis=2) & wall).any()
+
+
+def test_a_normal_map_tilts_the_shading_normal_as_the_rule_says():
+    """The normals the kernel reports on a normal-mapped part are the oracle's tilt of the
+    interpolated vertex normal (turned to face the viewer), to float32; elsewhere the
+    map changes nothing."""
+    scene = load_scene(os.path.join(ASSETS, "textured-cube.glb"))
+    assert scene.mat_normal_tex.max() >= 0
+    view = View(scene, scene.default_camera(W, H), W, H, "normals")
+    x, y, hits = _rays(view)
+    s = view.trace(x, y)
+    plain = View(scene, view.camera, W, H, "normals", appearance=False).trace(x, y)
+    rows, surf = _oracle_at_hits(scene, hits)
+    rows, mat = rows[~surf.cut], surf.material[~surf.cut]
+    mapped = scene.mat_normal_tex[mat] >= 0
+    assert mapped.sum() > 100 and (~mapped).sum() > 100
+    # the interpolated vertex normal (the model is seen from outside: it already faces the viewer)
+    n = plain.normals[rows].astype(np.float64)
+    d = view.camera.directions(W, H, x[rows], y[rows])
+    assert (np.einsum("ij,ij->i", n, d) < 0).all()
+    want = oracle.normal_mapped(scene, hits.face[rows], hits.u[rows], hits.v[rows], mat, n)
+    want = np.where((np.einsum("ij,ij->i", want, d) > 0)[:, None], -want, want)
+    np.testing.assert_allclose(s.normals[rows[mapped]], want[mapped], atol=2e-6)
+    np.testing.assert_array_equal(s.normals[rows[~mapped]], plain.normals[rows[~mapped]])
+    tilt = np.einsum("ij,ij->i", s.normals[rows[mapped]], plain.normals[rows[mapped]])
+    assert (tilt < 0.9999).mean() > 0.3  # the map does tilt

@@ -143,7 +143,8 @@ class Materials(NamedTuple):
     (M, 3); ``shiny`` (M,) the Phong exponent; ``specular`` (M,) bool: ks is not black;
     ``unlit`` (M,) bool: B + e, no lighting; ``base_tex``, ``emissive_tex`` (M,) int32
     the texture slots (−1: none); ``alpha`` (M,) the factor's alpha, ``cut_out`` (M,)
-    bool: alpha below ``cutoff`` (M,) is absent (glTF ``MASK``)."""
+    bool: alpha below ``cutoff`` (M,) is absent (glTF ``MASK``); ``normal_tex`` (M,)
+    int32 the normal map's slot, ``normal_scale`` (M,) its scale."""
 
     of_prim: np.ndarray
     base: np.ndarray
@@ -159,6 +160,8 @@ class Materials(NamedTuple):
     alpha: np.ndarray
     cut_out: np.ndarray
     cutoff: np.ndarray
+    normal_tex: np.ndarray
+    normal_scale: np.ndarray
 
 
 class Appearance(NamedTuple):
@@ -166,7 +169,8 @@ class Appearance(NamedTuple):
     mesh has the thing, or where the view draws every part in its ``.scn`` material):
     ``face_material`` (F,) int32 a face's own material (−1: the primitive's);
     ``corner_uv`` (F, 6), ``corner_colour`` (F, 12) RGBA, ``face_colour`` (F, 4) RGBA
-    float64. The textures: ``img_data`` uint8 RGBA8 rows of every image,
+    float64; ``corner_tangent`` (F, 12) float32 xyz and handedness per corner (where a
+    part has a normal map). The textures: ``img_data`` uint8 RGBA8 rows of every image,
     ``img_offset`` (I,) int64, ``img_size`` (I, 2) int64 (width, height);
     ``slot_image`` (S,) int64, ``slot_wrap`` (S, 2) int8, ``slot_xform`` (S, 2, 3)
     float64; ``srgb`` (256,) the 8-bit sRGB decode; ``ambient`` (3,) the scene's;
@@ -176,6 +180,7 @@ class Appearance(NamedTuple):
     corner_uv: np.ndarray
     corner_colour: np.ndarray
     face_colour: np.ndarray
+    corner_tangent: np.ndarray
     img_data: np.ndarray
     img_offset: np.ndarray
     img_size: np.ndarray

@@ -91,7 +91,6 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
                 pk.normal[c, k] = nk[c]
                 pk.geometric[c, k] = nk[c]
             scale = SHAPE_OFFSET
-        face_viewer(k, pk)
         off = scale * (po + opts.eye_max + t)
         pk.offset[k] = max(off, opts.off_min)
         m = material_of(f, pk.pid[k], app, mats)
@@ -104,3 +103,4 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
             colours(k, np.int64(-1), m, u, v, 0.0, 0.0, 0.0, app, mats, pk)
         else:
             plain(k, m, mats, pk)
+        face_viewer(k, pk)

@@ -128,6 +128,47 @@ def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compi
         u = _corner(app.corner_uv, f, 0, 2, b0, b1, b2)
         v = _corner(app.corner_uv, f, 1, 2, b0, b1, b2)
     colours(k, f, m, u, v, b0, b1, b2, app, mats, pk)
+    if mats.normal_tex[m] >= 0 and app.corner_tangent.shape[0] and u == u and v == v:
+        normal_mapped(k, f, m, u, v, b0, b1, b2, app, mats, pk)
+
+
+@helper
+def normal_mapped(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - compiled
+    """Lane k's shading normal N tilted by material m's normal map at (u, v): the texel
+    read as data (v/255·2 − 1), x and y times the map's scale, in the frame (T, B, N):
+    T the interpolated tangent made orthogonal to N, B = w·(N × T), w the sign of the
+    interpolated handedness (1 where it is 0); unchanged where T lies along N."""
+    x, y, z, _ = texel(app, mats.normal_tex[m], u, v, False)
+    s = mats.normal_scale[m]
+    x = (x * 2.0 - 1.0) * s
+    y = (y * 2.0 - 1.0) * s
+    z = z * 2.0 - 1.0
+    n0, n1, n2 = pk.normal[0, k], pk.normal[1, k], pk.normal[2, k]
+    ln = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    n0, n1, n2 = n0 / ln, n1 / ln, n2 / ln
+    g = app.corner_tangent
+    g0 = b0 * np.float64(g[f, 0]) + b1 * np.float64(g[f, 4]) + b2 * np.float64(g[f, 8])
+    g1 = b0 * np.float64(g[f, 1]) + b1 * np.float64(g[f, 5]) + b2 * np.float64(g[f, 9])
+    g2 = b0 * np.float64(g[f, 2]) + b1 * np.float64(g[f, 6]) + b2 * np.float64(g[f, 10])
+    gw = b0 * np.float64(g[f, 3]) + b1 * np.float64(g[f, 7]) + b2 * np.float64(g[f, 11])
+    d = n0 * g0 + n1 * g1 + n2 * g2
+    t0, t1, t2 = g0 - n0 * d, g1 - n1 * d, g2 - n2 * d
+    lt = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    if not lt > 0:
+        return
+    t0, t1, t2 = t0 / lt, t1 / lt, t2 / lt
+    w = -1.0 if gw < 0 else 1.0
+    c0 = w * (n1 * t2 - n2 * t1)
+    c1 = w * (n2 * t0 - n0 * t2)
+    c2 = w * (n0 * t1 - n1 * t0)
+    m0 = x * t0 + y * c0 + z * n0
+    m1 = x * t1 + y * c1 + z * n1
+    m2 = x * t2 + y * c2 + z * n2
+    lm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    if lm > 0:
+        pk.normal[0, k] = m0 / lm
+        pk.normal[1, k] = m1 / lm
+        pk.normal[2, k] = m2 / lm
 
 
 @helper
