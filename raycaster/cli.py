@@ -60,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_camera_options(r)
     r.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
     r.add_argument("--no-shadows", action="store_true", help="no shadow rays")
+    r.add_argument("--no-appearance", action="store_true",
+                   help="draw every mesh part in its scene or default material: no textures, vertex or face colours, "
+                        "or materials of the mesh file's own")
     r.add_argument("--accel", choices=ACCEL_CHOICES, default="auto",
                    help="acceleration structure for shadow rays over the analytic shapes "
                         "(same image with each; auto: none for a handful of shapes, else the fastest)")
@@ -91,12 +94,13 @@ def cmd_render(args) -> int:
     scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
     res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
-                 smooth=not args.flat_normals, accel=args.accel)
+                 smooth=not args.flat_normals, accel=args.accel, appearance=not args.no_appearance)
     try:
         if ext == ".npy":
             save_npy(res.array(), out)
         else:
-            save_png(res.rgb, out, camera_text(cam, args.input or default_scene_path(), args.mode))
+            save_png(res.rgb, out, camera_text(cam, args.input or default_scene_path(), args.mode,
+                                               appearance=not args.no_appearance))
     except OSError as exc:
         raise CliError(f"{out}: cannot write: {exc.strerror or exc}") from None
     return 0

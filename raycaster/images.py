@@ -124,11 +124,12 @@ def save_npy(array: np.ndarray, path: str | os.PathLike) -> None:
     write_file(path, lambda f: np.save(f, array))
 
 
-def camera_text(cam, scene_path: str, mode: str) -> dict[str, str]:
+def camera_text(cam, scene_path: str, mode: str, appearance: bool = True) -> dict[str, str]:
     """The PNG text chunks that record how an image was made: ``raycast:camera`` is
     ``eye;towards;up;half_angle`` (comma-separated floats, the half-angle in radians,
     written so that they read back exactly), ``raycast:scene`` the scene's absolute
-    path and ``raycast:mode`` the display mode.
+    path, ``raycast:mode`` the display mode and ``raycast:appearance`` ``on`` or ``off``
+    (the meshes' own appearance drawn or not).
 
     The scene's path is stored as text (an iTXt chunk, UTF-8, where it is not Latin-1);
     a file name that is not valid UTF-8 (a Linux name can be any bytes) is stored as
@@ -143,4 +144,5 @@ def camera_text(cam, scene_path: str, mode: str) -> dict[str, str]:
         "raycast:camera": f"{f(e)};{f(t)};{f(u)};{float(cam.half_angle)!r}",
         "raycast:scene": plain_text(os.path.abspath(scene_path)),
         "raycast:mode": mode,
+        "raycast:appearance": "on" if appearance else "off",
     }

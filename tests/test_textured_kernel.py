@@ -263,3 +263,24 @@ def test_a_normal_map_tilts_the_shading_normal_as_the_rule_says():
     np.testing.assert_array_equal(s.normals[rows[~mapped]], plain.normals[rows[~mapped]])
     tilt = np.einsum("ij,ij->i", s.normals[rows[mapped]], plain.normals[rows[mapped]])
     assert (tilt < 0.9999).mean() > 0.3  # the map does tilt
+
+
+def test_render_no_appearance_and_the_uv_mode_from_the_command_line(tmp_path):
+    from PIL import Image
+
+    from raycaster.cli import main
+
+    path = os.path.join(ASSETS, "textured-can.obj")
+    scene = load_scene(path)
+    for flag, on in ((["--no-appearance"], False), ([], True)):
+        out = tmp_path / f"can{on}.png"
+        assert main(["render", path, "-o", str(out), "--width", "48", "--height", "36", *flag]) == 0
+        im = Image.open(out)
+        assert im.text["raycast:appearance"] == ("on" if on else "off")
+        want = render(scene, scene.default_camera(48, 36), 48, 36, appearance=on).rgb
+        np.testing.assert_array_equal(np.asarray(im), want)
+    npy = tmp_path / "uv.npy"
+    assert main(["render", path, "-o", str(npy), "--width", "48", "--height", "36", "--mode", "uv"]) == 0
+    uv = np.load(npy)
+    assert uv.shape == (36, 48, 2) and uv.dtype == np.float32
+    assert np.isnan(uv).any() and np.isfinite(uv).any()
