@@ -45,6 +45,7 @@ from .plots import write_plots
 from .povray import section_povray
 from .scaling import section_scaling
 from .scenes import bumpy_sphere, image_error, mesh_camera, mesh_scene_of
+from .textures import section_textures
 from .timing import median_time, ratio, rounds
 from .work import section_work
 
@@ -62,6 +63,7 @@ SECTIONS = [
     ("6. work skipped", section_work),
     ("acceleration structures", section_accel),
     ("POV-Ray on the spheres scene", section_povray),
+    ("textures", section_textures),
 ]
 
 
