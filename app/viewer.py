@@ -30,7 +30,7 @@ import moderngl
 import numpy as np
 from imgui_bundle import imgui
 
-from raycaster import images, userio
+from raycaster import compiling, images, userio
 from raycaster.camera import Camera
 from raycaster.limits import MAX_IMAGE_SIDE, image_memory_problem, image_size
 from raycaster.progressive import ProgressiveRenderer
@@ -195,7 +195,9 @@ class Viewer:
         self.last_screenshot: str | None = None
         self.exit_code = 0
         self.renderer: ProgressiveRenderer | None = None
+        self.panel_visible = True
         self._closed = False
+        compiling.watch()  # the panel says when the kernels compile
 
         # --screenshot asks for W×H pixels: no high-DPI framebuffer scaling then.
         self.window = open_window(width, height, self._title(scene_path), null_platform=null_platform,
@@ -235,6 +237,11 @@ class Viewer:
         self._restart: dict[str, object] = {}
         self._settle = SETTLE_FRAMES
         self._woken = False
+        self._panel_rect: tuple[float, float, float, float] | None = None  # window coordinates
+        self._over_panel = False
+        self._drawn: panel.PanelInfo | None = None  # the snapshot the screen shows
+        self._drawn_at = -math.inf  # time.monotonic() of the last draw
+        self._refresh_s = 1.0 / display_refresh_hz()
         self._screenshot_wanted = screenshot_path is not None
         self._screenshot_time = time.time()
         self._set_scene(scene, scene_path, camera)
@@ -374,6 +381,8 @@ class Viewer:
             self.reset()
         elif key == glfw.KEY_F12:
             self.request_screenshot()
+        elif key == glfw.KEY_H:
+            self.panel_visible = not self.panel_visible
         elif key in MODE_KEYS:
             self.set_options(mode=MODE_KEYS[key])
 
@@ -414,12 +423,18 @@ class Viewer:
 
     def on_cursor_pos(self, window, x: float, y: float) -> None:
         imgui.backends.glfw_cursor_pos_callback(self._address, x, y)
-        self._wake()
         fx, fy = self._to_framebuffer(x, y)
         self._cursor = (fx, fy)
         d = self._drag
         if d is None:
+            # Motion over the picture changes nothing on screen: only the panel (its
+            # hover highlights, tooltips, a slider held) needs a frame.
+            over = panel.contains(self._panel_rect, x, y, margin=4.0)
+            if over or self._over_panel or imgui.get_io().want_capture_mouse:
+                self._wake()
+            self._over_panel = over
             return
+        self._wake()
         dx, dy = fx - d["x"], fy - d["y"]
         d["x"], d["y"] = fx, fy
         if dx == 0 and dy == 0:
@@ -511,16 +526,25 @@ class Viewer:
         if self._screenshot_wanted and done:
             self._save_screenshot()
             changed = True
-        if changed or rects or woken or self._settle > 0:
-            self._draw()
+        info = self._panel_info()
+        if changed or rects or woken or self._settle > 0 or info != self._drawn:
+            self._draw(info)
         return not done or bool(rects) or self._screenshot_wanted or self.loading
 
-    def _draw(self) -> None:
+    def _draw(self, info: panel.PanelInfo) -> None:
         imgui.backends.opengl3_new_frame()
         imgui.backends.glfw_new_frame()
         imgui.new_frame()
-        actions = panel.draw(self._panel_info())
+        if self.panel_visible:
+            actions = panel.draw(info)
+        else:
+            actions = panel.PanelActions()
+        self._panel_rect = actions.rect
+        if info.compiling_s is not None:
+            ww, wh = glfw.get_window_size(self.window)
+            panel.draw_compiling_overlay(info.compiling_s, ww, wh)
         imgui.render()
+        self._drawn, self._drawn_at = info, time.monotonic()
         W, H = self.fb_size
         self.ctx.screen.use()
         self.ctx.viewport = (0, 0, W, H)
@@ -545,11 +569,13 @@ class Viewer:
             self._wake()
 
     def _panel_info(self) -> panel.PanelInfo:
+        busy = compiling.compiling_for()
         return panel.PanelInfo(
-            options=self.options, half_angle_deg=math.degrees(self.camera.half_angle),
+            options=tuple(self.options.items()), half_angle_deg=math.degrees(self.camera.half_angle),
             file=plain_text(self.scene_path), triangles=self.scene.triangle_count, shapes=len(self.scene.shapes),
             stats=render_stats(self.renderer), size=self.fb_size, message=self.message,
-            message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted)
+            message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted,
+            compiling_s=None if busy is None else int(busy))
 
     def _save_screenshot(self) -> None:
         self._screenshot_wanted = False
@@ -573,6 +599,13 @@ class Viewer:
     def run(self) -> int:
         """The event loop until the window closes; returns the exit status."""
         while not glfw.window_should_close(self.window):
+            # At most one drawn frame per display refresh: input that comes sooner
+            # waits for the next one, coalesced (drawing on a software GL costs the
+            # tracing threads' CPU).
+            early = self._drawn_at + self._refresh_s - time.monotonic()
+            if early > 0:
+                time.sleep(early)
+                glfw.poll_events()
             busy = self.frame()
             if busy:
                 glfw.wait_events_timeout(REFINE_POLL_S)
@@ -626,7 +659,16 @@ def render_stats(renderer: ProgressiveRenderer) -> panel.RenderStats:
     return panel.RenderStats(
         pass_label=f"{s.pass_index + 1} of {s.passes} ({what})", fraction=float(s.fraction),
         rays=int(s.rays), rays_per_second=float(s.rays_per_second),
-        first_frame_s=s.first_frame_seconds, finished_s=s.finished_seconds)
+        first_frame_s=s.first_frame_seconds, finished_s=s.finished_seconds, compile_s=float(s.compile_seconds))
+
+
+def display_refresh_hz() -> float:
+    """The primary monitor's refresh rate (60 where GLFW cannot tell: Xvfb, the null
+    platform)."""
+    monitor = glfw.get_primary_monitor()
+    mode = glfw.get_video_mode(monitor) if monitor else None
+    rate = getattr(mode, "refresh_rate", 0) if mode else 0
+    return float(rate) if rate and 10 <= rate <= 1000 else 60.0
 
 
 # ---------------------------------------------------------------------- command line

@@ -74,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_render(args) -> int:
+    from . import compiling
     from .images import camera_text, save_npy, save_png
     from .render import render
 
@@ -87,6 +88,7 @@ def cmd_render(args) -> int:
     check_image(args.width, args.height)
     scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
+    compiling.announce(compiling.scene_kind(scene))
     res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
                  smooth=not args.flat_normals, accel=args.accel)
     try:

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import compiling
 from .camera import Camera
 from .kernels.jit import jit
 from .render import View, depth_range, worker_count
@@ -90,12 +91,15 @@ class ProgressStats:
 
     ``pass_index`` is the pass in progress (0-based; the last one when done) of
     ``passes``; ``step`` its block side in pixels (0 in an anti-aliasing pass);
-    ``fraction`` the share of pixels whose exact sample is in ``image`` (traced, or
-    in an empty tile); ``rays`` the primary samples traced (shadow rays not counted)
-    and ``rays_per_second`` their rate over the generation's wall time so far;
-    ``first_frame_seconds`` the time from the (re)start until every pixel showed a
-    sample of this generation (the end of the first pass), ``finished_seconds`` until
-    ``done``; None until then.
+    ``fraction`` the share of the pixels that need a ray (those outside the empty
+    tiles) whose exact sample is in ``image``: 0 until rays are traced, 1 when the
+    exact passes are done; ``rays`` the primary samples traced (shadow rays not
+    counted) and ``rays_per_second`` their rate over the generation's tracing time so
+    far; ``first_frame_seconds`` the tracing time from the (re)start until every pixel
+    showed a sample of this generation (the end of the first pass),
+    ``finished_seconds`` until ``done``; None until then. Tracing time is wall time
+    less ``compile_seconds``, the seconds this process spent compiling kernels since
+    the (re)start (0 when every kernel came from the cache: ``raycaster.compiling``).
     """
 
     generation: int
@@ -108,6 +112,7 @@ class ProgressStats:
     first_frame_seconds: float | None
     finished_seconds: float | None
     done: bool
+    compile_seconds: float = 0.0
 
 
 class _Buffers:
@@ -147,11 +152,14 @@ class _Generation:
         self.coarse_busy = 0.0  # seconds the first pass's tasks spent tracing
         self.depth_lo, self.depth_hi = math.inf, -math.inf
         self.t0 = time.perf_counter()
+        self.c0 = compiling.seconds()  # compile seconds of the process at the start
+        self.c_first = self.c_done = 0.0  # compile seconds of this generation by t_first, t_done
         self.t_first: float | None = None
         self.t_done: float | None = None
         self.finished = False
         self.error: BaseException | None = None
         self.empty = _empty_tiles(view)                    # (ceil(H/64), ceil(W/64)) bool
+        self.empty_pixels = _tile_pixels(self.empty, W, H)  # pixels of the empty tiles
         self.aa_pix = self.aa_tile = self.aa_sum = None     # set after the exact passes
         self.plans: dict = {}                              # pass -> its tasks (ProgressiveRenderer._planned)
         self.plan_lock = threading.Lock()
@@ -280,6 +288,13 @@ def _empty_tiles(view: View) -> np.ndarray:
     return ~(meet_y[:, None] & meet_x[None, :])
 
 
+def _tile_pixels(tiles: np.ndarray, width: int, height: int) -> int:
+    """The number of pixels of a width×height image in the 64×64 tiles marked in ``tiles``."""
+    tw = np.minimum(TILE, width - np.arange(tiles.shape[1]) * TILE)
+    th = np.minimum(TILE, height - np.arange(tiles.shape[0]) * TILE)
+    return int((th[:, None] * tw[None, :])[tiles].sum())
+
+
 def _spread(grid: np.ndarray, height: int, width: int, step: int) -> np.ndarray:
     """A height×width image from the samples ``grid`` on the lattice of pixels
     (step·m, step·n): every pixel takes its nearest lattice sample (a tie goes to the
@@ -319,6 +334,7 @@ class ProgressiveRenderer:
 
     def __init__(self, scene: Scene, camera: Camera, width: int, height: int, mode: str = "shaded", *,
                  shadows: bool = True, smooth: bool = True, aa: bool = False, **view_options):
+        compiling.watch()  # the stats leave compile time out
         self._scene = scene
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
@@ -498,15 +514,19 @@ class ProgressiveRenderer:
 
     def _publish(self, g: _Generation) -> None:
         """Replace the stats snapshot (lock held): readers take it without the lock."""
-        now = g.t_done if g.t_done is not None else time.perf_counter()
-        elapsed = now - g.t0
-        W, H = g.view.width, g.view.height
+        if g.t_done is not None:
+            now, compiled = g.t_done, g.c_done
+        else:
+            now, compiled = time.perf_counter(), compiling.seconds() - g.c0
+        tracing = max(now - g.t0 - compiled, 0.0)
+        need = g.view.width * g.view.height - g.empty_pixels
         self._snap = ProgressStats(
             generation=g.number, pass_index=min(g.pass_index, g.passes - 1), passes=g.passes,
-            step=g.step(), fraction=g.resolved / (W * H), rays=g.rays,
-            rays_per_second=g.rays / elapsed if elapsed > 0 else 0.0,
-            first_frame_seconds=None if g.t_first is None else g.t_first - g.t0,
-            finished_seconds=None if g.t_done is None else g.t_done - g.t0, done=g.finished)
+            step=g.step(), fraction=(g.resolved - g.empty_pixels) / need if need else 1.0, rays=g.rays,
+            rays_per_second=g.rays / tracing if tracing > 0 else 0.0,
+            first_frame_seconds=None if g.t_first is None else max(g.t_first - g.t0 - g.c_first, 0.0),
+            finished_seconds=None if g.t_done is None else max(g.t_done - g.t0 - g.c_done, 0.0), done=g.finished,
+            compile_seconds=compiled)
 
     def _fill_empty(self, g: _Generation) -> None:
         """Write the miss values into the empty tiles that do not hold them yet (before
@@ -528,10 +548,8 @@ class ProgressiveRenderer:
         # Tiles that are not empty now will be traced: they are not known misses.
         buf.miss = g.empty.copy()
         buf.miss_rgb = tuple(miss)
-        tw = np.minimum(TILE, W - np.arange(g.empty.shape[1]) * TILE)
-        th = np.minimum(TILE, H - np.arange(g.empty.shape[0]) * TILE)
         with self._lock:
-            g.resolved += int((th[:, None] * tw[None, :])[g.empty].sum())
+            g.resolved += g.empty_pixels
 
     def _advance(self, g: _Generation, finished: int | None) -> None:
         """After pass ``finished`` (None at the start): its closing work, then queue the
@@ -545,6 +563,7 @@ class ProgressiveRenderer:
                 with self._lock:
                     if self._current(g):
                         g.t_done = time.perf_counter()
+                        g.c_done = compiling.seconds() - g.c0
                         g.finished = True
                         self._publish(g)
                         self._cond.notify_all()
@@ -655,6 +674,7 @@ class ProgressiveRenderer:
                 self._dirty = [(0, 0, g.view.width, g.view.height)]
             if p == 0:
                 g.t_first = time.perf_counter()
+                g.c_first = compiling.seconds() - g.c0
                 if g.rays and g.coarse_busy > 0:
                     self._coarse_rate = g.rays / g.coarse_busy
             self._publish(g)

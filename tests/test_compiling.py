@@ -1,0 +1,128 @@
+"""A first run says that it compiles: ``raycast render`` prints one notice on a cold
+kernel cache and nothing on a warm one; compile episodes are seen through numba's
+events; the progressive renderer's figures leave compile time out and its progress is
+0 until rays are traced."""
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+from conftest import ROOT
+from numba import njit
+from numba.core import event
+
+from raycaster import Camera, ProgressiveRenderer, Scene, compiling
+from raycaster.render import View
+from raycaster.shapes import Sphere
+
+SCENE = """camera 0 0 5  0 0 -1  0 1 0  0.5  0.01 100
+material 0.1 0.1 0.1  0.8 0.3 0.2  0.2 0.2 0.2  0 0 0  0 0 0  10 1 0
+point_light 1 1 1  2 2 3  1 0 0
+sphere 0  0 0 0  1
+"""
+
+
+def _render(src, env, out):
+    return subprocess.run([sys.executable, "-m", "raycaster", "render", str(src.parent / "one.scn"), "-o", str(out),
+                           "--width", "16", "--height", "12"], env=env, cwd=str(src.parent), capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_a_cold_cache_prints_the_notice_once_and_a_warm_one_nothing(tmp_path):
+    # A copy of the package with no __pycache__ of its own and an empty NUMBA_CACHE_DIR:
+    # every kernel is compiled by the first run (numba caches beside the copy's sources
+    # or in the cache folder) and loaded from the cache by the second.
+    src = tmp_path / "site"
+    shutil.copytree(os.path.join(ROOT, "raycaster"), src / "raycaster",
+                    ignore=shutil.ignore_patterns("__pycache__", "tools"))
+    (tmp_path / "site" / "one.scn").write_text(SCENE)
+    env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    cold = _render(src / "raycaster", env, tmp_path / "cold.png")
+    assert cold.returncode == 0, cold.stderr
+    assert cold.stderr.splitlines() == [f"raycast: notice: {compiling.notice('shapes')}"], cold.stderr
+    assert "compiling the kernels for this scene, first run only (about " in cold.stderr
+    warm = _render(src / "raycaster", env, tmp_path / "warm.png")
+    assert warm.returncode == 0, warm.stderr
+    assert warm.stderr == ""
+    assert (tmp_path / "warm.png").read_bytes() == (tmp_path / "cold.png").read_bytes()
+
+
+def test_the_notice_names_the_kind_of_scene():
+    assert compiling.scene_kind(Scene([Sphere((0, 0, 0), 1.0)])) == "shapes"
+    assert compiling.notice("meshes").endswith(f"(about {compiling.TYPICAL_SECONDS['meshes']:.0f} s)")
+    assert compiling.notice("both").endswith(f"(about {compiling.TYPICAL_SECONDS['both']:.0f} s)")
+
+
+def test_an_episode_is_seen_once_from_its_first_compile_to_its_last():
+    calls = []
+
+    def seen():
+        calls.append(compiling.compiling_for())
+
+    compiling.on_start(seen)
+    try:
+        before = compiling.seconds()
+
+        @njit  # not cached: compiled here, whatever the cache holds
+        def inner(x):
+            return x + 1.0
+
+        @njit
+        def outer(x):
+            return inner(x) * 2.0  # compiles inner inside outer's compile: one episode
+
+        assert outer(1.0) == 4.0
+        assert len(calls) == 1 and calls[0] is not None and calls[0] < 1.0
+        assert compiling.compiling_for() is None
+        took = compiling.last_episode()
+        assert took > 0 and abs(compiling.seconds() - before - took) < 1e-9
+        assert outer(2.0) == 6.0  # compiled already: no episode
+        assert len(calls) == 1
+    finally:
+        compiling.remove(seen)
+
+
+def _fake_compile(seconds):
+    """A compile episode of ``seconds`` as numba announces one (no code compiled)."""
+    event.broadcast(event.Event("numba:compile", event.EventStatus.START))
+    time.sleep(seconds)
+    event.broadcast(event.Event("numba:compile", event.EventStatus.END))
+
+
+def test_progress_is_zero_until_rays_and_the_figures_leave_compile_time_out():
+    # A small sphere in a large image: most 64×64 tiles are empty and filled without a
+    # ray, which must not show as progress; the tracing waits while a compile runs.
+    compiling.watch()
+    scene = Scene([Sphere((0, 0, 0), 0.3)])
+    cam = Camera((0, 0, 5), (0, 0, -1), (0, 1, 0), 0.5)
+    W, H = 512, 384
+    tracer_class = type(View(scene, cam, W, H).tracer)
+    go = threading.Event()
+    traced = tracer_class.trace_lattices
+
+    def held(tracer, lats):
+        go.wait(30)
+        return traced(tracer, lats)
+
+    tracer_class.trace_lattices = held
+    try:
+        with ProgressiveRenderer(scene, cam, W, H) as pr:
+            st = pr.stats
+            assert pr._g.empty_pixels > W * H // 2  # the case this is about
+            assert st.rays == 0 and st.fraction == 0.0
+            t0 = time.perf_counter()
+            _fake_compile(0.6)
+            go.set()
+            assert pr.wait(60)
+            wall = time.perf_counter() - t0
+            st = pr.stats
+    finally:
+        tracer_class.trace_lattices = traced
+    assert st.done and st.fraction == 1.0 and st.rays > 0
+    assert 0.6 <= st.compile_seconds < wall
+    assert st.finished_seconds <= wall - 0.6 + 0.05
+    assert st.first_frame_seconds <= st.finished_seconds
+    assert np.isclose(st.rays_per_second, st.rays / st.finished_seconds)
