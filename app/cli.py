@@ -20,7 +20,7 @@ from __future__ import annotations
 import os
 import sys
 
-from raycaster.interrupts import INTERRUPT_STATUS, INTERRUPTED, exit_interrupted, install
+from raycaster.interrupts import INTERRUPT_STATUS, INTERRUPTED, ending, exit_interrupted, install
 
 
 def _started_as_script() -> bool:
@@ -118,7 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     program that imports this one) is the one line and 130, or as the script
     (``argv`` None) ends the process the same way."""
     try:
-        return _run(list(sys.argv[1:] if argv is None else argv))
+        status = _run(list(sys.argv[1:] if argv is None else argv))
+        if argv is None:  # the script: the process ends now
+            ending(status)
+        return status
     except KeyboardInterrupt:
         if argv is None:
             exit_interrupted()

@@ -626,20 +626,26 @@ class Viewer:
     def close(self, interrupted: bool = False) -> None:
         """Stop the renderer's workers and free the window, GL and imgui (idempotent).
         ``interrupted`` (Ctrl-C): the window goes at once and the workers are given
-        ``INTERRUPT_WAIT_S`` to stop, a load in progress none (the process is ending)."""
+        ``INTERRUPT_WAIT_S`` to stop, a load in progress none (the process is ending).
+        During a compile the workers are not waited for at all (see
+        ``raycaster.interrupts.ending``)."""
         if self._closed:
             return
         self._closed = True
-        if interrupted:
+        # A worker that is compiling a kernel cannot stop until the compile ends
+        # (seconds): then the window goes at once and the process does not wait for it.
+        compiling_now = compiling.compiling_for() is not None
+        if interrupted or compiling_now:
             glfw.hide_window(self.window)
         if self.renderer is not None:
-            if interrupted:
+            if interrupted or compiling_now:
                 stopper = threading.Thread(target=self.renderer.close, name="raycast-stop", daemon=True)
                 stopper.start()
-                stopper.join(INTERRUPT_WAIT_S)
+                stopper.join(0 if compiling_now else INTERRUPT_WAIT_S)
             else:
                 self.renderer.close()
-        self._loader.close(timeout=0 if interrupted else 30)  # a load in progress: let it end (no stray thread)
+        # a load in progress: let it end (no stray thread), unless the process is ending anyway
+        self._loader.close(timeout=0 if interrupted or compiling_now else 30)
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()

@@ -5,13 +5,14 @@ Ctrl-C ends it with exit status 130 and the one line ``raycast: interrupted``, a
 """
 import sys
 
-from .interrupts import exit_interrupted, install
+from .interrupts import ending, exit_interrupted, install
 
 install()
 try:
     from .cli import run
 
     status = run(sys.argv[1:])
+    ending(status)
 except KeyboardInterrupt:
     exit_interrupted()
 sys.exit(status)

@@ -45,3 +45,25 @@ def install() -> None:
     already handles SIGINT its own way)."""
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, exit_interrupted)
+
+
+def ending(status: int) -> None:
+    """Call when an entry point's work is done and the process is about to exit with
+    ``status``. The objects alive now are left out of the garbage collector's passes at
+    interpreter shutdown (``gc.freeze``): those passes walk everything numba and LLVM
+    keep once a kernel is compiled or loaded, half a second of every exit, and the
+    memory goes with the process either way. Where a thread is still compiling a
+    kernel (a window closed during a first run), the process ends at once with
+    ``status`` (stdout and stderr flushed): a compile cannot be stopped, and its result
+    would be thrown away."""
+    import gc
+
+    compiling = sys.modules.get("raycaster.compiling")
+    if compiling is not None and compiling.compiling_for() is not None:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(status)
+    gc.freeze()

@@ -126,3 +126,26 @@ def test_progress_is_zero_until_rays_and_the_figures_leave_compile_time_out():
     assert st.finished_seconds <= wall - 0.6 + 0.05
     assert st.first_frame_seconds <= st.finished_seconds
     assert np.isclose(st.rays_per_second, st.rays / st.finished_seconds)
+
+
+_ENDING = """
+import gc, sys
+from raycaster import compiling
+from raycaster.interrupts import ending
+from numba.core import event
+compiling.watch()
+if sys.argv[1] == "compiling":  # a compile that another thread is in the middle of
+    event.broadcast(event.Event("numba:compile", event.EventStatus.START))
+print("done", end="")  # unflushed: must reach the pipe all the same
+ending(3)
+print(gc.get_freeze_count() > 0, end="")
+sys.exit(0)
+"""
+
+
+def test_an_ending_process_skips_the_shutdown_collections_and_never_waits_for_a_compile():
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    for case, status, out in (("idle", 0, "doneTrue"), ("compiling", 3, "done")):
+        r = subprocess.run([sys.executable, "-c", _ENDING, case], env=env, capture_output=True, text=True,
+                           timeout=120)
+        assert (r.returncode, r.stdout) == (status, out), (case, r.returncode, r.stdout, r.stderr)
