@@ -108,29 +108,69 @@ def finest_complete(stats) -> int | None:
 def orbit_target(cfg: Config, prog, scene, notes: list[str]) -> None:
     """The showcase orbited at ORBIT_SIZE, ORBIT_DEGREES every ORBIT_PERIOD_MS (the
     first-pass budget unchanged): the finest pass complete just before each next turn,
-    median and worst of the turns."""
+    median and worst of the turns; once alone, once with the viewer's drawing beside it
+    (``drawing.WindowLoad``: a frame every DISPLAY_PERIOD_MS while the image changes,
+    as the viewer draws at most once per display refresh)."""
+    from .drawing import WindowLoad
+
+    W, H = ORBIT_SIZE
+    load, why = WindowLoad.open(W, H)
+    runs = [("alone", None)] + ([("with the viewer's drawing", load)] if load is not None else [])
+    medians = {}
+    try:
+        for label, window in runs:
+            blocks, frames = _orbit(cfg, prog, scene, window)
+            sizes = np.array([64 if b is None else b for b in blocks])  # not even the first pass: as bad as it gets
+            med = medians[label] = float(np.median(sizes))
+            hist = ", ".join(f"{b if b else 'none'}: {blocks.count(b)}"
+                             for b in sorted(set(blocks), key=lambda b: b or 1e9))
+            drawn = f", {frames} frames drawn" if window is not None else ""
+            notes.append(f"showcase.scn orbited at {W}x{H} {label}, {ORBIT_DEGREES:g} degree every "
+                         f"{ORBIT_PERIOD_MS:g} ms, {len(blocks)} turns{drawn}: the finest pass complete before each "
+                         f"next turn has blocks of {med:g} px (median; turns by block: {hist})")
+    finally:
+        if load is not None:
+            load.release()
+    if load is None:
+        notes.append(f"the orbit was measured without the viewer's drawing: {why}")
+    med = medians[runs[-1][0]]
+    notes.append(f"target: showcase.scn orbited ({runs[-1][0]}), finest complete pass <= {TARGET_ORBIT_BLOCK} px "
+                 f"blocks: {med:g} px -> {verdict(med <= TARGET_ORBIT_BLOCK)}")
+
+
+#: the viewer draws at most once per display refresh (60 Hz)
+DISPLAY_PERIOD_MS = 1000.0 / 60.0
+
+
+def _orbit(cfg: Config, prog, scene, window) -> tuple[list, int]:
+    """One orbit: (the finest complete pass before each turn, frames drawn)."""
     W, H = ORBIT_SIZE
     cam = scene.camera_or_default(W, H)
     period = ORBIT_PERIOD_MS / 1e3
+    frame_s = DISPLAY_PERIOD_MS / 1e3
     turns = 30 if cfg.quick else 120
     blocks = []
+    frames = 0
     with prog.ProgressiveRenderer(scene, cam, W, H) as pr:
         pr.wait()
+        pr.poll()
         t_next = time.perf_counter()
         for k in range(1, turns + 1):
             pr.restart(turned(cam, scene.centre, k * ORBIT_DEGREES))
+            t_turn = t_next
             t_next += period
-            time.sleep(max(0.0, t_next - time.perf_counter()))
-            pr.poll()  # as the viewer does each frame
+            while True:  # the viewer's frames within the turn
+                t_frame = min(t_turn + frame_s, t_next)
+                time.sleep(max(0.0, t_frame - time.perf_counter()))
+                rects = pr.poll()  # as the viewer does each frame
+                if window is not None and rects:
+                    window.frame(pr.image, rects)
+                    frames += 1
+                if t_frame >= t_next:
+                    break
+                t_turn = t_frame
             blocks.append(finest_complete(pr.stats))
-    sizes = np.array([64 if b is None else b for b in blocks])  # not even the first pass: as bad as it gets
-    med = float(np.median(sizes))
-    hist = ", ".join(f"{b if b else 'none'}: {blocks.count(b)}" for b in sorted(set(blocks), key=lambda b: b or 1e9))
-    notes.append(f"showcase.scn orbited at {W}x{H}, {ORBIT_DEGREES:g} degree every {ORBIT_PERIOD_MS:g} ms, {turns} "
-                 f"turns: the finest pass complete before each next turn has blocks of {med:g} px (median; "
-                 f"turns by block: {hist})")
-    notes.append(f"target: showcase.scn orbited, finest complete pass <= {TARGET_ORBIT_BLOCK} px blocks: {med:g} px -> "
-                 f"{verdict(med <= TARGET_ORBIT_BLOCK)}")
+    return blocks, frames
 
 
 def restart_rounds(prog, scene, cam, W: int, H: int, repeats: int) -> tuple[list, list, list]:
