@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from imgui_bundle import imgui
 
 from raycaster.accel import CHOICES as ACCEL_CHOICES
+from raycaster.camera import AXES
 from raycaster.shading import MODES
 
 from .orbit import MAX_HALF_ANGLE_DEG, MIN_HALF_ANGLE_DEG
@@ -96,6 +97,9 @@ class PanelInfo:
     screenshot_waiting: bool = False
     #: whole seconds since the kernels started compiling, None when they are not
     compiling_s: int | None = None
+    #: the model's up axis ('+Y', '+Z', ...; 'other' for a vector off the axes), None
+    #: for a scene with a camera of its own (the choice is not offered)
+    up_axis: str | None = None
 
 
 @dataclass
@@ -108,6 +112,7 @@ class PanelActions:
     fit: bool = False
     reset: bool = False
     screenshot: bool = False
+    up_axis: str | None = None  # a key of raycaster.camera.AXES
     rect: tuple[float, float, float, float] | None = None
 
 
@@ -123,6 +128,12 @@ def stats_lines(s: RenderStats) -> list[str]:
     if s.compile_s > 0:
         lines.append(f"compiling {_seconds(s.compile_s)} (not counted above)")
     return lines
+
+
+def up_choices(current: str) -> list[str]:
+    """The up-axis combo's entries: the six signed axes, and ``current`` where it is
+    none of them (an ``--up`` vector off the axes)."""
+    return list(AXES) + ([] if current in AXES else [current])
 
 
 def contains(rect: tuple[float, float, float, float] | None, x: float, y: float, margin: float = 0.0) -> bool:
@@ -223,6 +234,14 @@ def _options(info: PanelInfo, act: PanelActions) -> None:
                 act.options[opt.name] = on
         if opt.tip and imgui.is_item_hovered():
             imgui.set_tooltip(opt.tip)
+    if info.up_axis is not None:
+        choices = up_choices(info.up_axis)
+        changed, index = imgui.combo("up axis", choices.index(info.up_axis), choices)
+        if changed and choices[index] in AXES:
+            act.up_axis = choices[index]
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("the model's up axis (--up): its default view is built around it and orbiting keeps "
+                              "it up; +Z for files made Z-up")
     changed, deg = imgui.slider_float("half-angle", float(info.half_angle_deg), MIN_HALF_ANGLE_DEG,
                                       MAX_HALF_ANGLE_DEG, "%.1f deg")
     imgui.pop_item_width()

@@ -31,7 +31,7 @@ import numpy as np
 from imgui_bundle import imgui
 
 from raycaster import compiling, images, userio
-from raycaster.camera import Camera
+from raycaster.camera import AXES, Camera, axis_name
 from raycaster.limits import MAX_IMAGE_SIDE, image_memory_problem, image_size
 from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
@@ -244,6 +244,9 @@ class Viewer:
         self._refresh_s = 1.0 / display_refresh_hz()
         self._screenshot_wanted = screenshot_path is not None
         self._screenshot_time = time.time()
+        #: the up axis of models that have no camera of their own (a mesh file): their
+        #: default view is built around it (``--up``, the panel's choice)
+        self.model_up = np.array(camera.up if camera is not None and scene.camera is None else (0.0, 1.0, 0.0))
         self._set_scene(scene, scene_path, camera)
 
     # ------------------------------------------------------------ scene and camera
@@ -256,7 +259,9 @@ class Viewer:
         """Show ``scene``: a fresh renderer, home camera, orbit target and up."""
         self.scene, self.scene_path = scene, path
         W, H = self.fb_size
-        self.home = camera if camera is not None else scene.camera_or_default(W, H)
+        if camera is None:
+            camera = scene.camera if scene.camera is not None else scene.default_camera(W, H, self.model_up)
+        self.home = camera
         self.world_up = np.array(self.home.up)
         self.min_distance = 1e-3 * scene.radius
         self.camera = self.home
@@ -282,6 +287,17 @@ class Viewer:
             if self.options.get(k) != v:
                 self.options[k] = v
                 self._restart[k] = v
+
+    def set_model_up(self, up) -> None:
+        """Make ``up`` the up axis of a scene without a camera of its own: its default
+        view is built around it and the view returns there (no effect on a scene with a
+        camera, whose up is its camera's)."""
+        self.model_up = np.array(up, dtype=np.float64)
+        if self.scene.camera is None:
+            W, H = self.fb_size
+            self.home = self.scene.default_camera(W, H, self.model_up)
+            self.world_up = np.array(self.home.up)
+            self.reset()
 
     def fit(self) -> None:
         W, H = self.fb_size
@@ -529,6 +545,7 @@ class Viewer:
         info = self._panel_info()
         if changed or rects or woken or self._settle > 0 or info != self._drawn:
             self._draw(info)
+        self._settle = max(self._settle - 1, 0)
         return not done or bool(rects) or self._screenshot_wanted or self.loading
 
     def _draw(self, info: panel.PanelInfo) -> None:
@@ -557,6 +574,8 @@ class Viewer:
     def _apply_actions(self, act: panel.PanelActions) -> None:
         if act.options:
             self.set_options(**act.options)
+        if act.up_axis is not None:
+            self.set_model_up(AXES[act.up_axis])
         if act.half_angle_deg is not None:
             self.set_camera(orbit.with_half_angle(self.camera, act.half_angle_deg))
         if act.fit:
@@ -565,7 +584,8 @@ class Viewer:
             self.reset()
         if act.screenshot:
             self.request_screenshot()
-        if act.options or act.half_angle_deg is not None or act.fit or act.reset or act.screenshot:
+        if (act.options or act.half_angle_deg is not None or act.fit or act.reset or act.screenshot
+                or act.up_axis is not None):
             self._wake()
 
     def _panel_info(self) -> panel.PanelInfo:
@@ -575,7 +595,8 @@ class Viewer:
             file=plain_text(self.scene_path), triangles=self.scene.triangle_count, shapes=len(self.scene.shapes),
             stats=render_stats(self.renderer), size=self.fb_size, message=self.message,
             message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted,
-            compiling_s=None if busy is None else int(busy))
+            compiling_s=None if busy is None else int(busy),
+            up_axis=(axis_name(self.model_up) or "other") if self.scene.camera is None else None)
 
     def _save_screenshot(self) -> None:
         self._screenshot_wanted = False
@@ -610,7 +631,6 @@ class Viewer:
             if busy:
                 glfw.wait_events_timeout(REFINE_POLL_S)
             elif self._settle > 0:
-                self._settle -= 1
                 glfw.poll_events()
             else:
                 # Finished and still: sleep until an event. The timeout only lets a

@@ -158,3 +158,67 @@ class Camera:
         x = (a + 1.0) * 0.5 * width
         y = (1.0 - b) * 0.5 * height
         return x, y, z
+
+
+#: the signed axes a model's up may be named by (``--up +Z``), as unit vectors
+AXES = {f"{sign}{name}": float(f"{sign}1") * np.eye(3)[k] for k, name in enumerate("XYZ") for sign in "+-"}
+#: the default view of a model: from its front, turned this many degrees to its right
+#: and raised this many above it (a three-quarter view, not end-on or side-on)
+VIEW_AZIMUTH_DEG = 35.0
+VIEW_ELEVATION_DEG = 25.0
+
+
+def parse_axis(text: str) -> np.ndarray | None:
+    """A signed axis (``+Z``, ``-y``, ``Y``: the sign defaults to +) as a unit vector,
+    None for any other text."""
+    t = text.strip().upper()
+    if len(t) == 1:
+        t = "+" + t
+    v = AXES.get(t)
+    return None if v is None else v.copy()
+
+
+def axis_name(v) -> str | None:
+    """``'+Z'`` and the like for a vector along a signed axis, None otherwise."""
+    u = np.asarray(v, dtype=np.float64)
+    n = float(np.linalg.norm(u))
+    if n == 0:
+        return None
+    for name, axis in AXES.items():
+        if np.allclose(u / n, axis, rtol=0, atol=1e-12):
+            return name
+    return None
+
+
+def model_axes(up) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(up, front, right) unit vectors of a model whose up is ``up`` (any non-zero
+    vector): front is +Z for a model with Y up (the scene format's convention), −Y for
+    one with Z up (the CAD convention), in general the first of +Z, −Y, +X that is not
+    near ``up``, made perpendicular to it; right = up × front, the right hand of a
+    viewer in front of the model looking at it."""
+    u = vec3(up, "up")
+    n = float(np.linalg.norm(u))
+    if n == 0:
+        raise ValueError("up must not be the zero vector")
+    u = u / n
+    for cand in ((0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)):
+        c = np.array(cand)
+        if abs(float(c @ u)) < 0.9:
+            f = c - float(c @ u) * u
+            f /= np.linalg.norm(f)
+            return u, f, np.cross(u, f)
+    raise AssertionError("unreachable: the three candidates are orthogonal")
+
+
+def overview(centre, radius: float, width: int, height: int, up=(0.0, 1.0, 0.0), half_angle: float = 0.5) -> Camera:
+    """The default camera of a model: a three-quarter view from its front and above
+    (``VIEW_AZIMUTH_DEG`` to the right, ``VIEW_ELEVATION_DEG`` up, ``model_axes``)
+    looking at ``centre``, ``up`` up, horizontal half-angle ``half_angle`` (radians),
+    at the distance where a sphere of ``radius`` about ``centre`` fits both
+    half-angles of a width×height image."""
+    u, f, r = model_axes(up)
+    az, el = math.radians(VIEW_AZIMUTH_DEG), math.radians(VIEW_ELEVATION_DEG)
+    d = math.cos(el) * (math.cos(az) * f + math.sin(az) * r) + math.sin(el) * u
+    half_y = math.atan(math.tan(half_angle) * height / width)
+    dist = float(radius) / math.sin(min(half_angle, half_y))
+    return Camera(np.asarray(centre, dtype=np.float64) + dist * d, -d, u, half_angle)

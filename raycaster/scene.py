@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import shapearrays as A
-from .camera import Camera
+from .camera import Camera, overview
 from .kernels import walk
 from .kernels.shapes import ShapeTable
 from .meshes import EmbreeMeshes, Mesh
@@ -75,6 +75,12 @@ class Material:
 
 
 DEFAULT_MATERIAL = Material()
+#: the material of a mesh file opened on its own (with ``BARE_MESH_AMBIENT`` and a
+#: white headlight): a neutral grey whose brightest point, a face seen head-on
+#: (ambient + diffuse + the specular peak), is ka·ambient + kd + ks = 0.92 < 1, so no
+#: face washes out to white
+BARE_MESH_MATERIAL = Material(ka=(0.4, 0.4, 0.4), kd=(0.6, 0.6, 0.6), ks=(0.2, 0.2, 0.2), n=20.0)
+BARE_MESH_AMBIENT = (0.3, 0.3, 0.3)
 
 
 @dataclass
@@ -212,15 +218,17 @@ class Scene:
     path : where the scene came from (for messages).
     lines : segments kept from the file, never hit.
     notices : things the user should be told once (unsupported features).
+    default_material : what material −1 means (``DEFAULT_MATERIAL``, the scene
+        format's; a mesh file on its own has ``BARE_MESH_MATERIAL``).
     """
 
     def __init__(self, primitives, materials=(), lights=None, camera: Camera | None = None,
                  background=(0.0, 0.0, 0.0), ambient=(0.0, 0.0, 0.0), path: str = "<scene>",
-                 lines=(), notices=()):
+                 lines=(), notices=(), default_material: Material = DEFAULT_MATERIAL):
         self.path = path
         self.background = _rgb(background, "background")
         self.ambient = _rgb(ambient, "ambient")
-        self.materials = list(materials) + [DEFAULT_MATERIAL]
+        self.materials = list(materials) + [default_material]
         default_index = len(self.materials) - 1
         self.lights = list(lights) if lights else default_lights()
         self.lines = list(lines)
@@ -451,13 +459,12 @@ class Scene:
         """World-space bounds of the finite primitives ([-1, 1]^3 with none)."""
         return self.bounds_lo.copy(), self.bounds_hi.copy()
 
-    def default_camera(self, width: int, height: int) -> Camera:
-        """Towards −z, up +y, half-angle 0.5 rad; the eye on the +z side at the distance
-        where the bounding sphere of the finite bounds fits both half-angles."""
-        half = 0.5
-        half_y = math.atan(math.tan(half) * height / width)
-        dist = self.radius / math.sin(min(half, half_y))
-        return Camera(self.centre + np.array([0.0, 0.0, dist]), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0), half)
+    def default_camera(self, width: int, height: int, up=(0.0, 1.0, 0.0)) -> Camera:
+        """A three-quarter view from the front and above of a model whose up is ``up``
+        (``raycaster.camera.overview``: +y up, the front +z by default), half-angle
+        0.5 rad, looking at the centre from the distance where the bounding sphere of
+        the finite bounds fits both half-angles."""
+        return overview(self.centre, self.radius, width, height, up)
 
     def cos426_default_camera(self) -> Camera:
         """The COS 426 default: eye 3·radius along +z from the centre, xfov 0.25."""

@@ -31,7 +31,7 @@ from . import shapes as S
 from .camera import Camera
 from .confine import PathRefused, confine, escaped, folders, shown
 from .meshes import Mesh, MeshError, load_mesh_file, range_problem
-from .scene import Light, Material, Scene, headlight
+from .scene import BARE_MESH_AMBIENT, BARE_MESH_MATERIAL, Light, Material, Scene, headlight
 from .scenefile_tokens import Tokens
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".dae", ".3mf", ".xaml", ".3dxml")
@@ -726,14 +726,16 @@ def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike |
 
 
 def mesh_scene(path: str, mesh: Mesh | None = None) -> Scene:
-    """A mesh file on its own: one mesh, the default material, a headlight, ambient 0.3."""
+    """A mesh file on its own: one mesh, ``BARE_MESH_MATERIAL``, a headlight, ambient
+    ``BARE_MESH_AMBIENT``."""
     if mesh is None:
         v, f, vn = load_mesh_file(path)
         mesh = Mesh(v, f, vn, -1, name=path)
     problem = range_problem(mesh)
     if problem is not None:
         raise MeshError(f"{path}: cannot use this mesh: {problem}")
-    scene = Scene([mesh], [], [headlight()], None, (0, 0, 0), (0.3, 0.3, 0.3), path=path)
+    scene = Scene([mesh], [], [headlight()], None, (0, 0, 0), BARE_MESH_AMBIENT, path=path,
+                  default_material=BARE_MESH_MATERIAL)
     scene.near_far = None
     return scene
 

@@ -157,15 +157,42 @@ def add_camera_options(p: argparse.ArgumentParser) -> None:
                    help="horizontal frustum half-angle in degrees (replaces the scene camera's)")
     p.add_argument("--eye", metavar="X,Y,Z", help="eye point (replaces the camera's)")
     p.add_argument("--towards", metavar="X,Y,Z", help="towards direction (replaces the camera's)")
-    p.add_argument("--up", metavar="X,Y,Z", help="up direction (replaces the camera's)")
+    p.add_argument("--up", metavar="AXIS|X,Y,Z",
+                   help="up direction: a signed axis (+Y, +Z, -Z, ...) or a vector. A mesh file on its own is "
+                        "seen from its default three-quarter view with this axis up (+Z for Z-up files); "
+                        "in a scene with a camera it replaces the camera's up")
+
+
+def parse_up(text: str):
+    """``--up``: a signed axis (``+Z``, ``-y``, ``Y``) or ``X,Y,Z``, as a (3,) vector."""
+    from .camera import parse_axis
+
+    axis = parse_axis(text)
+    if axis is not None:
+        return axis
+    try:
+        return vec3([float(p) for p in text.split(",")], "--up")
+    except ValueError:
+        raise CliError(f"--up must be a signed axis (+X, -X, +Y, -Y, +Z, -Z) or three finite numbers X,Y,Z, "
+                       f"got {text!r}") from None
 
 
 def camera_from_args(scene, args, width: int, height: int):
-    """``Scene.camera`` (or the default camera for a bare mesh) with each given option
-    replacing only its own field; nothing is refit. ``--half-angle`` is in degrees."""
-    cam = scene.camera_or_default(width, height)
+    """``Scene.camera`` with each given option replacing only its own field; nothing is
+    refit. A scene without a camera (a mesh file on its own) starts from its default
+    view (``Scene.default_camera``) built around ``--up``. ``--half-angle`` is in degrees."""
     changes = {}
-    for name in ("eye", "towards", "up"):
+    up_text = getattr(args, "up", None)
+    if up_text is not None:
+        changes["up"] = parse_up(up_text)
+    if scene.camera is None:
+        try:
+            cam = scene.default_camera(width, height, **({"up": changes.pop("up")} if "up" in changes else {}))
+        except ValueError as exc:
+            raise CliError(f"--up {up_text}: {exc}") from None
+    else:
+        cam = scene.camera
+    for name in ("eye", "towards"):
         text = getattr(args, name, None)
         if text is not None:
             changes[name] = parse_vector(text, "--" + name)

@@ -358,6 +358,72 @@ def main(workdir: str) -> int:
         assert v.scene_path == scn and not v.message_is_error, v.message
         return v.message
 
+    def counting_draws():
+        """A counter of the frames the viewer draws from now on (v._draw wrapped)."""
+        count = [0]
+        drawn = v._draw
+
+        def counted(info):
+            count[0] += 1
+            drawn(info)
+
+        v._draw = counted
+        return count, lambda: setattr(v, "_draw", drawn)
+
+    def motion_over_the_picture_draws_nothing():
+        press(glfw.KEY_R)
+        finish()
+        frames(4)  # settle
+        count, undo = counting_draws()
+        try:
+            for k in range(20):  # no button held, over the picture: nothing changes on screen
+                cursor(win, 500 + 3 * k, 300 + 2 * k)
+                frames(1)
+            over_picture = count[0]
+            x, y, w, h = v._panel_rect
+            cursor(win, x + w / 2, y + h / 2)  # over the panel: its hover highlights need frames
+            frames(1)
+            over_panel = count[0] - over_picture
+        finally:
+            undo()
+        assert over_picture == 0, f"{over_picture} frames drawn for motion over the picture"
+        assert over_panel >= 1
+        cursor(win, 600, 400)
+        frames(4)
+        return {"over_picture": over_picture, "over_panel": over_panel}
+
+    def h_hides_and_shows_the_panel():
+        press(glfw.KEY_R)
+        assert v.panel_visible and v._panel_rect is not None
+        press(glfw.KEY_H)
+        assert not v.panel_visible and v._panel_rect is None
+        cam0 = v.camera
+        drag(glfw.MOUSE_BUTTON_LEFT, (30, 60), [(60, 60)])  # where the panel was: the picture now
+        assert v.camera != cam0, "with the panel hidden a drag at its place orbits"
+        press(glfw.KEY_H)
+        assert v.panel_visible and v._panel_rect is not None
+        press(glfw.KEY_R)
+
+    def the_up_axis_rebuilds_a_mesh_view():
+        import trimesh
+
+        from raycaster import load_scene as load
+
+        path = os.path.join(workdir, "ball.off")
+        trimesh.creation.icosphere(1).export(path)
+        scene = load(path)
+        v._set_scene(scene, path, None)
+        close(v.home.up, scene.default_camera(*v.fb_size).up)  # +Y by default
+        v.set_model_up(np.array([0.0, 0.0, 1.0]))
+        assert v.home == scene.default_camera(*v.fb_size, (0.0, 0.0, 1.0)) and v.camera == v.home
+        close(v.world_up, v.home.up)
+        assert v._panel_info().up_axis == "+Z"
+        v._set_scene(scene, path, None)  # the next mesh opened keeps the chosen axis
+        assert v.home == scene.default_camera(*v.fb_size, (0.0, 0.0, 1.0))
+        v._set_scene(load_scene(scn), scn, None)  # a scene with a camera: no choice, its own up
+        assert v._panel_info().up_axis is None and v.home == v.scene.camera
+        finish()
+
     def escape_closes_cleanly():
         assert not glfw.window_should_close(win)
         press(glfw.KEY_ESCAPE)
@@ -370,7 +436,8 @@ def main(workdir: str) -> int:
                shift_left_drag_pans, wheel_dollies, keys_change_the_half_angle, number_keys_set_the_mode,
                f_fits_and_r_resets, panel_captures_the_mouse, double_click_sets_the_target,
                resize_restarts_at_the_new_size, dropping_files, f12_saves_numbered_screenshots,
-               a_failed_render_is_shown_and_the_viewer_goes_on, escape_closes_cleanly]:
+               a_failed_render_is_shown_and_the_viewer_goes_on, motion_over_the_picture_draws_nothing,
+               h_hides_and_shows_the_panel, the_up_axis_rebuilds_a_mesh_view, escape_closes_cleanly]:
         check(fn.__name__, fn)
     return 0
 
