@@ -59,6 +59,13 @@ def _scene(far: float = 0.0, lights: str = "directional") -> Scene:
     return Scene(_meshes(far), _MATERIALS, LIGHTS[lights](), None, (0.1, 0.2, 0.3), (0.3, 0.3, 0.3))
 
 
+def front_camera(scene: Scene, W: int, H: int) -> Camera:
+    """The scene seen from +z (towards −z, up +y, half-angle 0.5), its bounding sphere
+    fitting both half-angles: the view these tests' scenes are laid out for."""
+    half_y = math.atan(math.tan(0.5) * H / W)
+    return Camera(scene.centre + (0.0, 0.0, scene.radius / math.sin(min(0.5, half_y))), (0, 0, -1), (0, 1, 0), 0.5)
+
+
 class _numpy_path:  # noqa: N801 - reads like the View it stands for
     """The numpy pipeline's samples of a view."""
 
@@ -83,7 +90,7 @@ def _same(a, b):
 @pytest.mark.parametrize("smooth", [True, False])
 def test_samples_equal_the_numpy_path(mode, smooth):
     scene = _scene(lights="all")
-    cam = scene.default_camera(97, 61).replace(towards=(0.1, -0.2, -1.0))
+    cam = front_camera(scene, 97, 61).replace(towards=(0.1, -0.2, -1.0))
     view = View(scene, cam, 97, 61, mode, smooth=smooth)
     rng = np.random.default_rng(7)
     x = rng.uniform(0, 97, 5000)
@@ -120,7 +127,7 @@ def test_every_light_kind_with_and_without_shadows_equals_the_numpy_path(lights,
 def test_render_equals_the_numpy_path_far_from_origin(mode, size, monkeypatch):
     W, H = size  # 300×130: rectangles of 128 and a short last column and row, blocks cut at the edges
     scene = _scene(far=1e4, lights="all")
-    cam = scene.default_camera(W, H).replace(towards=(-0.1, 0.1, -1.0))
+    cam = front_camera(scene, W, H).replace(towards=(-0.1, 0.1, -1.0))
     fast = render(scene, cam, W, H, mode)
     slow = numpy_path.render_arrays(View(scene, cam, W, H, mode))
     _same_image(fast, slow)
@@ -184,7 +191,7 @@ def test_scenes_with_shapes_equal_the_numpy_path_with_every_light(meshes, lights
 def test_mixed_scene_far_from_origin_every_mode_and_structure(mode, accel):
     scene = _mixed(far=1e4, lights="all")
     W, H = 150, 90  # rectangles of 128: a short last column and row
-    cam = scene.default_camera(W, H).replace(towards=(-0.1, 0.1, -1.0))
+    cam = front_camera(scene, W, H).replace(towards=(-0.1, 0.1, -1.0))
     _same_image(render(scene, cam, W, H, mode, accel=accel), numpy_path.render_arrays(View(scene, cam, W, H, mode,
                                                                                              accel=accel)))
     rng = np.random.default_rng(3)

@@ -293,11 +293,14 @@ def test_empty_scene_and_default_cameras():
     assert np.all(res.ids == -1)
     s = Scene([Sphere((1, 2, 3), 2.0)])
     cam = s.default_camera(400, 100)
-    np.testing.assert_allclose(cam.towards, (0, 0, -1))
+    # a three-quarter view: from the front (+z), 35 degrees to the right (+x), 25 above (+y)
+    az, el = math.radians(35.0), math.radians(25.0)
+    d = np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+    np.testing.assert_allclose(cam.towards, -d)
     # the bounding sphere (radius = half the box diagonal) fits the smaller half-angle exactly
     r = math.sqrt(3) * 2.0
     thy = math.atan(math.tan(0.5) * 100 / 400)
-    np.testing.assert_allclose(cam.eye, (1, 2, 3 + r / math.sin(thy)))
+    np.testing.assert_allclose(cam.eye, np.array([1, 2, 3]) + d * r / math.sin(thy))
     c = s.cos426_default_camera()
     np.testing.assert_allclose(c.eye, (1, 2, 3 + 3 * r))
     assert c.half_angle == 0.25

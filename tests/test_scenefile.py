@@ -166,7 +166,7 @@ def test_defaults_without_camera_lights_or_materials(tmp_path):
                      ("directional", (.5, .5, .5), tuple(unit([3, 2, 3])))]
 
 
-def test_a_mesh_file_on_its_own_has_the_default_material_a_headlight_and_ambient(tmp_path):
+def test_a_mesh_file_on_its_own_has_its_material_a_headlight_and_ambient(tmp_path):
     path = str(tmp_path / "part.stl")
     trimesh.creation.box(extents=(1, 2, 3)).export(path)
     s = load_scene(path)
@@ -176,7 +176,9 @@ def test_a_mesh_file_on_its_own_has_the_default_material_a_headlight_and_ambient
     assert light.kind == "directional" and light.follows_camera and not light.casts_shadows
     np.testing.assert_array_equal(light.color, [1, 1, 1])
     m = s.material_of(0)
-    np.testing.assert_array_equal(m.kd, [.5] * 3), np.testing.assert_array_equal(m.ka, [.2] * 3)
+    np.testing.assert_array_equal(m.kd, [.6] * 3), np.testing.assert_array_equal(m.ka, [.4] * 3)
+    np.testing.assert_array_equal(m.ks, [.2] * 3)
+    assert m.n == 20
 
 
 def test_nothing_finite_gives_the_unit_box(tmp_path):
