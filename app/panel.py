@@ -180,9 +180,9 @@ def draw(info: PanelInfo) -> PanelActions:
     act = PanelActions()
     em = imgui.get_font_size()
     imgui.set_next_window_pos((8, 8), imgui.Cond_.once)
-    imgui.set_next_window_size((WIDTH_EM * em, 0), imgui.Cond_.always)
+    imgui.set_next_window_size_constraints((WIDTH_EM * em, 0.0), (WIDTH_EM * em, 1e6))  # fixed width
     imgui.set_next_window_bg_alpha(0.75)
-    expanded, _ = imgui.begin("raycaster (H hides)", None, imgui.WindowFlags_.no_resize)
+    expanded, _ = imgui.begin("raycaster (H hides)", None, imgui.WindowFlags_.always_auto_resize)
     pos, size = imgui.get_window_pos(), imgui.get_window_size()
     act.rect = (pos.x, pos.y, size.x, size.y)
     if not expanded:

@@ -47,7 +47,8 @@ from .screenshots import save_screenshot
 
 DOUBLE_CLICK_S = 0.35
 DOUBLE_CLICK_PX = 4.0
-#: frames drawn after an event before blocking again (imgui's hover and capture flags lag one frame)
+#: frames drawn after an event or a change of the panel before blocking again (imgui's hover and
+#: capture flags and its layout lag one frame)
 SETTLE_FRAMES = 2
 #: while the image refines, the loop wakes at least this often to upload new tiles (seconds)
 REFINE_POLL_S = 1 / 60
@@ -543,7 +544,9 @@ class Viewer:
             self._save_screenshot()
             changed = True
         info = self._panel_info()
-        if changed or rects or woken or self._settle > 0 or info != self._drawn:
+        if info != self._drawn:
+            self._settle = SETTLE_FRAMES  # imgui's layout (the panel's height) settles a frame later
+        if changed or rects or woken or self._settle > 0:
             self._draw(info)
         self._settle = max(self._settle - 1, 0)
         return not done or bool(rects) or self._screenshot_wanted or self.loading
