@@ -181,12 +181,15 @@ class Viewer:
     null_platform : GLFW's null platform with EGL (tests, no X server).
     allow : folders besides a scene's own that the files it names may lie in
         (``--allow-path``); files opened or dropped later are read with them too.
+    model_up : the up axis of a scene without a camera of its own (``--up``; default
+        +y), kept for the meshes opened later.
     """
 
     def __init__(self, scene: Scene, scene_path: str, *, camera: Camera | None = None,
                  width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1],
                  options: dict[str, object] | None = None, screenshot_dir: str = ".",
-                 screenshot_path: str | None = None, null_platform: bool = False, allow: tuple[str, ...] = ()):
+                 screenshot_path: str | None = None, null_platform: bool = False, allow: tuple[str, ...] = (),
+                 model_up=None):
         self.options = dict(DEFAULT_OPTIONS)
         self.options.update(options or {})
         self.screenshot_dir = screenshot_dir
@@ -247,7 +250,7 @@ class Viewer:
         self._screenshot_time = time.time()
         #: the up axis of models that have no camera of their own (a mesh file): their
         #: default view is built around it (``--up``, the panel's choice)
-        self.model_up = np.array(camera.up if camera is not None and scene.camera is None else (0.0, 1.0, 0.0))
+        self.model_up = np.array((0.0, 1.0, 0.0) if model_up is None else model_up, dtype=np.float64)
         self._set_scene(scene, scene_path, camera)
 
     # ------------------------------------------------------------ scene and camera
@@ -717,6 +720,7 @@ def main(argv: list[str] | None = None) -> int:
         allow = allowed_folders(args.allow_path)
         scene = userio.load(path, allow)
         camera = userio.camera_from_args(scene, args, args.width, args.height)
+        model_up = None if args.up is None else userio.parse_up(args.up)
         check_image(args.width, args.height)  # the framebuffer is checked again once the window is open
     except CliError as exc:
         print_error(exc)
@@ -725,7 +729,8 @@ def main(argv: list[str] | None = None) -> int:
                "aa": args.aa}
     try:
         viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
-                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow)
+                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow,
+                        model_up=model_up)
     except NoWindow as exc:
         print(plain_text(f"raycast: {exc}; without a screen use `raycast render` or run under Xvfb "
                          f"(xvfb-run raycast FILE)"), file=sys.stderr)
