@@ -15,7 +15,8 @@ CHECKS = [
     "f_fits_and_r_resets", "panel_captures_the_mouse", "double_click_sets_the_target",
     "resize_restarts_at_the_new_size", "dropping_files", "f12_saves_numbered_screenshots",
     "a_failed_render_is_shown_and_the_viewer_goes_on", "motion_over_the_picture_draws_nothing",
-    "h_hides_and_shows_the_panel", "the_up_axis_rebuilds_a_mesh_view", "escape_closes_cleanly",
+    "a_compile_is_shown_with_its_seconds", "h_hides_and_shows_the_panel", "the_up_axis_rebuilds_a_mesh_view",
+    "escape_closes_cleanly",
 ]
 
 

@@ -392,6 +392,28 @@ def main(workdir: str) -> int:
         frames(4)
         return {"over_picture": over_picture, "over_panel": over_panel}
 
+    def a_compile_is_shown_with_its_seconds():
+        from numba.core import event
+
+        finish()
+        frames(4)
+        count, undo = counting_draws()
+        try:
+            event.broadcast(event.Event("numba:compile", event.EventStatus.START))  # as numba does on a cache miss
+            try:
+                frames(1)
+                assert v._drawn.compiling_s == 0, v._drawn
+                drawn = count[0]
+                time.sleep(1.05)
+                frames(1)  # no input: the next second alone redraws
+                assert v._drawn.compiling_s == 1 and count[0] > drawn, (v._drawn.compiling_s, count[0])
+            finally:
+                event.broadcast(event.Event("numba:compile", event.EventStatus.END))
+            frames(3)
+            assert v._drawn.compiling_s is None
+        finally:
+            undo()
+
     def h_hides_and_shows_the_panel():
         press(glfw.KEY_R)
         assert v.panel_visible and v._panel_rect is not None
@@ -437,7 +459,8 @@ def main(workdir: str) -> int:
                f_fits_and_r_resets, panel_captures_the_mouse, double_click_sets_the_target,
                resize_restarts_at_the_new_size, dropping_files, f12_saves_numbered_screenshots,
                a_failed_render_is_shown_and_the_viewer_goes_on, motion_over_the_picture_draws_nothing,
-               h_hides_and_shows_the_panel, the_up_axis_rebuilds_a_mesh_view, escape_closes_cleanly]:
+               a_compile_is_shown_with_its_seconds, h_hides_and_shows_the_panel, the_up_axis_rebuilds_a_mesh_view,
+               escape_closes_cleanly]:
         check(fn.__name__, fn)
     return 0
 
