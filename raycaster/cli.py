@@ -88,9 +88,9 @@ def cmd_render(args) -> int:
     check_image(args.width, args.height)
     scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
-    compiling.announce(compiling.scene_kind(scene))
-    res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
-                 smooth=not args.flat_normals, accel=args.accel)
+    with compiling.announced(compiling.scene_kind(scene)):
+        res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
+                     smooth=not args.flat_normals, accel=args.accel)
     try:
         if ext == ".npy":
             save_npy(res.array(), out)

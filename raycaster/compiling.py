@@ -18,10 +18,11 @@ measured on a 2-core machine for that kind of scene: a guide, not a promise.
 """
 from __future__ import annotations
 
+import contextlib
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from numba.core import event
 
@@ -124,11 +125,16 @@ def notice(kind: str) -> str:
     return f"compiling the kernels for this scene, first run only (about {estimate(kind):.0f} s)"
 
 
-def announce(kind: str) -> None:
-    """Print ``raycast: notice: `` + ``notice(kind)`` on stderr when the next compile
-    episode starts, once (nothing when every kernel comes from the cache)."""
+@contextlib.contextmanager
+def announced(kind: str) -> Iterator[None]:
+    """Within the block, print ``raycast: notice: `` + ``notice(kind)`` on stderr when a
+    compile episode starts, once (nothing when every kernel comes from the cache)."""
     def say() -> None:
         remove(say)
         print(f"raycast: notice: {notice(kind)}", file=sys.stderr, flush=True)
 
     on_start(say)
+    try:
+        yield
+    finally:
+        remove(say)

@@ -92,6 +92,17 @@ def _fake_compile(seconds):
     event.broadcast(event.Event("numba:compile", event.EventStatus.END))
 
 
+def test_the_notice_is_printed_once_and_only_within_its_block(capsys):
+    compiling.watch()
+    _fake_compile(0.0)  # before the block: nothing
+    with compiling.announced("meshes"):
+        assert capsys.readouterr().err == ""  # no compile yet: nothing
+        _fake_compile(0.0)
+        _fake_compile(0.0)  # a second episode: still the one line
+    _fake_compile(0.0)  # after the block: nothing
+    assert capsys.readouterr().err == f"raycast: notice: {compiling.notice('meshes')}\n"
+
+
 def test_progress_is_zero_until_rays_and_the_figures_leave_compile_time_out():
     # A small sphere in a large image: most 64×64 tiles are empty and filled without a
     # ray, which must not show as progress; the tracing waits while a compile runs.
