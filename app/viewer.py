@@ -7,9 +7,14 @@ The window's framebuffer size (not its size in screen coordinates: high-DPI scre
 is the render size; cursor positions are mapped to framebuffer pixels. Input is
 coalesced: however many events arrive between two frames, the renderer restarts at
 most once per frame, so a drag or a held key shows the coarse pass at once and the
-image refines as soon as the input stops. When the image is finished and nothing
-moves, the loop sleeps in GLFW's event wait and draws nothing (no CPU), returning to
-Python four times a second only so that Ctrl-C in the terminal works.
+image refines as soon as the input stops. A frame is drawn only when something on
+screen changes (new rectangles of the image, the panel's snapshot, an input the panel
+or the camera takes: motion over the picture with no button held is none of them), and
+at most once per display refresh: on a software OpenGL each drawn frame is CPU the
+tracing threads need. When the image is finished and nothing moves, the loop sleeps in
+GLFW's event wait and draws nothing (no CPU), returning to Python four times a second
+only so that Ctrl-C in the terminal works. While the kernels compile (a first run), the
+panel and a note over the picture say so, with the seconds elapsed.
 """
 from __future__ import annotations
 
