@@ -1,6 +1,6 @@
 """Knowing when the kernels compile: a first run (or the first after an upgrade) compiles
 the kernels a scene needs, which takes seconds; later runs load them from numba's disk
-cache in milliseconds.
+cache in a fraction of a second.
 
 numba announces a compile (its ``numba:compile`` event) only when a function is not in
 its cache, so a listener here sees exactly the cold starts. Compiles nest (a kernel's
@@ -23,8 +23,12 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING
 
 from numba.core import event
+
+if TYPE_CHECKING:
+    from .scene import Scene
 
 #: seconds of a cold first render (an empty cache, the whole process's compiling), by
 #: the kind of scene: measured on a 2-core machine (the showcase, the torus knot mesh,
@@ -35,7 +39,6 @@ _lock = threading.Lock()
 _depth = 0
 _episode_start: float | None = None
 _total = 0.0
-_last_episode = 0.0
 _callbacks: list[Callable[[], None]] = []
 _installed = False
 
@@ -53,12 +56,11 @@ class _Listener(event.Listener):
             cb()
 
     def on_end(self, ev) -> None:
-        global _depth, _episode_start, _total, _last_episode
+        global _depth, _episode_start, _total
         with _lock:
             _depth -= 1
             if _depth == 0 and _episode_start is not None:
-                _last_episode = time.perf_counter() - _episode_start
-                _total += _last_episode
+                _total += time.perf_counter() - _episode_start
                 _episode_start = None
 
 
@@ -100,13 +102,7 @@ def compiling_for() -> float | None:
         return None if _episode_start is None else time.perf_counter() - _episode_start
 
 
-def last_episode() -> float:
-    """Seconds of the last finished compile episode (0 before any)."""
-    with _lock:
-        return _last_episode
-
-
-def scene_kind(scene) -> str:
+def scene_kind(scene: Scene) -> str:
     """``'shapes'``, ``'meshes'`` or ``'both'``: what a scene's kernels are compiled for."""
     has_shapes, has_meshes = len(scene.shapes) > 0, bool(scene.meshes)
     if has_shapes and has_meshes:

@@ -77,8 +77,9 @@ def test_an_episode_is_seen_once_from_its_first_compile_to_its_last():
         assert outer(1.0) == 4.0
         assert len(calls) == 1 and calls[0] is not None and calls[0] < 1.0
         assert compiling.compiling_for() is None
-        took = compiling.last_episode()
-        assert took > 0 and abs(compiling.seconds() - before - took) < 1e-9
+        took = compiling.seconds() - before
+        assert took > 0 and calls[0] < took
+        assert compiling.seconds() == before + took  # no compile in progress: the total stands still
         assert outer(2.0) == 6.0  # compiled already: no episode
         assert len(calls) == 1
     finally:
