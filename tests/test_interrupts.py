@@ -21,6 +21,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SCRIPT = os.path.join(os.path.dirname(sys.executable), "raycast")
 LINE = "raycast: interrupted"
+FIRST_RUN = "raycast: notice: compiling the kernels for this scene, first run only"
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="SIGINT to a child process is POSIX")
 
@@ -116,7 +117,8 @@ def interrupt(proc, timeout=60.0):
 
 
 def check_interrupted(code, err, markers=()):
-    lines = [x for x in err.splitlines() if x not in markers]
+    # a first run's notice that the kernels compile may come before (an empty kernel cache)
+    lines = [x for x in err.splitlines() if x not in markers and not x.startswith(FIRST_RUN)]
     assert code == 130, f"exit status {code}, stderr:\n{err}"
     assert "Traceback" not in err, err
     assert lines in ([], [LINE]), f"at most the one line {LINE!r}, got:\n{err}"
