@@ -7,9 +7,14 @@ The window's framebuffer size (not its size in screen coordinates: high-DPI scre
 is the render size; cursor positions are mapped to framebuffer pixels. Input is
 coalesced: however many events arrive between two frames, the renderer restarts at
 most once per frame, so a drag or a held key shows the coarse pass at once and the
-image refines as soon as the input stops. When the image is finished and nothing
-moves, the loop sleeps in GLFW's event wait and draws nothing (no CPU), returning to
-Python four times a second only so that Ctrl-C in the terminal works.
+image refines as soon as the input stops. A frame is drawn only when something on
+screen changes (new rectangles of the image, the panel's snapshot, an input the panel
+or the camera takes: motion over the picture with no button held is none of them), and
+at most once per display refresh: on a software OpenGL each drawn frame is CPU the
+tracing threads need. When the image is finished and nothing moves, the loop sleeps in
+GLFW's event wait and draws nothing (no CPU), returning to Python four times a second
+only so that Ctrl-C in the terminal works. While the kernels compile (a first run), the
+panel and a note over the picture say so, with the seconds elapsed.
 """
 from __future__ import annotations
 
@@ -30,8 +35,8 @@ import moderngl
 import numpy as np
 from imgui_bundle import imgui
 
-from raycaster import images, userio
-from raycaster.camera import Camera
+from raycaster import compiling, images, userio
+from raycaster.camera import AXES, Camera, axis_name
 from raycaster.limits import MAX_IMAGE_SIDE, image_memory_problem, image_size
 from raycaster.progressive import ProgressiveRenderer
 from raycaster.render import View
@@ -47,7 +52,8 @@ from .screenshots import save_screenshot
 
 DOUBLE_CLICK_S = 0.35
 DOUBLE_CLICK_PX = 4.0
-#: frames drawn after an event before blocking again (imgui's hover and capture flags lag one frame)
+#: frames drawn after an event or a change of the panel before blocking again (imgui's hover and
+#: capture flags and its layout lag one frame)
 SETTLE_FRAMES = 2
 #: while the image refines, the loop wakes at least this often to upload new tiles (seconds)
 REFINE_POLL_S = 1 / 60
@@ -180,12 +186,15 @@ class Viewer:
     null_platform : GLFW's null platform with EGL (tests, no X server).
     allow : folders besides a scene's own that the files it names may lie in
         (``--allow-path``); files opened or dropped later are read with them too.
+    model_up : the up axis of a scene without a camera of its own (``--up``; default
+        +y), kept for the meshes opened later.
     """
 
     def __init__(self, scene: Scene, scene_path: str, *, camera: Camera | None = None,
                  width: int = DEFAULT_SIZE[0], height: int = DEFAULT_SIZE[1],
                  options: dict[str, object] | None = None, screenshot_dir: str = ".",
-                 screenshot_path: str | None = None, null_platform: bool = False, allow: tuple[str, ...] = ()):
+                 screenshot_path: str | None = None, null_platform: bool = False, allow: tuple[str, ...] = (),
+                 model_up=None):
         self.options = dict(DEFAULT_OPTIONS)
         self.options.update(options or {})
         self.screenshot_dir = screenshot_dir
@@ -195,7 +204,9 @@ class Viewer:
         self.last_screenshot: str | None = None
         self.exit_code = 0
         self.renderer: ProgressiveRenderer | None = None
+        self.panel_visible = True
         self._closed = False
+        compiling.watch()  # the panel says when the kernels compile
 
         # --screenshot asks for W×H pixels: no high-DPI framebuffer scaling then.
         self.window = open_window(width, height, self._title(scene_path), null_platform=null_platform,
@@ -235,8 +246,16 @@ class Viewer:
         self._restart: dict[str, object] = {}
         self._settle = SETTLE_FRAMES
         self._woken = False
+        self._panel_rect: tuple[float, float, float, float] | None = None  # window coordinates
+        self._over_panel = False
+        self._drawn: panel.PanelInfo | None = None  # the snapshot the screen shows
+        self._drawn_at = -math.inf  # time.monotonic() of the last draw
+        self._refresh_s = 1.0 / display_refresh_hz()
         self._screenshot_wanted = screenshot_path is not None
         self._screenshot_time = time.time()
+        #: the up axis of models that have no camera of their own (a mesh file): their
+        #: default view is built around it (``--up``, the panel's choice)
+        self.model_up = np.array((0.0, 1.0, 0.0) if model_up is None else model_up, dtype=np.float64)
         self._set_scene(scene, scene_path, camera)
 
     # ------------------------------------------------------------ scene and camera
@@ -249,7 +268,9 @@ class Viewer:
         """Show ``scene``: a fresh renderer, home camera, orbit target and up."""
         self.scene, self.scene_path = scene, path
         W, H = self.fb_size
-        self.home = camera if camera is not None else scene.camera_or_default(W, H)
+        if camera is None:
+            camera = scene.camera if scene.camera is not None else scene.default_camera(W, H, self.model_up)
+        self.home = camera
         self.world_up = np.array(self.home.up)
         self.min_distance = 1e-3 * scene.radius
         self.camera = self.home
@@ -275,6 +296,17 @@ class Viewer:
             if self.options.get(k) != v:
                 self.options[k] = v
                 self._restart[k] = v
+
+    def set_model_up(self, up) -> None:
+        """Make ``up`` the up axis of a scene without a camera of its own: its default
+        view is built around it and the view returns there (no effect on a scene with a
+        camera, whose up is its camera's)."""
+        self.model_up = np.array(up, dtype=np.float64)
+        if self.scene.camera is None:
+            W, H = self.fb_size
+            self.home = self.scene.default_camera(W, H, self.model_up)
+            self.world_up = np.array(self.home.up)
+            self.reset()
 
     def fit(self) -> None:
         W, H = self.fb_size
@@ -374,6 +406,8 @@ class Viewer:
             self.reset()
         elif key == glfw.KEY_F12:
             self.request_screenshot()
+        elif key == glfw.KEY_H:
+            self.panel_visible = not self.panel_visible
         elif key in MODE_KEYS:
             self.set_options(mode=MODE_KEYS[key])
 
@@ -414,12 +448,18 @@ class Viewer:
 
     def on_cursor_pos(self, window, x: float, y: float) -> None:
         imgui.backends.glfw_cursor_pos_callback(self._address, x, y)
-        self._wake()
         fx, fy = self._to_framebuffer(x, y)
         self._cursor = (fx, fy)
         d = self._drag
         if d is None:
+            # Motion over the picture changes nothing on screen: only the panel (its
+            # hover highlights, tooltips, a slider held) needs a frame.
+            over = panel.contains(self._panel_rect, x, y, margin=4.0)
+            if over or self._over_panel or imgui.get_io().want_capture_mouse:
+                self._wake()
+            self._over_panel = over
             return
+        self._wake()
         dx, dy = fx - d["x"], fy - d["y"]
         d["x"], d["y"] = fx, fy
         if dx == 0 and dy == 0:
@@ -511,16 +551,28 @@ class Viewer:
         if self._screenshot_wanted and done:
             self._save_screenshot()
             changed = True
+        info = self._panel_info()
+        if info != self._drawn:
+            self._settle = SETTLE_FRAMES  # imgui's layout (the panel's height) settles a frame later
         if changed or rects or woken or self._settle > 0:
-            self._draw()
+            self._draw(info)
+        self._settle = max(self._settle - 1, 0)
         return not done or bool(rects) or self._screenshot_wanted or self.loading
 
-    def _draw(self) -> None:
+    def _draw(self, info: panel.PanelInfo) -> None:
         imgui.backends.opengl3_new_frame()
         imgui.backends.glfw_new_frame()
         imgui.new_frame()
-        actions = panel.draw(self._panel_info())
+        if self.panel_visible:
+            actions = panel.draw(info)
+        else:
+            actions = panel.PanelActions()
+        self._panel_rect = actions.rect
+        if info.compiling_s is not None:
+            ww, wh = glfw.get_window_size(self.window)
+            panel.draw_compiling_overlay(info.compiling_s, ww, wh)
         imgui.render()
+        self._drawn, self._drawn_at = info, time.monotonic()
         W, H = self.fb_size
         self.ctx.screen.use()
         self.ctx.viewport = (0, 0, W, H)
@@ -533,6 +585,8 @@ class Viewer:
     def _apply_actions(self, act: panel.PanelActions) -> None:
         if act.options:
             self.set_options(**act.options)
+        if act.up_axis is not None:
+            self.set_model_up(AXES[act.up_axis])
         if act.half_angle_deg is not None:
             self.set_camera(orbit.with_half_angle(self.camera, act.half_angle_deg))
         if act.fit:
@@ -541,15 +595,19 @@ class Viewer:
             self.reset()
         if act.screenshot:
             self.request_screenshot()
-        if act.options or act.half_angle_deg is not None or act.fit or act.reset or act.screenshot:
+        if (act.options or act.half_angle_deg is not None or act.fit or act.reset or act.screenshot
+                or act.up_axis is not None):
             self._wake()
 
     def _panel_info(self) -> panel.PanelInfo:
+        busy = compiling.compiling_for()
         return panel.PanelInfo(
-            options=self.options, half_angle_deg=math.degrees(self.camera.half_angle),
+            options=tuple(self.options.items()), half_angle_deg=math.degrees(self.camera.half_angle),
             file=plain_text(self.scene_path), triangles=self.scene.triangle_count, shapes=len(self.scene.shapes),
             stats=render_stats(self.renderer), size=self.fb_size, message=self.message,
-            message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted)
+            message_is_error=self.message_is_error, screenshot_waiting=self._screenshot_wanted,
+            compiling_s=None if busy is None else int(busy),
+            up_axis=(axis_name(self.model_up) or "other") if self.scene.camera is None else None)
 
     def _save_screenshot(self) -> None:
         self._screenshot_wanted = False
@@ -573,11 +631,17 @@ class Viewer:
     def run(self) -> int:
         """The event loop until the window closes; returns the exit status."""
         while not glfw.window_should_close(self.window):
+            # At most one drawn frame per display refresh: input that comes sooner
+            # waits for the next one, coalesced (drawing on a software GL costs the
+            # tracing threads' CPU).
+            early = self._drawn_at + self._refresh_s - time.monotonic()
+            if early > 0:
+                time.sleep(early)
+                glfw.poll_events()
             busy = self.frame()
             if busy:
                 glfw.wait_events_timeout(REFINE_POLL_S)
             elif self._settle > 0:
-                self._settle -= 1
                 glfw.poll_events()
             else:
                 # Finished and still: sleep until an event. The timeout only lets a
@@ -593,20 +657,26 @@ class Viewer:
     def close(self, interrupted: bool = False) -> None:
         """Stop the renderer's workers and free the window, GL and imgui (idempotent).
         ``interrupted`` (Ctrl-C): the window goes at once and the workers are given
-        ``INTERRUPT_WAIT_S`` to stop, a load in progress none (the process is ending)."""
+        ``INTERRUPT_WAIT_S`` to stop, a load in progress none (the process is ending).
+        During a compile the workers are not waited for at all (see
+        ``raycaster.interrupts.ending``)."""
         if self._closed:
             return
         self._closed = True
-        if interrupted:
+        # A worker that is compiling a kernel cannot stop until the compile ends
+        # (seconds): then the window goes at once and the process does not wait for it.
+        compiling_now = compiling.compiling_for() is not None
+        if interrupted or compiling_now:
             glfw.hide_window(self.window)
         if self.renderer is not None:
-            if interrupted:
+            if interrupted or compiling_now:
                 stopper = threading.Thread(target=self.renderer.close, name="raycast-stop", daemon=True)
                 stopper.start()
-                stopper.join(INTERRUPT_WAIT_S)
+                stopper.join(0 if compiling_now else INTERRUPT_WAIT_S)
             else:
                 self.renderer.close()
-        self._loader.close(timeout=0 if interrupted else 30)  # a load in progress: let it end (no stray thread)
+        # a load in progress: let it end (no stray thread), unless the process is ending anyway
+        self._loader.close(timeout=0 if interrupted or compiling_now else 30)
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
         imgui.destroy_context()
@@ -626,7 +696,16 @@ def render_stats(renderer: ProgressiveRenderer) -> panel.RenderStats:
     return panel.RenderStats(
         pass_label=f"{s.pass_index + 1} of {s.passes} ({what})", fraction=float(s.fraction),
         rays=int(s.rays), rays_per_second=float(s.rays_per_second),
-        first_frame_s=s.first_frame_seconds, finished_s=s.finished_seconds)
+        first_frame_s=s.first_frame_seconds, finished_s=s.finished_seconds, compile_s=float(s.compile_seconds))
+
+
+def display_refresh_hz() -> float:
+    """The primary monitor's refresh rate (60 where GLFW cannot tell: Xvfb, the null
+    platform)."""
+    monitor = glfw.get_primary_monitor()
+    mode = glfw.get_video_mode(monitor) if monitor else None
+    rate = getattr(mode, "refresh_rate", 0) if mode else 0
+    return float(rate) if rate and 10 <= rate <= 1000 else 60.0
 
 
 # ---------------------------------------------------------------------- command line
@@ -646,6 +725,7 @@ def main(argv: list[str] | None = None) -> int:
         allow = allowed_folders(args.allow_path)
         scene = userio.load(path, allow)
         camera = userio.camera_from_args(scene, args, args.width, args.height)
+        model_up = None if args.up is None else userio.parse_up(args.up)
         check_image(args.width, args.height)  # the framebuffer is checked again once the window is open
     except CliError as exc:
         print_error(exc)
@@ -654,7 +734,8 @@ def main(argv: list[str] | None = None) -> int:
                "aa": args.aa}
     try:
         viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
-                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow)
+                        screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow,
+                        model_up=model_up)
     except NoWindow as exc:
         print(plain_text(f"raycast: {exc}; without a screen use `raycast render` or run under Xvfb "
                          f"(xvfb-run raycast FILE)"), file=sys.stderr)

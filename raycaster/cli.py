@@ -77,6 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_render(args) -> int:
+    from . import compiling
     from .images import camera_text, save_npy, save_png
     from .render import render
 
@@ -93,8 +94,9 @@ def cmd_render(args) -> int:
     start_compiling()  # a first run: the shared kernels compile on the other core while the scene loads
     scene = load(args.input, args.allow_path)
     cam = camera_from_args(scene, args, args.width, args.height)
-    res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
-                 smooth=not args.flat_normals, accel=args.accel, appearance=not args.no_appearance)
+    with compiling.announced(compiling.scene_kind(scene)):
+        res = render(scene, cam, args.width, args.height, args.mode, shadows=not args.no_shadows,
+                     smooth=not args.flat_normals, accel=args.accel, appearance=not args.no_appearance)
     try:
         if ext == ".npy":
             save_npy(res.array(), out)

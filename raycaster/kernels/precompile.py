@@ -27,7 +27,7 @@ import threading
 from importlib import import_module
 
 from numba import typeof
-from numba.core import compiler
+from numba.core import compiler, event
 
 _LOCK = threading.Lock()
 #: the file (in the second process's own cache folder) its results are written to
@@ -200,21 +200,23 @@ def compile_variant(entry, args, calls, weights) -> bool:
         try:
             if load_cached(entry, sig):
                 return False
-            pending = set() if early is None else set(early.jobs)
-            jobs = [j for j in _signatures(calls) if j not in pending and not load_cached(*j)]
-            two = early is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1
-            mine, theirs = _split(jobs, weights) if two else (jobs, [])
-            second = _Second(theirs) if theirs else None
-            try:
-                for fn, s in mine:
-                    fn.compile(s)
-                for other in (early, second):
-                    if other is not None:
-                        other.collect()
-            finally:
-                if second is not None:
-                    second.close()
-            entry.compile(sig)
+            # one compile as numba's listeners see it, the wait for the second process included
+            with event.trigger_event("numba:compile", data={"dispatcher": entry, "args": sig, "return_type": None}):
+                pending = set() if early is None else set(early.jobs)
+                jobs = [j for j in _signatures(calls) if j not in pending and not load_cached(*j)]
+                two = early is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1
+                mine, theirs = _split(jobs, weights) if two else (jobs, [])
+                second = _Second(theirs) if theirs else None
+                try:
+                    for fn, s in mine:
+                        fn.compile(s)
+                    for other in (early, second):
+                        if other is not None:
+                            other.collect()
+                finally:
+                    if second is not None:
+                        second.close()
+                entry.compile(sig)
             return True
         finally:
             if early is not None:
