@@ -50,6 +50,8 @@ def build_parser(prog: str = "raycast") -> argparse.ArgumentParser:
     userio.add_camera_options(p)
     p.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
     p.add_argument("--no-shadows", action="store_true", help="no shadow rays")
+    p.add_argument("--no-appearance", action="store_true",
+                   help="draw every mesh part in its scene or default material (no textures or colours of its own)")
     p.add_argument("--aa", action="store_true", help="anti-aliasing passes after the exact image")
     userio.add_allow_option(p)
     p.add_argument("--screenshot", metavar="PATH.png",

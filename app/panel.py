@@ -42,9 +42,10 @@ class Choice:
 
 
 OPTIONS: list[Toggle | Choice] = [
-    Choice("mode", "display mode", tuple(MODES), "keys 1-5"),
+    Choice("mode", "display mode", tuple(MODES), f"keys 1-{len(MODES)}"),
     Toggle("shadows", "shadows", "shadow rays in shaded mode"),
     Toggle("smooth", "smooth normals", "interpolated vertex normals on meshes (else face normals)"),
+    Toggle("appearance", "own appearance", "a mesh's own textures, colours and materials (else its scene material)"),
     Toggle("aa", "anti-aliasing", "extra jittered samples at edges once the exact image is done"),
     Choice("accel", "acceleration", ACCEL_CHOICES,
            "structure over the analytic shapes for shadow rays, picks, sparse passes and big scenes "

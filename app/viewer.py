@@ -60,7 +60,7 @@ REFINE_POLL_S = 1 / 60
 #: when idle, the loop still returns to Python this often, so that Ctrl-C works (seconds)
 IDLE_WAKE_S = 0.25
 MODE_KEYS = {getattr(glfw, f"KEY_{i + 1}"): m for i, m in enumerate(MODES)}
-DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": False}
+DEFAULT_OPTIONS = {"mode": "shaded", "shadows": True, "smooth": True, "aa": False, "appearance": True}
 
 #: how long an interrupted viewer waits for its renderer's workers to stop (seconds)
 INTERRUPT_WAIT_S = 1.0
@@ -612,7 +612,8 @@ class Viewer:
     def _save_screenshot(self) -> None:
         self._screenshot_wanted = False
         rgb = np.array(self.renderer.image, copy=True)
-        text = images.camera_text(self.rendered_camera, self.scene_path, str(self.rendered_options["mode"]))
+        text = images.camera_text(self.rendered_camera, self.scene_path, str(self.rendered_options["mode"]),
+                                  appearance=bool(self.rendered_options.get("appearance", True)))
         try:
             path = save_screenshot(rgb, text, named=self.screenshot_path, folder=self.screenshot_dir,
                                    when=self._screenshot_time)
@@ -723,6 +724,9 @@ def main(argv: list[str] | None = None) -> int:
             raise CliError(f"--screenshot-dir {args.screenshot_dir}: no such folder")
         path = args.input or default_scene_path()
         allow = allowed_folders(args.allow_path)
+        from raycaster.tracer import start_compiling
+
+        start_compiling()  # a first run: the shared kernels compile on the other core while the scene loads
         scene = userio.load(path, allow)
         camera = userio.camera_from_args(scene, args, args.width, args.height)
         model_up = None if args.up is None else userio.parse_up(args.up)
@@ -731,7 +735,7 @@ def main(argv: list[str] | None = None) -> int:
         print_error(exc)
         return 2
     options = {"mode": args.mode, "shadows": not args.no_shadows, "smooth": not args.flat_normals,
-               "aa": args.aa}
+               "aa": args.aa, "appearance": not args.no_appearance}
     try:
         viewer = Viewer(scene, path, camera=camera, width=args.width, height=args.height, options=options,
                         screenshot_dir=args.screenshot_dir, screenshot_path=args.screenshot, allow=allow,

@@ -31,6 +31,12 @@ def _oracle_at_hits(scene, hits):
     return rows, surf
 
 
+def _kept(rows, surf):
+    """The hits that are not cut out, and the oracle's values there."""
+    keep = ~surf.cut
+    return rows[keep], oracle.Surface(*(getattr(surf, f)[keep] for f in surf.__dataclass_fields__))
+
+
 @pytest.fixture(scope="module", params=FILES)
 def asset(request):
     return load_scene(os.path.join(ASSETS, request.param))
@@ -42,8 +48,9 @@ def test_flat_is_the_rule_exactly(asset):
     x, y, hits = _rays(view)
     s = view.trace(x, y)
     rows, surf = _oracle_at_hits(asset, hits)
+    rows, surf = _kept(rows, surf)  # (what a cut-out reveals is another test's)
     assert len(rows) > 500
-    np.testing.assert_array_equal(s.ids, hits.prim)
+    np.testing.assert_array_equal(s.ids[rows], hits.prim[rows])
     got = s.value[rows].astype(np.float64)
     want = surf.flat.astype(np.float32).astype(np.float64)
     np.testing.assert_allclose(got, want, rtol=2e-7, atol=0)  # the sRGB power: libm's against numpy's
@@ -59,7 +66,7 @@ def test_the_ambient_term_is_ka_times_the_surfaces_factors_exactly(asset):
     view = View(asset, asset.default_camera(W, H), W, H, "shaded")
     x, y, hits = _rays(view)
     s = view.trace(x, y)
-    rows, surf = _oracle_at_hits(asset, hits)
+    rows, surf = _kept(*_oracle_at_hits(asset, hits))
     want = np.where(surf.unlit[:, None], surf.kd + surf.e, surf.e + surf.ka * asset.ambient)
     np.testing.assert_array_equal(s.value[rows], want.astype(np.float32))
 
@@ -76,7 +83,7 @@ def test_a_light_adds_the_base_colour_times_n_dot_l(asset):
     view = View(asset, cam, W, H, "shaded", shadows=False)
     x, y, hits = _rays(view)
     s = view.trace(x, y)
-    rows, surf = _oracle_at_hits(asset, hits)
+    rows, surf = _kept(*_oracle_at_hits(asset, hits))
     nl = np.maximum(-(s.normals[rows].astype(np.float64) @ cam.towards), 0.0)
     want = np.where(surf.unlit[:, None], surf.kd + surf.e, surf.e + surf.kd * nl[:, None])
     np.testing.assert_allclose(s.value[rows], want, rtol=1e-5, atol=1e-6)
@@ -184,14 +191,16 @@ def test_the_uv_mode_writes_the_interpolated_uvs_and_nan_elsewhere(asset):
     uv = r.array().reshape(-1, 2)
     rgb = r.rgb.reshape(-1, 3)
     rows, surf = _oracle_at_hits(asset, hits)
+    cut = rows[surf.cut]
+    rows, surf = _kept(rows, surf)
     np.testing.assert_array_equal(uv[rows], surf.uv.astype(np.float32))
-    miss = hits.prim < 0
+    miss = (hits.prim < 0) & ~np.isin(np.arange(len(hits.prim)), cut)
     assert miss.any() and np.isnan(uv[miss]).all()
     have = rows[np.isfinite(surf.uv).all(axis=1)]
     want = np.rint(255 * np.mod(surf.uv[np.isfinite(surf.uv).all(axis=1)], 1.0)).astype(np.uint8)
     np.testing.assert_array_equal(rgb[have, :2], want)
     assert (rgb[have, 2] == 0).all()
-    none = np.setdiff1d(np.flatnonzero(~miss), have)
+    none = np.setdiff1d(rows, have)
     assert (rgb[none] == view.miss_rgb()).all() and (rgb[miss] == view.miss_rgb()).all()
 
 
