@@ -7,11 +7,12 @@ import sys
 
 from .interrupts import exit_interrupted, install
 
-install()
-try:
-    from .cli import run
+if __name__ == "__main__":  # not when a worker process of `raycast batch --workers` imports it again
+    install()
+    try:
+        from .cli import run
 
-    status = run(sys.argv[1:])
-except KeyboardInterrupt:
-    exit_interrupted()
-sys.exit(status)
+        status = run(sys.argv[1:])
+    except KeyboardInterrupt:
+        exit_interrupted()
+    sys.exit(status)

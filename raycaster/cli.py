@@ -1,8 +1,8 @@
-"""``raycast render | info | bench`` (also ``python -m raycaster``). Headless: no GL here.
+"""``raycast render | info | batch | bench`` (also ``python -m raycaster``). Headless: no GL here.
 
-The benchmark (``raycaster.tools.bench``) is measurement tooling, not part of the core:
-its options are declared here so that ``--help`` shows them, and it is imported only
-when ``raycast bench`` runs.
+The benchmark (``raycaster.tools.bench``) is measurement tooling, not part of the core,
+and ``raycaster.batch`` an optional extra (zarr, dask): their options are declared here
+so that ``--help`` shows them, and each is imported only when its command runs.
 """
 from __future__ import annotations
 
@@ -20,10 +20,12 @@ from .userio import (
     camera_from_args,
     check_image,
     default_scene_path,
+    finite_float,
     image_side,
     join_vector_options,
     load,
     plain_text,
+    positive_int,
     print_error,
 )
 
@@ -44,6 +46,57 @@ def add_bench_parser(sub) -> None:
                         "(repeatable; e.g. --section 4 --section povray; default: every section)")
 
 
+def add_image_options(p: argparse.ArgumentParser) -> None:
+    """``--width`` and ``--height``, shared by ``render`` and ``batch``."""
+    p.add_argument("--width", type=image_side, default=640,
+                   help="image width in pixels (default 640; at most raycaster.limits.MAX_IMAGE_SIDE)")
+    p.add_argument("--height", type=image_side, default=480,
+                   help="image height in pixels (default 480; width × height at most "
+                        "raycaster.limits.MAX_IMAGE_PIXELS, and the image must fit in memory)")
+
+
+def add_render_options(p: argparse.ArgumentParser) -> None:
+    """The render options shared by ``render`` and ``batch``."""
+    p.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
+    p.add_argument("--no-shadows", action="store_true", help="no shadow rays")
+    p.add_argument("--accel", choices=ACCEL_CHOICES, default="auto",
+                   help="acceleration structure for shadow rays over the analytic shapes "
+                        "(same image with each; auto: none for a handful of shapes, else the fastest)")
+    add_allow_option(p)
+
+
+def add_batch_parser(sub) -> None:
+    """``raycast batch``'s options (the command itself is ``raycaster.batch``, loaded when it runs)."""
+    b = sub.add_parser("batch", help="render many views of many scenes into one Zarr store")
+    b.add_argument("inputs", nargs="+", metavar="FILE", help=".scn scenes or mesh files")
+    b.add_argument("--out", required=True, metavar="STORE",
+                   help="the Zarr (v3) group to write: a folder, or a URL zarr opens; an existing one made by "
+                        "raycast batch with the same files and options is finished, any other refused")
+    add_image_options(b)
+    b.add_argument("--mode", choices=MODES, action="append", dest="modes", metavar="MODE",
+                   help=f"a mode to write, repeatable ({', '.join(MODES)}; default shaded)")
+    add_render_options(b)
+    cams = b.add_mutually_exclusive_group()
+    cams.add_argument("--views", type=positive_int, default=8, metavar="N",
+                      help="a turntable of N cameras around each scene, fitted to its bounds (default 8)")
+    cams.add_argument("--cameras", metavar="FILE.json",
+                      help="the cameras of every scene: a JSON list of objects with eye, towards, up (three "
+                           "numbers each) and half_angle (radians)")
+    b.add_argument("--elevation", type=finite_float, default=0.0, metavar="DEG",
+                   help="the turntable's elevation above the horizontal plane in degrees (default 0: view 0 is "
+                        "the camera a bare mesh gets)")
+    where = b.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=positive_int, metavar="N",
+                       help="run on a local dask cluster of N worker processes (default: in this process)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on the dask.distributed cluster at ADDRESS (e.g. tcp://host:8786); its workers "
+                            "need raycaster[batch] and the input files at the same paths")
+    b.add_argument("--views-per-task", type=positive_int, default=8, metavar="N",
+                   help="views of one scene per task (default 8)")
+    b.add_argument("--threads", type=positive_int, metavar="N",
+                   help="render threads per process (default: the cores, shared among a machine's workers)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="raycast", description="Ray-cast 3D scenes (.scn) and meshes.")
     sub = parser.add_subparsers(dest="command", parser_class=Parser)
@@ -51,24 +104,16 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render a scene or mesh to a PNG or .npy file")
     r.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
     r.add_argument("-o", "--output", required=True, help="output .png or .npy (replaced if it exists)")
-    r.add_argument("--width", type=image_side, default=640,
-                   help="image width in pixels (default 640; at most raycaster.limits.MAX_IMAGE_SIDE)")
-    r.add_argument("--height", type=image_side, default=480,
-                   help="image height in pixels (default 480; width × height at most "
-                        "raycaster.limits.MAX_IMAGE_PIXELS, and the image must fit in memory)")
+    add_image_options(r)
     r.add_argument("--mode", choices=MODES, default="shaded")
     add_camera_options(r)
-    r.add_argument("--flat-normals", action="store_true", help="face normals on meshes")
-    r.add_argument("--no-shadows", action="store_true", help="no shadow rays")
-    r.add_argument("--accel", choices=ACCEL_CHOICES, default="auto",
-                   help="acceleration structure for shadow rays over the analytic shapes "
-                        "(same image with each; auto: none for a handful of shapes, else the fastest)")
-    add_allow_option(r)
+    add_render_options(r)
 
     i = sub.add_parser("info", help="print what a scene or mesh holds")
     i.add_argument("input", nargs="?", help="a .scn scene or a mesh file (default: the showcase scene)")
     add_allow_option(i)
 
+    add_batch_parser(sub)
     add_bench_parser(sub)
     return parser
 
@@ -105,6 +150,20 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_batch(args) -> int:
+    try:
+        from . import batch  # an optional extra: loaded for this command only
+    except ImportError as exc:
+        raise CliError(f"raycast batch needs the optional package {exc.name or 'zarr'}: "
+                       "pip install 'raycaster[batch]' (in a checkout: pip install -e '.[batch]')") from None
+    summary = batch.run(args.inputs, args.out, width=args.width, height=args.height, modes=args.modes or ["shaded"],
+                        shadows=not args.no_shadows, smooth=not args.flat_normals, accel=args.accel,
+                        allow=args.allow_path, views=args.views, elevation=args.elevation, cameras=args.cameras,
+                        workers=args.workers, scheduler=args.scheduler, views_per_task=args.views_per_task,
+                        threads=args.threads, progress=True)
+    return 2 if summary.failed else 0
+
+
 def cmd_bench(args) -> int:
     from .tools import bench  # measurement tooling: loaded for this command only
 
@@ -112,7 +171,7 @@ def cmd_bench(args) -> int:
                      sections=args.section)
 
 
-COMMANDS = {"render": cmd_render, "info": cmd_info, "bench": cmd_bench}
+COMMANDS = {"render": cmd_render, "info": cmd_info, "batch": cmd_batch, "bench": cmd_bench}
 
 
 def run(argv: list[str]) -> int:

@@ -157,6 +157,8 @@ def occluded_function(width: int):
 
 # ------------------------------------------------------------------ the device
 _device: int | None = None
+#: Embree's device configuration (e.g. ``b"threads=2"``: its build threads); read when the device is made
+device_config: bytes | None = None
 
 
 def _error(lib, dev: int, what: str) -> None:
@@ -168,13 +170,13 @@ def _error(lib, dev: int, what: str) -> None:
 
 
 def device() -> int:
-    """The process's Embree device (created once, default configuration)."""
+    """The process's Embree device (created once, with ``device_config``)."""
     global _device
     if _device is None:
         lib = library()
         with _lib_lock:
             if _device is None:
-                dev = lib.rtcNewDevice(None)
+                dev = lib.rtcNewDevice(device_config)
                 if not dev:
                     _error(lib, 0, "rtcNewDevice")
                     raise EmbreeError("Embree: rtcNewDevice returned no device")

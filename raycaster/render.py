@@ -29,10 +29,22 @@ from .scene import Scene
 from .shading import check_mode, depth_grey, srgb_encode, to_u8
 
 _POOL: ThreadPoolExecutor | None = None
+_THREADS: int | None = None  # None: one per core
 
 
 def worker_count() -> int:
-    return max(1, os.cpu_count() or 1)
+    """Threads of the render pool and of each new progressive renderer."""
+    return _THREADS or max(1, os.cpu_count() or 1)
+
+
+def set_threads(n: int | None) -> None:
+    """Render on ``n`` threads from now on (None: one per core), e.g. so that a
+    machine's worker processes × their threads = its cores."""
+    global _THREADS, _POOL
+    _THREADS = None if n is None else max(1, int(n))
+    if _POOL is not None:
+        _POOL.shutdown(wait=False)
+        _POOL = None
 
 
 def pool() -> ThreadPoolExecutor:
