@@ -12,7 +12,7 @@ from raycaster.userio import CliError
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RAYCAST = os.path.join(os.path.dirname(sys.executable), "raycast")
 FILES = {"teapot.off", "scenes/a.scn", "render.d/x.obj"}
-COMMANDS = ["render", "info", "bench"]
+COMMANDS = ["render", "info", "batch", "bench"]
 
 
 def go(*argv):
@@ -86,14 +86,14 @@ def test_an_unknown_option_is_left_to_the_viewer_parser():
 def test_neither_a_command_nor_a_file(argv, word):
     with pytest.raises(CliError) as info:
         go(*argv)
-    assert str(info.value) == f"{word!r} is neither a command (render, info, bench, view) nor a file"
+    assert str(info.value) == f"{word!r} is neither a command (render, info, batch, bench, view) nor a file"
 
 
 def test_the_default_commands_are_the_core_parsers():
     from app.options import core_commands
 
     assert list(core_commands()) == COMMANDS
-    with pytest.raises(CliError, match=r"\(render, info, bench, view\)"):
+    with pytest.raises(CliError, match=r"\(render, info, batch, bench, view\)"):
         route(["nosuch.obj"])
 
 
@@ -118,7 +118,7 @@ def test_raycast_nosuchfile_is_one_line_and_exit_2(argv, tmp_path):
     proc = run(*argv, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.splitlines() == [
-        "raycast: error: 'nosuchfile.obj' is neither a command (render, info, bench, view) nor a file"]
+        "raycast: error: 'nosuchfile.obj' is neither a command (render, info, batch, bench, view) nor a file"]
     assert proc.stdout == ""
 
 
