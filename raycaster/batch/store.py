@@ -11,10 +11,12 @@ the job's is refused, never mixed into.
 """
 from __future__ import annotations
 
+import asyncio
 import os
 
 import numpy as np
 import zarr
+from zarr.core.sync import sync
 
 from .. import __version__
 from ..userio import CliError
@@ -117,13 +119,19 @@ def _short(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def open_for_writing(out: str):
-    """An existing store, for a worker to write views into."""
-    return zarr.open_group(out, mode="r+")
+def open_for_writing(out: str) -> dict:
+    """The arrays of an existing store by name, for a worker to write views into
+    (opened once: each opening reads the array's metadata)."""
+    group = zarr.open_group(out, mode="r+")
+    return {name: group[name] for name in group.array_keys()}
 
 
-def write_view(group, s: int, v: int, arrays: dict[str, np.ndarray]) -> None:
-    """Write view ``v`` of scene ``s``: each array's one chunk, then its ``done`` flag."""
-    for name, value in arrays.items():
-        group[name][s, v] = value
-    group["done"][s, v] = True
+async def _write_chunks(arrays: dict, s: int, v: int, values: dict[str, np.ndarray]) -> None:
+    await asyncio.gather(*(arrays[name].async_array.setitem((s, v), value) for name, value in values.items()))
+
+
+def write_view(arrays: dict, s: int, v: int, values: dict[str, np.ndarray]) -> None:
+    """Write view ``v`` of scene ``s`` into the store's ``arrays``: each array's one
+    chunk (all at once, on zarr's event loop), then its ``done`` flag."""
+    sync(_write_chunks(arrays, s, v, values))
+    arrays["done"][s, v] = True

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import os
 import sys
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,8 +34,9 @@ SCENE_CACHE = 4
 view_written: Callable[[int, int], None] | None = None
 
 _scenes: OrderedDict = OrderedDict()
-_groups: dict[str, object] = {}
+_stores: dict[tuple[str, Job], dict] = {}
 _threads: int | None = None  # the render threads this process was set to
+_write_pool: ThreadPoolExecutor | None = None
 
 
 @dataclass
@@ -79,10 +81,18 @@ def scene_of(path: str, allow: tuple[str, ...]):
     return value
 
 
-def _group(out: str):
-    if out not in _groups:
-        _groups[out] = store.open_for_writing(out)
-    return _groups[out]
+def _writer() -> ThreadPoolExecutor:
+    global _write_pool
+    if _write_pool is None:
+        _write_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="raycast-batch-write")
+    return _write_pool
+
+
+def _arrays(out: str, job: Job) -> dict:
+    key = (out, job)  # a store made again at the same path for another job has other arrays
+    if key not in _stores:
+        _stores[key] = store.open_for_writing(out)
+    return _stores[key]
 
 
 def render_modes(modes: tuple[str, ...]) -> list[str]:
@@ -129,25 +139,44 @@ def render_views(job: Job, out: str, s: int, views: list[int], threads: int | No
     if isinstance(scene, str):
         return Outcome(s, error=scene)
     result = Outcome(s)
-    group = _group(out)
-    done = group["done"]
+    arrays = _arrays(out, job)
+    first = min(views)
+    done = np.asarray(arrays["done"][s, first:max(views) + 1], bool)  # one read of the task's flags
     rows = job.camera_rows(scene)
     cosines: dict = {}
-    for v in views:
-        if done[s, v]:
-            continue
+    writing: deque = deque()  # (view, the future of its write): one view written while the next renders
+
+    def finish() -> bool:
+        v, fut = writing.popleft()
         try:
-            arrays = view_arrays(job, scene, rows[v], cosines)
-        except MemoryError:
-            result.error = f"{job.files[s]}: view {v}: out of memory"
-            return result
-        except (ValueError, RuntimeError) as exc:  # e.g. a camera the scene's bounds made invalid, Embree's errors
-            result.error = f"{job.files[s]}: view {v}: {exc}"
-            return result
-        store.write_view(group, s, v, arrays)
+            fut.result()
+        except OSError as exc:
+            result.error = f"{out}: cannot write view {v} of {job.files[s]}: {exc.strerror or exc}"
+            return False
         result.written.append(v)
         if view_written is not None:
             view_written(s, v)
+        return True
+
+    try:
+        for v in views:
+            if done[v - first]:
+                continue
+            try:
+                values = view_arrays(job, scene, rows[v], cosines)
+            except MemoryError:
+                result.error = f"{job.files[s]}: view {v}: out of memory"
+                return result
+            except (ValueError, RuntimeError) as exc:  # e.g. a camera the scene's bounds made invalid, Embree's errors
+                result.error = f"{job.files[s]}: view {v}: {exc}"
+                return result
+            writing.append((v, _writer().submit(store.write_view, arrays, s, v, values)))
+            if len(writing) > 1 and not finish():
+                return result
+    finally:
+        while writing:
+            if not finish():
+                break
     return result
 
 

@@ -12,7 +12,8 @@ on the same rays and mesh (the headlight and a point light with shadows on and o
 the speed targets, and the tile kernel's ``stages``), 5 ``scaling`` (the largest mesh
 at the target size, its memory), 6 ``work`` skipped, then the
 acceleration structures of the analytic shapes (``accel``), POV-Ray on a scene of
-spheres written in both formats (``povray``, where it is installed) and, with
+spheres written in both formats (``povray``, where it is installed), ``raycast batch``
+against a loop over ``render`` (``batch``, where its extra is installed) and, with
 ``--stability``, the table of the accuracy and stability checks
 (``raycaster.tools.stability``; the COS 426 example scenes join it where ``--cos426``
 names their folder). A section whose module or peer is not installed says "skipped"
@@ -36,6 +37,7 @@ from ..table import Table
 from .accel import section_accel
 from .analytic import section_analytic, unshared
 from .antialiasing import section_aa
+from .batch import section_batch
 from .child import rows_in_child
 from .config import Config, Skipped
 from .convergence import section_convergence
@@ -62,6 +64,7 @@ SECTIONS = [
     ("6. work skipped", section_work),
     ("acceleration structures", section_accel),
     ("POV-Ray on the spheres scene", section_povray),
+    ("raycast batch against a loop over render", section_batch),
 ]
 
 
