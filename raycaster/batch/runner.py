@@ -154,11 +154,7 @@ def _local_cluster(distributed, n: int):
             signal.signal(signal.SIGINT, previous)
 
 
-def _end_local_workers(cluster) -> None:
-    """After Ctrl-C: end the local workers at once, and release what multiprocessing
-    holds for them (else its tracker warns of leaked semaphores after the exit)."""
-    import multiprocessing.util
-
+def _kill_local_workers(cluster) -> None:
     for w in list(cluster.workers.values()):
         pid = getattr(getattr(getattr(w, "process", None), "process", None), "pid", None)
         if pid:
@@ -166,7 +162,24 @@ def _end_local_workers(cluster) -> None:
                 os.kill(pid, signal.SIGKILL)
             except OSError:
                 pass
+
+
+def _end_local_workers(cluster) -> None:
+    """After Ctrl-C: end the local workers at once, and release what multiprocessing
+    holds for them (else its tracker warns of leaked semaphores after the exit)."""
+    import multiprocessing.util
+
+    _kill_local_workers(cluster)
     multiprocessing.util._run_finalizers(0)
+
+
+def _close_local_cluster(cluster) -> None:
+    """Close a local cluster whose work is over: its workers hold nothing that needs
+    saving (a task returns after its writes), so they are ended rather than asked to
+    stop (which takes a second or more)."""
+    cluster.scale(0)
+    _kill_local_workers(cluster)
+    cluster.close()
 
 
 def _host_counts(client) -> dict[str, int]:
@@ -227,4 +240,4 @@ def _run_on_dask(job: Job, out: str, tasks, workers: int | None, scheduler: str 
             signal.signal(signal.SIGINT, handler)
         client.close()
         if cluster is not None:
-            cluster.close()
+            _close_local_cluster(cluster)

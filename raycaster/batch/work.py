@@ -81,6 +81,11 @@ def scene_of(path: str, allow: tuple[str, ...]):
     return value
 
 
+def forget_scenes() -> None:
+    """Drop the scenes this process keeps loaded."""
+    _scenes.clear()
+
+
 def _writer() -> ThreadPoolExecutor:
     global _write_pool
     if _write_pool is None:

@@ -3,6 +3,7 @@ in this process and on two local workers, the first view's latency against one
 ``raycast render``, and the per-task costs that say how it would scale on a cluster."""
 from __future__ import annotations
 
+import logging
 import os
 import shutil
 import signal
@@ -84,23 +85,47 @@ def section_batch(cfg: Config, ctx: dict) -> list[Table]:
 
         count = [0]
 
-        def run_batch(**where):
-            out = os.path.join(folder, f"store-{count[0]}.zarr")
+        def new_store() -> str:
             count[0] += 1
-            work._scenes.clear()  # loading is part of the batch's work
+            return os.path.join(folder, f"store-{count[0]}.zarr")
+
+        def run_batch(**where):
+            out = new_store()
+            work.forget_scenes()  # loading is part of the batch's work
             summary = batch.run(files, out, width=W, height=H, modes=MODES, views=views, **where)
             assert not summary.failed and len(summary.written) == len(files) * views
             return out
 
-        contenders = {"loop, render per mode": loop_per_mode, "loop, one render per view": loop_one_render,
-                      "raycast batch (this process)": run_batch,
-                      "raycast batch --workers 2": lambda: run_batch(workers=2)}
-        times = {k: [] for k in contenders}
-        for _ in range(repeats):
-            for name, fn in contenders.items():
-                t0 = time.perf_counter()
-                fn()
-                times[name].append(time.perf_counter() - t0)
+        def command(*argv):
+            subprocess.run([*_script(), "batch", *files, "--out", new_store(), "--width", str(W), "--height", str(H),
+                            "--views", str(views), *(a for m in MODES for a in ("--mode", m)), *argv], check=True,
+                           capture_output=True, timeout=1800)
+
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                           worker_dashboard_address=None, silence_logs=logging.ERROR)
+        try:
+            with distributed.Client(cluster) as client:
+                batch.run(files, new_store(), width=16, height=12, modes=MODES, views=4,
+                          scheduler=cluster.scheduler_address)  # the workers' kernels loaded
+                address = cluster.scheduler_address
+
+                def on_warm_cluster():
+                    client.run(work.forget_scenes)
+                    run_batch(scheduler=address)
+
+                contenders = {"loop, render per mode": loop_per_mode, "loop, one render per view": loop_one_render,
+                              "batch.run() in a warm process": run_batch,
+                              "raycast batch (a new process)": command,
+                              "raycast batch --workers 2 (a new process)": lambda: command("--workers", "2"),
+                              "batch.run(scheduler=) on 2 warm local workers": on_warm_cluster}
+                times = {k: [] for k in contenders}
+                for _ in range(repeats):
+                    for name, fn in contenders.items():
+                        t0 = time.perf_counter()
+                        fn()
+                        times[name].append(time.perf_counter() - t0)
+        finally:
+            cluster.close()
         images = len(files) * views
         rate = Table("batch_rate", f"images a second: {len(files)} meshes ({', '.join(f'{t:,}' for t in tris)} "
                      f"triangles) x {views} views at {W}x{H}, {' + '.join(MODES)}",
@@ -113,9 +138,12 @@ def section_batch(cfg: Config, ctx: dict) -> list[Table]:
             rate.add(name, med[name], images / med[name], a, b)
         rate.notes.append("loops: on scenes already loaded, the same cameras, nothing written; batch: the whole run "
                           "(a new store each round, each scene loaded, every array written: rgb, depth, zdepth, "
-                          "cameras, intrinsics, world_to_camera, done; --workers 2 includes starting its cluster); "
-                          f"ratios per round, median of {repeats}")
-        for name in ("raycast batch (this process)", "raycast batch --workers 2"):
+                          "cameras, intrinsics, world_to_camera, done); a new process: the command from its start "
+                          "(imports, kernels loaded from disk, --workers 2 starting and ending its cluster); warm: "
+                          f"kernels already loaded; ratios per round, median of {repeats}")
+        for name in contenders:
+            if name.startswith("loop"):
+                continue
             x = float(np.median(per_round["loop, render per mode"] / per_round[name]))
             rate.notes.append(f"target: {name} >= {TARGET_BATCH_RATE} x the loop (render per mode): {x:.2f} -> "
                               f"{'met' if x >= TARGET_BATCH_RATE else 'MISSED'}")
@@ -162,8 +190,6 @@ def _first_view(path: str, folder: str, W: int, H: int, repeats: int) -> Table:
 def _costs(distributed, files, scenes, cams, out, W: int, H: int) -> Table:
     """What a task costs: the scheduler's time per task, the bytes per chunk, a scene's
     load per worker, a view's render and write."""
-    import logging
-
     import zarr
 
     from raycaster import batch
