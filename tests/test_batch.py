@@ -364,7 +364,7 @@ def cluster(request):
     """A LocalCluster of ``request.param`` = (workers, processes), closed afterwards."""
     n, processes = request.param
     c = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, protocol="tcp://",
-                                 host="127.0.0.1", dashboard_address=None, worker_dashboard_address=None,
+                                 host="127.0.0.1", dashboard_address=":0", worker_dashboard_address=":0",
                                  silence_logs=logging.ERROR)
     try:
         yield c

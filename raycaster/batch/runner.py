@@ -78,7 +78,8 @@ def run(files, out: str, *, width: int = 640, height: int = 480, modes=("shaded"
     scheduler : run on the dask.distributed cluster at this address.
     views_per_task : views of one scene per task.
     threads : render threads per process (default: one per core, shared among the
-        worker processes of a machine).
+        worker processes of a machine); run in this process, it sets this process's
+        (``raycaster.render.set_threads``) for good.
     progress : a progress line on stderr where it is a terminal, and a summary line.
     report : called with each failed scene's one-line message.
 
@@ -147,7 +148,7 @@ def _local_cluster(distributed, n: int):
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         return distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, worker_dashboard_address=None,
+                                        dashboard_address=":0", worker_dashboard_address=":0",
                                         silence_logs=logging.ERROR, preload=["raycaster.batch.localworker"])
     finally:
         if main:

@@ -101,8 +101,9 @@ def section_batch(cfg: Config, ctx: dict) -> list[Table]:
                             "--views", str(views), *(a for m in MODES for a in ("--mode", m)), *argv], check=True,
                            capture_output=True, timeout=1800)
 
-        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                           worker_dashboard_address=None, silence_logs=logging.ERROR)
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0", worker_dashboard_address=":0",
+                                           silence_logs=logging.ERROR)
         try:
             with distributed.Client(cluster) as client:
                 batch.run(files, new_store(), width=16, height=12, modes=MODES, views=4,
@@ -197,8 +198,8 @@ def _costs(distributed, files, scenes, cams, out, W: int, H: int) -> Table:
     from raycaster.scenefile import load_scene
 
     tab = Table("batch_costs", "per-task costs (for estimating a cluster)", ["cost", "value", "unit"])
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  worker_dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                  worker_dashboard_address=":0", silence_logs=logging.ERROR) as cluster, \
             distributed.Client(cluster) as client:
         client.gather(client.map(int, range(50)))  # warm
         n = 500
