@@ -7,12 +7,13 @@ import sys
 
 from .interrupts import ending, exit_interrupted, install
 
-install()
-try:
-    from .cli import run
+if __name__ == "__main__":  # not when a worker process of `raycast batch --workers` imports it again
+    install()
+    try:
+        from .cli import run
 
-    status = run(sys.argv[1:])
-    ending(status)
-except KeyboardInterrupt:
-    exit_interrupted()
-sys.exit(status)
+        status = run(sys.argv[1:])
+        ending(status)
+    except KeyboardInterrupt:
+        exit_interrupted()
+    sys.exit(status)
