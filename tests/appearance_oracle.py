@@ -219,3 +219,44 @@ def planar_uv(p: np.ndarray, normal: np.ndarray) -> np.ndarray:
     k = int(np.argmax(np.abs(np.asarray(normal, np.float64))))
     a, b = [i for i in range(3) if i != k]
     return np.c_[p[:, a], p[:, b]]
+
+
+def analytic_uv(scene, k: int, p: np.ndarray, b: tuple[float, float] | None = None) -> np.ndarray:
+    """(2,) the UV of the scene's analytic shape k (``scene.shapes[k]``, centred
+    coordinates) at the point ``p`` on it (centred coordinates), by the rules: in the
+    shape's own frame (a group's inverse matrix applied; a plane or polygon outside a
+    group in world units, the centre added back); ``b`` the barycentrics (b1, b2) of a
+    ``tri``. Written from the shapes' parameters, not from the kernels."""
+    shape = scene.shapes[k]
+    q = np.asarray(p, np.float64)
+    if hasattr(shape, "inv") and hasattr(shape, "shape"):  # under a group: its own frame
+        q = shape.inv @ (q - shape.offset)
+        shape = shape.shape
+    elif shape.kind in ("plane", "polygon"):
+        q = q + scene.centre
+    kind = shape.kind
+    if kind == "sphere":
+        return sphere_uv((q - shape.center) / shape.radius)[0]
+    if kind == "ellipsoid":
+        n = (q - shape.center) / shape.radii
+        return sphere_uv(n / np.linalg.norm(n))[0]
+    if kind == "box":
+        d = (q - shape.centre) / shape.half
+        axis = int(np.argmax(np.abs(d)))
+        return box_uv(q, shape.lo, shape.hi, axis, np.sign(d[axis]))[0]
+    if kind in ("cylinder", "cone"):
+        d = q - shape.center
+        h, r = shape.height, shape.radius
+        radial = np.hypot(d[0], d[2])
+        if kind == "cylinder":
+            on_cap = abs(abs(d[1]) - h / 2) < abs(radial - r)
+            part = int(np.sign(d[1])) if on_cap else 0
+        else:  # a cone has its base cap only; its side narrows to the apex
+            side_r = r * (h / 2 - d[1]) / h
+            part = -1 if abs(d[1] + h / 2) < abs(radial - side_r) else 0
+        return cylinder_uv(q, shape.center, r, h, part)[0]
+    if kind in ("plane", "polygon"):
+        return planar_uv(q, shape.n)[0]
+    if kind == "tri":
+        return np.asarray(b, np.float64)
+    raise ValueError(f"no UV rule for {kind}")

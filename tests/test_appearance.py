@@ -643,3 +643,25 @@ def test_obj_vertex_colours_are_read_at_full_precision(tmp_path):
             k = [i for i, p in enumerate(v) if np.allclose(p, corner)][0]
             assert colour.tolist() == [*c[k], 1.0]  # 0.123456, not 31/255
     assert not any("8 bits" in n for n in s.notices)
+
+
+def test_analytic_shapes_uv_in_their_own_frame(tmp_path):
+    s = _scene(tmp_path, "sphere -1  10 0 0  2\n"
+                         "begin -1  2 0 0 0  0 1 0 5  0 0 1 0  0 0 0 1\n  sphere -1  0 0 0  1\nend\n"
+                         "box -1  -1 -1 -1  1 3 1\n"
+                         "cylinder -1  0 0 -6  1 2\n"
+                         "plane -1  0 2 0  0 1 0\n"
+                         "tri -1  0 0 9  1 0 9  0 1 9\n")
+    c = s.centre
+
+    def uv(k, world, b=None):
+        return O.analytic_uv(s, k, np.asarray(world, np.float64) - c, b)
+    assert np.allclose(uv(0, [12, 0, 0]), [0.5, 0.5]) and np.allclose(uv(0, [10, -2, 0]), [0.5, 0.0])
+    # the scaled sphere (an ellipsoid x2 at y = 5): (-2, 5, 0) is its unit sphere's -x, phi = 0
+    assert np.allclose(uv(1, [-2, 5, 0]), [0.0, 0.5]) and np.allclose(uv(1, [0, 5, 1]), [0.25, 0.5])
+    assert np.allclose(uv(2, [0.5, 2, 1]), [0.75, 0.75])  # the box's +z face: x -> u, y -> v
+    assert np.allclose(uv(2, [0.5, 3, 0.5]), [0.75, 0.25])  # its top: u along +x, v along -z
+    assert np.allclose(uv(3, [0, 1, -6.5]), [0.5, 0.75])  # the top cap, seen with -z up: -z is up in v
+    assert np.allclose(uv(3, [0, 0.5, -5]), [0.25, 0.75])  # its side at +z: phi = pi/2
+    assert np.allclose(uv(4, [3.25, 2, -1.5]), [3.25, -1.5])  # the plane in world units
+    assert np.allclose(uv(5, [0.2, 0.3, 9], (0.2, 0.3)), [0.2, 0.3])
