@@ -665,3 +665,15 @@ def test_analytic_shapes_uv_in_their_own_frame(tmp_path):
     assert np.allclose(uv(3, [0, 0.5, -5]), [0.25, 0.75])  # its side at +z: phi = pi/2
     assert np.allclose(uv(4, [3.25, 2, -1.5]), [3.25, -1.5])  # the plane in world units
     assert np.allclose(uv(5, [0.2, 0.3, 9], (0.2, 0.3)), [0.2, 0.3])
+
+
+def test_ply_face_colours(tmp_path):
+    head = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 2\nproperty list uchar int vertex_indices\nproperty uchar red\nproperty uchar green\n"
+            "property uchar blue\nend_header\n")
+    (tmp_path / "f.ply").write_text(head + "0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 255 0 10\n3 0 2 3 1 2 3\n")
+    s = raycaster.load_scene(str(tmp_path / "f.ply"))
+    fc = s.appearance.face_colour
+    assert fc.shape == (2, 4) and fc.dtype == np.float64
+    assert np.array_equal(fc, np.array([[255, 0, 10, 255], [1, 2, 3, 255]]) / 255.0)
+    assert s.appearance.corner_colour is None
