@@ -301,8 +301,6 @@ class _GltfMaterials:
         if "KHR_materials_emissive_strength" in ext:
             e = e * float(ext["KHR_materials_emissive_strength"].get("emissiveStrength", 1.0))
         mode = {"OPAQUE": OPAQUE, "MASK": MASK, "BLEND": BLEND}.get(m.get("alphaMode", "OPAQUE"), OPAQUE)
-        if mode == BLEND:
-            self.note(f"{self.path}: material {name!r} blends (alphaMode BLEND): drawn opaque")
         normal = m.get("normalTexture")
         mat = _material(kd=factor[:3], e=e, alpha=factor[3], alpha_mode=mode,
                         cutoff=float(m.get("alphaCutoff", 0.5)), unlit="KHR_materials_unlit" in ext,
@@ -677,8 +675,12 @@ def tangents_from_uv(vertices: np.ndarray, faces: np.ndarray, uv: np.ndarray,
 
 
 # ------------------------------------------------------------------ together
-def _gather(parts: list[_Part], materials: list, notes: list[str]):
+def _gather(path: str, parts: list[_Part], materials: list, notes: list[str]):
     """(vertices, faces, normals or None, MeshAppearance or None) of the parts."""
+    blend = [m.name for m in materials if m.alpha_mode == BLEND]
+    if blend:
+        notes.append(f"{path}: material{'s' if len(blend) > 1 else ''} {', '.join(map(repr, blend))} "
+                     f"blend{'' if len(blend) > 1 else 's'} (alphaMode BLEND): drawn opaque")
     base = 0
     verts, faces = [], []
     for p in parts:
@@ -743,10 +745,10 @@ def read_parts(path: str, geoms: list, resolver, notes: list[str]):
             notes.append(f"{path}: its materials could not be read ({why})")
         want = sum(len(g.faces) for g in geoms)
         if parts and sum(len(p.faces) for p in parts) == want:
-            return _gather(parts, materials, notes)
+            return _gather(path, parts, materials, notes)
         if parts:
             notes.append(f"{path}: its materials could not be matched to its triangles: not drawn")
         parts, materials = _trimesh_parts(path, geoms, resolver, [], obj=False)
-        return _gather([_Part(p.name, p.vertices, p.faces, p.normals) for p in parts], [], notes)
+        return _gather(path, [_Part(p.name, p.vertices, p.faces, p.normals) for p in parts], [], notes)
     parts, materials = _trimesh_parts(path, geoms, resolver, notes, obj=name.endswith(".obj"))
-    return _gather(parts, materials, notes)
+    return _gather(path, parts, materials, notes)

@@ -677,3 +677,30 @@ def test_ply_face_colours(tmp_path):
     assert fc.shape == (2, 4) and fc.dtype == np.float64
     assert np.array_equal(fc, np.array([[255, 0, 10, 255], [1, 2, 3, 255]]) / 255.0)
     assert s.appearance.corner_colour is None
+
+
+def test_gltf_rotation_samplers_and_one_blend_notice(tmp_path):
+    import json
+    import struct
+
+    data = open(os.path.join(ASSETS, "textured-cube.glb"), "rb").read()
+    (n,) = struct.unpack_from("<I", data, 12)
+    doc = json.loads(data[20:20 + n])
+    tr = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"]["KHR_texture_transform"]
+    tr["rotation"] = 0.3
+    doc["samplers"][0] = {"wrapS": 33071}  # clamp in s, t by default: repeat
+    doc["materials"][1]["alphaMode"] = "BLEND"
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + n:]
+    (tmp_path / "c.glb").write_bytes(struct.pack("<4sII", b"glTF", 2, 20 + len(text) + len(rest))
+                                     + struct.pack("<II", len(text), 0x4E4F534A) + text + rest)
+    s = raycaster.load_scene(str(tmp_path / "c.glb"))
+    first = s.scene_material_count + 1
+    t = s.appearance.textures
+    base = s.mat_base_tex[first]
+    c, sn = np.cos(0.3), np.sin(0.3)
+    assert np.allclose(t.slot_xform[base], [[2 * c, 2 * sn, 0.25], [-2 * sn, 2 * c, 0]], rtol=0, atol=1e-15)
+    assert t.slot_wrap[base].tolist() == [textures.CLAMP, textures.REPEAT]
+    blend = [x for x in s.notices if "BLEND" in x]
+    assert blend == [f"{tmp_path / 'c.glb'}: materials 'leaf', 'glow' blend (alphaMode BLEND): drawn opaque"]
