@@ -18,7 +18,9 @@ itself:
   ``map_Kd``, ``map_Ke``), since trimesh keeps them to 8 bits.
 - **everything else** (PLY, OFF, STL, COLLADA, 3MF, …): trimesh's vertex or face
   colours (a file without colours has none: trimesh's default grey is not the file's)
-  and, where trimesh reads a material, its factors and base-colour texture.
+  and, where trimesh reads a material, its factors and base-colour texture; a PLY's
+  float colours, an OBJ's vertex colours and an OFF's vertex and face colours (which
+  trimesh rounds to 8 bits or does not read) from the file itself.
 
 A part without a material of its own takes the primitive's ``.scn`` or default
 material. Where a part's material has a normal map and the file gives no tangents,
@@ -581,6 +583,57 @@ def _ply_float_colours(path: str, count: int) -> np.ndarray | None:
     return data if data.shape[1] == 4 else np.c_[data, np.ones(n)]
 
 
+def _colour_tokens(rows: list[list[str]]) -> np.ndarray | None:
+    """(N, 4) colours from rows of 3 or 4 numbers: a row of whole numbers is 8-bit
+    (/ 255), another as written; alpha 1 where absent. None unless every row has one."""
+    if not rows or any(len(r) < 3 for r in rows):
+        return None
+    width = min(len(r) for r in rows)
+    width = 4 if width >= 4 else 3
+    try:
+        a = np.array([[float(x) for x in r[:width]] for r in rows], np.float64)
+    except ValueError:
+        return None
+    whole = np.array([all(re.fullmatch(r"[+-]?\d+", x) for x in r[:width]) for r in rows])
+    a[whole] /= 255.0
+    return a if width == 4 else np.c_[a, np.ones(len(a))]
+
+
+def _off_colours(path: str, vcount: int, fcount: int):
+    """(vertex colours (V, 4) or None, face colours (F, 4) or None) of an OFF file (the
+    numbers after a vertex's xyz, after a face's indices; trimesh reads neither), F its
+    triangles as trimesh splits its faces."""
+    from trimesh.geometry import triangulate_quads
+    from trimesh.util import comment_strip, decode_text
+
+    with open(path, "rb") as fh:
+        text = comment_strip(decode_text(fh.read())).strip()
+    parts = re.split("(COFF|OFF)", text, maxsplit=1)
+    if len(parts) < 3:
+        return None, None
+    raw = [ln for ln in parts[2].splitlines() if ln.strip()]
+    if not raw:
+        return None, None
+    nv, nf = (int(x) for x in raw[0].split()[:2])
+    if nv != vcount or len(raw) < nv + nf + 1 or nf == 0:
+        return None, None
+    first_face = raw[nv + 1].split()
+    if len(raw[1].split()) < 6 and len(first_face) < int(first_face[0]) + 4:
+        return None, None  # no colours (the usual file): not split line by line
+    verts = [ln.split() for ln in raw[1:nv + 1]]
+    faces = [ln.split() for ln in raw[nv + 1:nv + nf + 1]]
+    vc = _colour_tokens([r[3:] for r in verts]) if all(len(r) >= 6 for r in verts) else None
+    fc = None
+    counts = [int(r[0]) for r in faces]
+    if faces and all(len(r) >= n + 4 for r, n in zip(faces, counts, strict=True)):
+        per_face = _colour_tokens([r[n + 1:] for r, n in zip(faces, counts, strict=True)])
+        if per_face is not None:
+            which = np.asarray(triangulate_quads([[k] * n for k, n in enumerate(counts)]))  # each corner its face
+            if which.ndim == 2 and len(which) == fcount:
+                fc = per_face[which[:, 0]]
+    return vc, fc
+
+
 def _trimesh_parts(path: str, geoms: list, resolver, notes: list[str], obj: bool) -> tuple[list[_Part], list]:
     mtl = _obj_materials(path, resolver, notes) if obj else {}
     materials: list = []
@@ -629,6 +682,11 @@ def _trimesh_parts(path: str, geoms: list, resolver, notes: list[str], obj: bool
                         by_name[key] = len(materials) - 1
                         rounded = True
                 material = by_name.get(key, -1)
+        if path.lower().endswith(".off") and len(geoms) == 1 and kind is None:
+            try:
+                colour, face_colour = _off_colours(path, len(v), len(f))
+            except (ValueError, IndexError):  # a line trimesh reads and this does not: no colours
+                colour = face_colour = None
         name = geom.metadata.get("name") or (os.path.basename(path) if len(geoms) == 1 else f"part {k}")
         parts.append(_Part(str(name), v, f, normals, material, uv, colour, face_colour, None))
     if rounded:

@@ -704,3 +704,19 @@ def test_gltf_rotation_samplers_and_one_blend_notice(tmp_path):
     assert t.slot_wrap[base].tolist() == [textures.CLAMP, textures.REPEAT]
     blend = [x for x in s.notices if "BLEND" in x]
     assert blend == [f"{tmp_path / 'c.glb'}: materials 'leaf', 'glow' blend (alphaMode BLEND): drawn opaque"]
+
+
+def test_off_vertex_and_face_colours(tmp_path):
+    (tmp_path / "v.off").write_text("COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 128 0 255\n0 1 0 0.1 0.2 0.3 1\n"
+                                    "3 0 1 2\n")
+    s = raycaster.load_scene(str(tmp_path / "v.off"))
+    cc = s.appearance.corner_colour.reshape(3, 4)[np.argsort(s.meshes[0].faces[0])]
+    assert np.array_equal(cc, [[1, 0, 0, 1], [0, 128 / 255, 0, 1], [0.1, 0.2, 0.3, 1]])
+    # a quad and a triangle: trimesh puts the triangle first and splits the quad in two
+    (tmp_path / "f.off").write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 0.25 0.5 0.125\n"
+                                    "3 0 1 3 255 0 3\n")
+    s = raycaster.load_scene(str(tmp_path / "f.off"))
+    faces, fc = s.meshes[0].faces, s.appearance.face_colour
+    for f, c in zip(faces, fc, strict=True):
+        want = [1, 0, 3 / 255, 1] if sorted(f.tolist()) == [0, 1, 3] else [0.25, 0.5, 0.125, 1]
+        assert c.tolist() == want
