@@ -720,3 +720,9 @@ def test_off_vertex_and_face_colours(tmp_path):
     for f, c in zip(faces, fc, strict=True):
         want = [1, 0, 3 / 255, 1] if sorted(f.tolist()) == [0, 1, 3] else [0.25, 0.5, 0.125, 1]
         assert c.tolist() == want
+
+
+def test_the_oracles_uv_mode_colour():
+    got = O.uv_mode(np.array([[1.25, -0.25], [np.nan, np.nan], [0.5, 3.0]]))
+    assert np.array_equal(got[[0, 2]], [[0.25, 0.75, 0], [0.5, 0.0, 0]])
+    assert np.all(np.isnan(got[1, :2]))
