@@ -643,3 +643,86 @@ def test_obj_vertex_colours_are_read_at_full_precision(tmp_path):
             k = [i for i, p in enumerate(v) if np.allclose(p, corner)][0]
             assert colour.tolist() == [*c[k], 1.0]  # 0.123456, not 31/255
     assert not any("8 bits" in n for n in s.notices)
+
+
+def test_analytic_shapes_uv_in_their_own_frame(tmp_path):
+    s = _scene(tmp_path, "sphere -1  10 0 0  2\n"
+                         "begin -1  2 0 0 0  0 1 0 5  0 0 1 0  0 0 0 1\n  sphere -1  0 0 0  1\nend\n"
+                         "box -1  -1 -1 -1  1 3 1\n"
+                         "cylinder -1  0 0 -6  1 2\n"
+                         "plane -1  0 2 0  0 1 0\n"
+                         "tri -1  0 0 9  1 0 9  0 1 9\n")
+    c = s.centre
+
+    def uv(k, world, b=None):
+        return O.analytic_uv(s, k, np.asarray(world, np.float64) - c, b)
+    assert np.allclose(uv(0, [12, 0, 0]), [0.5, 0.5]) and np.allclose(uv(0, [10, -2, 0]), [0.5, 0.0])
+    # the scaled sphere (an ellipsoid x2 at y = 5): (-2, 5, 0) is its unit sphere's -x, phi = 0
+    assert np.allclose(uv(1, [-2, 5, 0]), [0.0, 0.5]) and np.allclose(uv(1, [0, 5, 1]), [0.25, 0.5])
+    assert np.allclose(uv(2, [0.5, 2, 1]), [0.75, 0.75])  # the box's +z face: x -> u, y -> v
+    assert np.allclose(uv(2, [0.5, 3, 0.5]), [0.75, 0.25])  # its top: u along +x, v along -z
+    assert np.allclose(uv(3, [0, 1, -6.5]), [0.5, 0.75])  # the top cap, seen with -z up: -z is up in v
+    assert np.allclose(uv(3, [0, 0.5, -5]), [0.25, 0.75])  # its side at +z: phi = pi/2
+    assert np.allclose(uv(4, [3.25, 2, -1.5]), [3.25, -1.5])  # the plane in world units
+    assert np.allclose(uv(5, [0.2, 0.3, 9], (0.2, 0.3)), [0.2, 0.3])
+
+
+def test_ply_face_colours(tmp_path):
+    head = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 2\nproperty list uchar int vertex_indices\nproperty uchar red\nproperty uchar green\n"
+            "property uchar blue\nend_header\n")
+    (tmp_path / "f.ply").write_text(head + "0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 255 0 10\n3 0 2 3 1 2 3\n")
+    s = raycaster.load_scene(str(tmp_path / "f.ply"))
+    fc = s.appearance.face_colour
+    assert fc.shape == (2, 4) and fc.dtype == np.float64
+    assert np.array_equal(fc, np.array([[255, 0, 10, 255], [1, 2, 3, 255]]) / 255.0)
+    assert s.appearance.corner_colour is None
+
+
+def test_gltf_rotation_samplers_and_one_blend_notice(tmp_path):
+    import json
+    import struct
+
+    data = open(os.path.join(ASSETS, "textured-cube.glb"), "rb").read()
+    (n,) = struct.unpack_from("<I", data, 12)
+    doc = json.loads(data[20:20 + n])
+    tr = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"]["KHR_texture_transform"]
+    tr["rotation"] = 0.3
+    doc["samplers"][0] = {"wrapS": 33071}  # clamp in s, t by default: repeat
+    doc["materials"][1]["alphaMode"] = "BLEND"
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + n:]
+    (tmp_path / "c.glb").write_bytes(struct.pack("<4sII", b"glTF", 2, 20 + len(text) + len(rest))
+                                     + struct.pack("<II", len(text), 0x4E4F534A) + text + rest)
+    s = raycaster.load_scene(str(tmp_path / "c.glb"))
+    first = s.scene_material_count + 1
+    t = s.appearance.textures
+    base = s.mat_base_tex[first]
+    c, sn = np.cos(0.3), np.sin(0.3)
+    assert np.allclose(t.slot_xform[base], [[2 * c, 2 * sn, 0.25], [-2 * sn, 2 * c, 0]], rtol=0, atol=1e-15)
+    assert t.slot_wrap[base].tolist() == [textures.CLAMP, textures.REPEAT]
+    blend = [x for x in s.notices if "BLEND" in x]
+    assert blend == [f"{tmp_path / 'c.glb'}: materials 'leaf', 'glow' blend (alphaMode BLEND): drawn opaque"]
+
+
+def test_off_vertex_and_face_colours(tmp_path):
+    (tmp_path / "v.off").write_text("COFF\n3 1 0\n0 0 0 255 0 0 255\n1 0 0 0 128 0 255\n0 1 0 0.1 0.2 0.3 1\n"
+                                    "3 0 1 2\n")
+    s = raycaster.load_scene(str(tmp_path / "v.off"))
+    cc = s.appearance.corner_colour.reshape(3, 4)[np.argsort(s.meshes[0].faces[0])]
+    assert np.array_equal(cc, [[1, 0, 0, 1], [0, 128 / 255, 0, 1], [0.1, 0.2, 0.3, 1]])
+    # a quad and a triangle: trimesh puts the triangle first and splits the quad in two
+    (tmp_path / "f.off").write_text("OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 0.25 0.5 0.125\n"
+                                    "3 0 1 3 255 0 3\n")
+    s = raycaster.load_scene(str(tmp_path / "f.off"))
+    faces, fc = s.meshes[0].faces, s.appearance.face_colour
+    for f, c in zip(faces, fc, strict=True):
+        want = [1, 0, 3 / 255, 1] if sorted(f.tolist()) == [0, 1, 3] else [0.25, 0.5, 0.125, 1]
+        assert c.tolist() == want
+
+
+def test_the_oracles_uv_mode_colour():
+    got = O.uv_mode(np.array([[1.25, -0.25], [np.nan, np.nan], [0.5, 3.0]]))
+    assert np.array_equal(got[[0, 2]], [[0.25, 0.75, 0], [0.5, 0.0, 0]])
+    assert np.all(np.isnan(got[1, :2]))
