@@ -424,7 +424,6 @@ class _Reader:
         header) is a notice, not an error."""
         from .textures import ImageSource, TextureError, TextureRef, probe
 
-        self.b.note("textures are read but not rendered")
         name = self.t.name(tok)
         path = os.path.normpath(os.path.join(self.dir, name))
         try:

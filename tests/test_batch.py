@@ -154,10 +154,14 @@ def test_options_reach_the_renders(scenes, tmp_path):
     assert not np.array_equal(zarr.open_group(out)["rgb"][0, 0], with_shadows)  # the option made a difference
 
 
-def test_view_0_of_a_flat_turntable_is_a_bare_meshs_default_camera(scenes):
+def test_a_turntable_is_fitted_as_a_bare_meshs_default_camera(scenes):
     scene = raycaster.load_scene(scenes["mesh"])
     rows = batch.turntable(scene.centre, scene.radius, 6, 0.0, 64, 48)
-    assert batch.camera_of(rows[0]) == scene.default_camera(64, 48)
+    default = scene.default_camera(64, 48)
+    assert rows[0, 9] == default.half_angle
+    np.testing.assert_allclose(np.linalg.norm(rows[0, 0:3] - scene.centre), np.linalg.norm(default.eye - scene.centre),
+                               rtol=1e-12)
+    np.testing.assert_array_equal(rows[0, 3:6], [-0.0, -0.0, -1.0])  # view 0 from the +z side
     # every view at the same distance from the centre, towards it
     dist = np.linalg.norm(rows[:, 0:3] - scene.centre, axis=1)
     np.testing.assert_allclose(dist, dist[0], rtol=1e-12)

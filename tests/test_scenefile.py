@@ -65,7 +65,7 @@ def test_material_reads_all_eighteen_tokens_and_notices_unrendered_fields(tmp_pa
     assert m.texture == os.path.join(str(tmp_path), "tex.png")
     assert list(s.prim_material) == [0, 1]
     notes = "\n".join(s.notices)
-    assert notes.count("kt") == 1 and notes.count("textures are read but not rendered") == 1
+    assert notes.count("kt") == 1 and "textures are read but not rendered" not in notes
     assert "missing.jpg" in notes and "not found" in notes  # a notice, not an error
 
 

@@ -34,9 +34,9 @@ def camera_of(row) -> Camera:
 def turntable(centre, radius: float, views: int, elevation: float, width: int, height: int) -> np.ndarray:
     """``views`` camera rows (views, 10) around ``centre`` at ``elevation`` degrees
     above the horizontal (xz) plane, up +y, each at the distance where a bounding
-    sphere of ``radius`` fits both half-angles — the fit of a bare mesh's default
-    camera (``Scene.default_camera``), whose camera is view 0 at elevation 0. View k
-    is turned by 360°·k/views about +y from the +z side, towards the centre."""
+    sphere of ``radius`` fits both half-angles — the fit (distance and half-angle) of
+    a bare mesh's default camera (``Scene.default_camera``). View k is turned by
+    360°·k/views about +y from the +z side, towards the centre."""
     half = TURNTABLE_HALF_ANGLE
     half_y = math.atan(math.tan(half) * height / width)
     dist = radius / math.sin(min(half, half_y))
