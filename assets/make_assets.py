@@ -21,7 +21,7 @@ label``) carries the texture and whose lids (``usemtl lid``) have no UVs.
 ``vertex-colours.ply``: an icosphere (trimesh's, 2 subdivisions) with 8-bit RGBA
 vertex colours made from the position.
 
-``checker.png``: the texture of the textured sphere of ``showcase-textured.scn``
+``checker.png``: the texture of the textured sphere of ``showcase.scn``
 (also the cube's base colour).
 
 Deterministic: the same bytes every run (PNGs are written without compression, so

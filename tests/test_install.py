@@ -80,7 +80,7 @@ def test_the_wheel_holds_every_module_and_the_assets(installed):
     names = set(zipfile.ZipFile(wheel).namelist())
     missing = source_modules(str(src)) - names
     assert not missing, f"modules not in the wheel (pyproject.toml's packages): {sorted(missing)}"
-    assets = ["showcase.scn", "torusknot.ply", "showcase-textured.scn", "textured-cube.glb", "textured-can.obj",
+    assets = ["showcase.scn", "torusknot.ply", "textured-cube.glb", "textured-can.obj",
               "textured-can.mtl", "textured-can.png", "vertex-colours.ply", "checker.png"]
     assert {f"raycaster/assets/{a}" for a in assets} <= names
 
