@@ -2,7 +2,7 @@
 window read with xwd once the image is finished (a screenshot request waits for it),
 panel and all.
 
-Usage: python tests/gui/readme_screenshot.py [OUT.png] [--width 1024 --height 640]
+Usage: python tests/gui/readme_screenshot.py [OUT.png] [--width 1024 --height 640] [--file FILE]
 """
 from __future__ import annotations
 
@@ -25,6 +25,8 @@ def main() -> int:
     p.add_argument("out", nargs="?", default=os.path.join(ROOT, "docs", "viewer.png"))
     p.add_argument("--width", type=int, default=1024)
     p.add_argument("--height", type=int, default=640)
+    p.add_argument("--file", help="the scene or mesh to open (default: the showcase)")
+    p.add_argument("--hide-panel", action="store_true", help="press H first: the model alone")
     args = p.parse_args()
     why = missing_tools()
     if why:
@@ -34,11 +36,14 @@ def main() -> int:
 
     with Xvfb() as display, tempfile.TemporaryDirectory() as shots:
         env = dict(os.environ, DISPLAY=display, PYTHONPATH=ROOT)
-        proc = subprocess.Popen([sys.executable, "-m", "app", "--width", str(args.width), "--height",
+        scene = [] if args.file is None else [os.path.abspath(args.file)]
+        proc = subprocess.Popen([sys.executable, "-m", "app", *scene, "--width", str(args.width), "--height",
                                  str(args.height), "--screenshot-dir", shots], env=env, cwd=shots)
         try:
             win = find_window(display, "raycast view")
             xdotool(display, "mousemove", "--window", win, str(args.width - 40), str(args.height - 40))
+            if args.hide_panel:
+                xdotool(display, "key", "h")
             xdotool(display, "key", "F12")
             while not os.listdir(shots):
                 if proc.poll() is not None:
