@@ -78,8 +78,8 @@ def jit(fn=None, **options):
     can be kept. Use bare (``@jit``) or with options (``@jit(inline="always")``).
 
     No C wrapper (``no_cfunc_wrapper``: the C-callable entry numba adds so that a
-    function can be passed as a first-class function value, which none of ours is):
-    0.6 s of the first render's compiling."""
+    function can be passed as a first-class function value, which none of ours is, and
+    which would only cost compile time)."""
     def wrap(f):
         try:
             return njit(nogil=True, cache=True, no_cfunc_wrapper=True, **options)(f)
@@ -94,11 +94,9 @@ def kernel(fn=None, **options):
     count on any array a function binds, passes or receives, so helpers called per lane
     or per packet cost nothing but their work. Only for functions that allocate nothing
     (numba refuses to compile an allocation there); the arrays must be kept alive by the
-    caller, as arguments from Python are.
-
-    Measured with perf on the 1M-triangle bench mesh, one thread: the counts a packet's
-    helpers still made after ``unmanaged`` (calls into ``NRT_incref``/``NRT_decref``,
-    each a no-op on the stripped arrays) were 5 % of a frame."""
+    caller, as arguments from Python are. (With counting, a packet's helpers would still
+    call ``NRT_incref``/``NRT_decref`` on the arrays ``unmanaged`` stripped, each call a
+    no-op that costs time.)"""
     return jit(fn, _nrt=False, **options)
 
 
@@ -107,8 +105,7 @@ def helper(fn=None, **options):
     where it is called (``forceinline``: compiled once, no call's cost, no numba copy of
     its code in each caller, which costs seconds of compiling), and without the CPython
     wrapper (the code converting Python's arguments, which only a call from Python
-    needs; numba refuses such a call). The first render of the showcase compiles some
-    forty helpers, whose wrappers cost 1.2 s of it."""
+    needs; numba refuses such a call), which would only cost compile time."""
     return kernel(fn, no_cpython_wrapper=True, forceinline=True, **options)
 
 

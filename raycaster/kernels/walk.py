@@ -732,9 +732,8 @@ def walk_lanes(s, table, ws, o, d, tmax, skip, n, t_out, k_out, blocked):  # pra
     ((3, W) float64 rows), tmax[k], skip[k] (``NEAREST``, a primitive id or −1 as in
     ``test_rows``; ``OFF``: the lane is passed by) into t_out[k], k_out[k], blocked[k].
 
-    One call per packet, the walk inlined here (see ``walk``): called per ray instead,
-    each call passed the record's and the table's two dozen arrays, a quarter of a
-    walk's time (measured on the showcase's primary rays: 214 -> 155 ms on one thread)."""
+    One call per packet, the walk inlined here (see ``walk``): a call per ray would pass
+    the record's and the table's two dozen arrays each time."""
     for k in range(n):
         sk = skip[k]
         if sk == OFF:
