@@ -13,7 +13,7 @@ appearance features a glTF part can carry: a cube with a base-colour texture
 a multiple of 1/255, a normal map without ``TANGENT`` and an emissive factor; a
 cut-out card (``MASK``, ``alphaCutoff`` 0.4, clamped sampler) with float ``COLOR_0``
 and ``TANGENT``; under a second node, a plinth without a material whose ``COLOR_0`` is
-normalised 16-bit, and an unlit ``BLEND`` strip with an emissive texture.
+normalised 16-bit, and an unlit strip with an emissive texture.
 
 ``textured-can.obj`` + ``.mtl`` + ``.png``: a 24-sided can whose side (``usemtl
 label``) carries the texture and whose lids (``usemtl lid``) have no UVs.
@@ -267,7 +267,7 @@ def textured_glb() -> bytes:
             {"name": "leaf", "pbrMetallicRoughness": {"baseColorTexture": {"index": 1}},
              "normalTexture": {"index": 2}, "alphaMode": "MASK", "alphaCutoff": 0.4, "doubleSided": True},
             {"name": "glow", "pbrMetallicRoughness": {"baseColorFactor": [0.2, 0.6, 0.9, 0.5]},
-             "emissiveTexture": {"index": 3}, "emissiveFactor": [1.0, 1.0, 1.0], "alphaMode": "BLEND",
+             "emissiveTexture": {"index": 3}, "emissiveFactor": [1.0, 1.0, 1.0],
              "extensions": {"KHR_materials_unlit": {}}},
         ],
         "textures": [{"sampler": 0, "source": 0}, {"sampler": 1, "source": 1}, {"source": 2}, {"source": 0}],

@@ -17,6 +17,7 @@ from PIL import Image, ImageFile
 
 import raycaster
 from raycaster import limits, textures
+from raycaster.scene import BARE_MESH_MATERIAL
 from raycaster.textures import SRGB_TO_LINEAR, TextureTables
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -140,14 +141,14 @@ def test_the_glb_parts_keep_their_exact_factors(cube):
     assert cube.mat_kd[checker].tolist() == [1.0, 0.95, 0.9]  # not rounded to 8 bits (0.95 is 242.25/255)
     assert cube.mat_e[checker].tolist() == [0.05, 0.02, 0.0]
     assert cube.mat_alpha_mode[leaf] == 1 and cube.mat_cutoff[leaf] == 0.4
-    assert cube.mat_alpha_mode[glow] == 2 and cube.mat_alpha[glow] == 0.5 and cube.mat_unlit[glow]
+    assert cube.mat_alpha_mode[glow] == 0 and cube.mat_alpha[glow] == 0.5 and cube.mat_unlit[glow]
     assert not cube.mat_unlit[checker] and cube.mat_normal_scale[checker] == 0.8
-    # the default material's rows and those before are the scene's as they were
-    assert np.array_equal(cube.mat_kd[:first], [[0.5, 0.5, 0.5]]) and cube.mat_base_tex[0] == -1
+    # the default material's rows and those before are the scene's as they were (a bare mesh's default)
+    assert np.array_equal(cube.mat_kd[:first], [BARE_MESH_MATERIAL.kd]) and cube.mat_base_tex[0] == -1
     # faces: cube 12 (checker), card 2 (leaf), plinth 12 (none), strip 2 (glow)
     assert app.face_material.dtype == np.int32
     assert app.face_material.tolist() == [checker] * 12 + [leaf] * 2 + [-1] * 12 + [glow] * 2
-    assert sum(n.count("drawn opaque") for n in cube.notices) == 1
+    assert not any("drawn opaque" in n for n in cube.notices)  # no part blends
 
 
 def test_the_glb_vertex_colours_are_the_files_values(cube):
@@ -689,7 +690,7 @@ def test_gltf_rotation_samplers_and_one_blend_notice(tmp_path):
     tr = doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"]["KHR_texture_transform"]
     tr["rotation"] = 0.3
     doc["samplers"][0] = {"wrapS": 33071}  # clamp in s, t by default: repeat
-    doc["materials"][1]["alphaMode"] = "BLEND"
+    doc["materials"][1]["alphaMode"] = doc["materials"][2]["alphaMode"] = "BLEND"
     text = json.dumps(doc).encode()
     text += b" " * (-len(text) % 4)
     rest = data[20 + n:]
