@@ -528,7 +528,7 @@ def test_the_reader_draws_the_showcase_as_the_reference_tracer_does():
     path = os.path.join(ASSETS, "showcase.scn")
     s = load_scene(path)
     W, H = 64, 40
-    fast = render(s, s.camera, W, H, "depth")
+    fast = render(s, s.camera, W, H, "depth", appearance=False)  # the reference knows no cut-outs
     plain = _plain_reader(path)
     slow = ref.render(plain, plain.camera, W, H)
     # the reference's independent intersections on the plain reader's objects: the same

@@ -30,11 +30,11 @@ PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 @functools.cache
 def package_stamp() -> bytes:
     """sha256 over the path and bytes of every module of the package (outside
-    ``tools/``, which holds no kernel): the stamp every cached kernel is checked
+    ``tools/`` and ``batch/``, which hold no kernel): the stamp every cached kernel is checked
     against, read once per process (a few milliseconds)."""
     h = hashlib.sha256()
     for folder, dirs, files in os.walk(PACKAGE):
-        dirs[:] = sorted(d for d in dirs if d not in ("tools", "__pycache__"))
+        dirs[:] = sorted(d for d in dirs if d not in ("tools", "batch", "__pycache__"))
         for name in sorted(files):
             if name.endswith(".py"):
                 path = os.path.join(folder, name)
