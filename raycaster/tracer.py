@@ -36,6 +36,7 @@ from .kernels.records import (
     lattice_count,
     lattices,
 )
+from .kernels.shapes import ShapeTable
 from .kernels.tile import compile_trace, trace
 from .samples import Samples
 from .shading import srgb_encode, to_u8
@@ -109,10 +110,10 @@ def _has_appearance(app) -> bool:
 _TABLES_LOCK = threading.Lock()
 
 
-def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance | None, Appearance]:
-    """The per-scene records (the meshes' tables, the materials, the appearance drawn
-    (None: the scene has none) and the empty one), made on first use and kept on the
-    scene: every view of the scene shares them."""
+def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance | None]:
+    """The per-scene records (the meshes' tables, the materials, the appearance, None
+    where the scene has none), made on first use and kept on the scene: every view of
+    the scene shares them."""
     found = scene.__dict__.get("_tile_tables")
     if found is None:
         with _TABLES_LOCK:
@@ -120,8 +121,7 @@ def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance | None, Appea
             if found is None:
                 app = getattr(scene, "appearance", None)
                 drawn = _appearance(app, scene.ambient, scene.centre) if _has_appearance(app) else None
-                found = scene.__dict__["_tile_tables"] = (_mesh_tables(scene, scene.embree), _materials(scene), drawn,
-                                                          _appearance(None, scene.ambient, scene.centre))
+                found = scene.__dict__["_tile_tables"] = (_mesh_tables(scene, scene.embree), _materials(scene), drawn)
     return found
 
 
@@ -156,29 +156,30 @@ def _rays(cam, a_tab, eye) -> Rays:
                 np.asarray(eye, dtype=np.float32))
 
 
-def example_records() -> tuple[Tables, Outputs, records.Packet]:
-    """Records of the types every view's tracer passes (empty tables, no light): the
-    callees of the kernel that every scene shares compile from their types alone."""
+def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, records.Packet]:
+    """Records of the types a view of shapes and meshes with their own appearance (the
+    built-in showcase) passes: empty tables, no light. The kernel's callees compile from
+    their types alone."""
     z3, i32, no = np.zeros((1, 3)), np.zeros(1, np.int32), np.zeros(1, np.bool_)
     no_mats = Materials(np.zeros(1, np.int64), z3, z3, z3, np.zeros(1), no, z3, z3, no, i32, i32, np.zeros(1), no,
                         np.zeros(1), i32, np.zeros(1))
-    tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _NO_SHAPES, _mesh_tables(None, None), no_mats,
+    tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _mesh_tables(None, None), no_mats,
                     _lights([], False)[0],
-                    _options(records.SHADED, True, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)),
-                    _appearance(None, np.zeros(3), np.zeros(3)))
+                    _options(records.SHADED, True, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
     out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
-    return tables, out, records.packet()
+    return _NO_SHAPES, _appearance(None, np.zeros(3), np.zeros(3)), tables, out, records.packet()
 
 
 def start_compiling() -> bool:
-    """Where the kernels every scene shares are not in the disk cache yet, start
-    compiling them on a second core now, while the scene loads (``kernels.precompile``);
-    the first view's tracer collects them. Whether anything was started."""
+    """Where the kernel's callees for a scene of shapes and meshes with their own
+    appearance (the built-in showcase's) are not in the disk cache yet, start compiling
+    them on a second core now, while the scene loads (``kernels.precompile``); the first
+    view's tracer collects those it needs. Whether anything was started."""
     from .kernels import precompile
     from .kernels.tile import calls
 
-    tables, out, pk = example_records()
-    return precompile.start(calls(None, NO_SAMPLES, NO_LATTICES, tables, out, pk))
+    table, app, tables, out, pk = example_records()
+    return precompile.start(calls(None, table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk))
 
 
 class Tracer:
@@ -194,22 +195,21 @@ class Tracer:
         W, H = view.width, view.height
         cam = camera_constants(view.camera, W, H, view.eye)
         self.mode = records.MODE_CODES[view.mode]
-        mesh, mats, drawn, plain = scene_tables(scene)
+        mesh, mats, drawn = scene_tables(scene)
         appearance = bool(view.appearance) and drawn is not None
         cut_outs = appearance and emb is not None and bool(mats.cut_out.any())
         lights, shadow_rays = light_tables(view)
-        self.structure = None
-        table = _NO_SHAPES
+        self.structure = self.table = None
         if scene.shapes:
-            self.structure, table = scene.compiled_walk(view.accel)
+            self.structure, self.table = scene.compiled_walk(view.accel)
+        self.app = drawn if appearance else None
         self.isect = E.intersect_function(WIDTH) if emb is not None else None
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
         miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
         opts = _options(self.mode, view.smooth, appearance, cut_outs, scene.radius * 2.0 ** -40,
                         np.max(np.abs(view.eye)), bg, miss)
-        self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), table, mesh, mats, lights, opts,
-                             drawn if appearance else plain)
+        self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), mesh, mats, lights, opts)
 
     def _outputs(self, n):
         return (np.empty(n, np.float64), np.empty(n, np.int32), np.empty((n, 3), np.float32),
@@ -237,7 +237,7 @@ class Tracer:
         return Outputs(t, ids, normals, _EMPTY_F32 if value is None else value, _EMPTY_U8 if rgb is None else rgb)
 
     def _run(self, pk, walker, x, y, lat, out) -> None:
-        args = (self.isect, self.occl, self._handle(), walker, x, y, lat, self.tables, out, pk)
+        args = (self.isect, self.occl, self._handle(), walker, self.table, self.app, x, y, lat, self.tables, out, pk)
         if not self._compiled:  # a variant not compiled yet: on both cores, once
             compile_trace(*args)
             self._compiled = True

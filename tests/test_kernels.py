@@ -433,7 +433,7 @@ rgb = render(scene, cam, 48, 32).rgb
 tr = View(scene, cam, 48, 32).tracer
 pk, walker = tr._buffers()
 out = tr._out(*tr._outputs(4))
-calls = tile.calls(walker, NO_SAMPLES, NO_LATTICES, tr.tables, out, pk)
+calls = tile.calls(walker, tr.table, tr.app, NO_SAMPLES, NO_LATTICES, tr.tables, out, pk)
 wrong = [fn.py_func.__name__ for fn, ex in calls if fn.signatures != [tuple(typeof(a) for a in ex)]]
 print(json.dumps({"here": here, "callees": [fn.py_func.__name__ for fn, _ in calls], "wrong": wrong,
                   "rgb": int(rgb.astype(np.int64).sum())}))
@@ -471,7 +471,7 @@ def test_the_example_records_have_the_types_of_a_real_view():
     scene = Scene([Sphere((0, 0, 0), 1.0), Mesh(ico.vertices + (2.5, 0, 0), ico.faces)], [],
                   [Light("point", (1, 1, 1), position=(0, 5, 5))])
     tr = View(scene, scene.default_camera(16, 12), 16, 12, "flat").tracer
-    tables, out, pk = example_records()
-    assert typeof(tables) == typeof(tr.tables)
+    table, _, tables, out, pk = example_records()
+    assert typeof(tables) == typeof(tr.tables) and typeof(table) == typeof(tr.table)
     assert typeof(pk) == typeof(tr._buffers()[0])
     assert typeof(out) == typeof(tr._out(*tr._outputs(4)))

@@ -90,16 +90,18 @@ def prefetch_corners(pk, n, mesh):  # pragma: no cover - compiled
 
 
 @helper
-def nearest(pk, n, shape_ids, mesh, meshes):  # pragma: no cover - compiled
+def nearest(pk, n, table, mesh, meshes):  # pragma: no cover - compiled
     """Lane k's nearest hit into ``pk.t``, ``pk.pid`` (−1: none), ``pk.face`` (the global
     face, −1 for a shape) and ``pk.row`` (the shape table's row, −1 for a mesh or none),
-    from the walk's answer and, with ``meshes``, Embree's."""
+    from the walk's answer (``table`` the shapes', None without shapes) and, with
+    ``meshes``, Embree's."""
     for k in range(n):
         t = pk.wt[k]
         row = pk.wk[k]
         pid = np.int64(-1)
-        if row >= 0:
-            pid = np.int64(shape_ids[row])
+        if table is not None:
+            if row >= 0:
+                pid = np.int64(table.ids[row])
         f = np.int64(-1)
         if meshes:
             g = pk.ray[E.HIT_GEOM_ID * PW + k]

@@ -24,14 +24,15 @@ import subprocess
 import sys
 import tempfile
 import threading
+import time
 from importlib import import_module
 
 from numba import typeof
 from numba.core import compiler, event
 
 _LOCK = threading.Lock()
-#: the file (in the second process's own cache folder) its results are written to
-_RESULT = "results.pickle"
+#: the file (in the second process's own cache folder) each job's result is written to
+_RESULT = "result-%d.pickle"
 #: the second process's start (interpreter, numba and the package imported), in the
 #: units of ``WEIGHTS``
 CHILD_START = 1.0
@@ -99,19 +100,29 @@ def _start_child(jobs):
     return child, env["NUMBA_CACHE_DIR"]
 
 
-def _collect(child, folder, jobs) -> None:
-    """Install what the second process compiled; compile here whatever it did not."""
-    results = {}
+def _result(folder, k):
+    """Job k's result as the second process wrote it, or None (not yet, or unreadable)."""
+    try:
+        with open(os.path.join(folder, _RESULT % k), "rb") as f:
+            return pickle.load(f)
+    except Exception:  # noqa: BLE001 - not written (yet), or broken: compiled here instead
+        return None
+
+
+def _collect(child, folder, jobs, wanted) -> None:
+    """Install what the second process compiled of ``jobs`` (the ``wanted`` ones, as
+    soon as they are all written: the second process is then ended); compile here
+    whatever it did not."""
+    want = [k for k, j in enumerate(jobs) if j in wanted]
     if child is not None:
-        try:
-            if child.wait() == 0:
-                with open(os.path.join(folder, _RESULT), "rb") as f:
-                    results = pickle.load(f)
-        except Exception:  # noqa: BLE001 - a broken second process: compile here instead
-            results = {}
-    for k, (fn, sig) in enumerate(jobs):
-        payload = results.get(k)
-        if payload is not None and sig not in fn.overloads:
+        while child.poll() is None and not all(os.path.exists(os.path.join(folder, _RESULT % k)) for k in want):
+            time.sleep(0.01)
+    for k in want:
+        fn, sig = jobs[k]
+        if sig in fn.overloads:
+            continue
+        payload = _result(folder, k) if child is not None else None
+        if payload is not None:
             cres = compiler.CompileResult._rebuild(fn.targetctx, *payload)
             _install(fn, cres)
             _save(fn, sig, cres, payload)
@@ -147,9 +158,10 @@ class _Second:
         self.jobs = jobs
         self.child, self.folder = _start_child(jobs)
 
-    def collect(self) -> None:
+    def collect(self, wanted=None) -> None:
+        """Install the results of the ``wanted`` jobs (default: all)."""
         try:
-            _collect(self.child, self.folder, self.jobs)
+            _collect(self.child, self.folder, self.jobs, set(self.jobs) if wanted is None else wanted)
         finally:
             self.close()
 
@@ -202,8 +214,12 @@ def compile_variant(entry, args, calls, weights) -> bool:
                 return False
             # one compile as numba's listeners see it, the wait for the second process included
             with event.trigger_event("numba:compile", data={"dispatcher": entry, "args": sig, "return_type": None}):
+                wanted = _signatures(calls)
+                if early is not None and not set(early.jobs) & set(wanted):
+                    early.close()  # started for another kind of scene: nothing of it is needed here
+                    early = None
                 pending = set() if early is None else set(early.jobs)
-                jobs = [j for j in _signatures(calls) if j not in pending and not load_cached(*j)]
+                jobs = [j for j in wanted if j not in pending and not load_cached(*j)]
                 two = early is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1
                 mine, theirs = _split(jobs, weights) if two else (jobs, [])
                 second = _Second(theirs) if theirs else None
@@ -212,7 +228,7 @@ def compile_variant(entry, args, calls, weights) -> bool:
                         fn.compile(s)
                     for other in (early, second):
                         if other is not None:
-                            other.collect()
+                            other.collect(set(wanted))
                 finally:
                     if second is not None:
                         second.close()
@@ -224,18 +240,20 @@ def compile_variant(entry, args, calls, weights) -> bool:
 
 
 def _child() -> int:
-    """The second process: compile the jobs read from stdin, write their results into
-    its cache folder (its own: a cache that one process writes at a time)."""
+    """The second process: compile the jobs read from stdin in order, each result into
+    a file of its own in its cache folder (its own: a cache that one process writes at a
+    time) as soon as it is compiled."""
     jobs = pickle.loads(sys.stdin.buffer.read())
-    out = {}
+    folder = os.environ["NUMBA_CACHE_DIR"]
     for k, (module, name, sig) in enumerate(jobs):
         fn = import_module(module)
         for part in name.split("."):
             fn = getattr(fn, part)
         fn.compile(sig)
-        out[k] = fn.overloads[sig]._reduce()
-    with open(os.path.join(os.environ["NUMBA_CACHE_DIR"], _RESULT), "wb") as f:
-        pickle.dump(out, f)
+        path = os.path.join(folder, _RESULT % k)
+        with open(path + ".part", "wb") as f:
+            pickle.dump(fn.overloads[sig]._reduce(), f)
+        os.replace(path + ".part", path)  # whole or not at all: the first process reads it as it appears
     return 0
 
 

@@ -242,17 +242,16 @@ class Outputs(NamedTuple):
 
 
 class Tables(NamedTuple):
-    """Everything the kernel reads of a view besides the pixels to trace: ``rays``,
-    ``shapes`` (the ``kernels.shapes.ShapeTable``, empty without shapes), ``meshes``
-    (``MeshTables``), ``materials``, ``lights``, ``options``, ``appearance``."""
+    """What the kernel reads of every view besides the pixels to trace, the shapes'
+    table and the appearance (passed on their own: None where a view has none, so that
+    their code is compiled only for the views that need it): ``rays``, ``meshes``
+    (``MeshTables``), ``materials``, ``lights``, ``options``."""
 
     rays: Rays
-    shapes: tuple
     meshes: MeshTables
     materials: Materials
     lights: Lights
     options: Options
-    appearance: Appearance
 
 
 class Packet(NamedTuple):

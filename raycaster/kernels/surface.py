@@ -70,7 +70,8 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
     """The surface of every hit lane k < n (``pk.pid[k]`` >= 0): ``pk.p``, ``pk.normal``
     (facing the viewer), ``pk.geometric`` (a shape's; a mesh's is its face normal,
     read where a shadow ray needs it), ``pk.offset``, and its appearance:
-    ``pk.material``, ``pk.kd``, ``pk.flat``, ``pk.colour``, ``pk.unlit``, ``pk.uv``."""
+    ``pk.material``, ``pk.kd``, ``pk.flat``, ``pk.colour``, ``pk.unlit``, ``pk.uv``.
+    ``table`` (the shapes') and ``app`` (the appearance) None where the view has none."""
     cam = rays.cam
     for k in range(n):
         if pk.pid[k] < 0:
@@ -86,21 +87,34 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
             mesh_normal(k, f, pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], opts.smooth, mesh, pk)
             scale = MESH_OFFSET
         else:
-            nk = shape_normal(table, pk.row[k], (pk.p[0, k], pk.p[1, k], pk.p[2, k]))
-            for c in range(3):
-                pk.normal[c, k] = nk[c]
-                pk.geometric[c, k] = nk[c]
             scale = SHAPE_OFFSET
+            if table is not None:
+                nk = shape_normal(table, pk.row[k], (pk.p[0, k], pk.p[1, k], pk.p[2, k]))
+                for c in range(3):
+                    pk.normal[c, k] = nk[c]
+                    pk.geometric[c, k] = nk[c]
         off = scale * (po + opts.eye_max + t)
         pk.offset[k] = max(off, opts.off_min)
-        m = material_of(f, pk.pid[k], app, mats)
-        pk.material[k] = m
-        if opts.appearance and f >= 0:
-            mesh_appearance(k, f, m, pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app, mats, pk)
-        elif opts.appearance and textured(m, mats):
+        if app is not None:
+            drawn(k, f, pk.pid[k], table, mats, app, pk)
+        else:
+            plain(k, np.int64(mats.of_prim[pk.pid[k]]), mats, pk)
+        face_viewer(k, pk)
+
+
+@helper
+def drawn(k, f, pid, table, mats, app, pk):  # pragma: no cover - compiled
+    """Lane k's appearance: the material of its hit (a mesh part's own, else primitive
+    pid's), a mesh's UVs, colours, texels and normal map, a shape's texture in its own
+    frame (``table`` the shapes', None without shapes)."""
+    m = material_of(f, pid, app, mats)
+    if f >= 0:
+        mesh_appearance(k, f, m, pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app, mats, pk)
+        return
+    if table is not None:
+        if textured(m, mats):
             u, v = shape_uv(table, pk.row[k], (pk.p[0, k], pk.p[1, k], pk.p[2, k]),
                             (app.centre[0], app.centre[1], app.centre[2]))
             colours(k, np.int64(-1), m, u, v, 0.0, 0.0, 0.0, app, mats, pk)
-        else:
-            plain(k, m, mats, pk)
-        face_viewer(k, pk)
+            return
+    plain(k, m, mats, pk)

@@ -107,6 +107,7 @@ def material_of(f, pid, app, mats):  # pragma: no cover - compiled
 @helper
 def plain(k, m, mats, pk):  # pragma: no cover - compiled
     """Lane k's colours from material m alone (no texture, no vertex or face colour)."""
+    pk.material[k] = m
     for c in range(3):
         pk.kd[c, k] = mats.kd[m, c]
         pk.flat[c, k] = mats.kd[m, c]
@@ -119,7 +120,8 @@ def plain(k, m, mats, pk):  # pragma: no cover - compiled
 @helper
 def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compiled
     """Lane k's hit on face f (barycentrics bu, bv, float32) in material m: its UV
-    interpolated, then ``colours``."""
+    interpolated, then ``colours`` and the normal map."""
+    pk.material[k] = m
     b1 = np.float64(bu)
     b2 = np.float64(bv)
     b0 = 1.0 - b1 - b2
@@ -178,6 +180,7 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
     (``pk.colour``: e + ka·ambient with the surface's factors; B + e where the material
     is unlit). On a mesh's face f (>= 0) with barycentrics b0, b1, b2, its vertex and
     face colours too."""
+    pk.material[k] = m
     pk.uv[0, k] = u
     pk.uv[1, k] = v
     has_uv = u == u and v == v

@@ -52,7 +52,7 @@ from .write import record, shaded
 
 
 @kernel
-def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: no cover - compiled
+def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):  # pragma: no cover - compiled
     """Trace and colour samples: with samples (``sx`` not empty) the image positions
     (sx[i], sy[i]) into row i of ``out``, PW consecutive samples to a packet; else the
     ``Lattices`` ``lat`` one after another, in packets of BLOCK_W × BLOCK_H lattice points.
@@ -60,12 +60,13 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
     ``isect``/``occl``: Embree's packet functions (None: no meshes, or no shadow ray to
     them) and ``scene`` the Embree scene's address; ``walker``: (structure, traversal
     stack) of the shapes (None: no shapes), for primary and shadow rays alike;
-    ``tables`` the view's ``Tables``; ``out`` the ``Outputs``; ``pk`` this thread's
-    ``Packet``."""
-    # numba drops the code of ``walker is not None`` at compile time only while walker
-    # is the argument itself, never assigned: the stripped copy has another name
-    wk, sx, sy, lat, tables, out, pk = unmanaged((walker, sx, sy, lat, tables, out, pk))
-    rays, table, mesh, mats, lights, opts, app = tables
+    ``table`` the shapes' ``ShapeTable`` and ``app`` the meshes' ``Appearance`` (None:
+    no shapes, no appearance drawn: their code is not compiled); ``tables`` the view's
+    ``Tables``; ``out`` the ``Outputs``; ``pk`` this thread's ``Packet``."""
+    # numba drops the code of ``walker is not None`` (``app``, ``table``) at compile time
+    # only while it is the argument itself, never assigned: the stripped copy has another name
+    wk, tab, ap, sx, sy, lat, tables, out, pk = unmanaged((walker, table, app, sx, sy, lat, tables, out, pk))
+    rays, mesh, mats, lights, opts = tables
     count = sx.shape[0]
     for r in range(1 if count else lat.x0.shape[0]):
         packets = (count + PW - 1) // PW if count else lattice_packets(lat, r)
@@ -73,36 +74,36 @@ def trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk):  # pragma: 
             n = sample_packet(sx, sy, q, pk) if count else lattice_packet(lat, r, q, pk)
             primary(pk, n, rays)
             if walker is not None:
-                walk.walk_lanes(wk[0], table, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(n), pk.wt, pk.wk,
+                walk.walk_lanes(wk[0], tab, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(n), pk.wt, pk.wk,
                                 pk.wblocked)
             end_walks(pk, n)
             if isect is not None:
                 mesh_rays(pk, n, rays)
                 isect(pk.valid.ctypes.data, scene, pk.ray.ctypes.data, 0)
-                if opts.cut_outs:
+                if app is not None and opts.cut_outs:
                     for _ in range(MAX_LAYERS):
-                        if not beyond_cut_outs(pk, n, mesh, app, mats):
+                        if not beyond_cut_outs(pk, n, mesh, ap, mats):
                             break
                         isect(pk.valid.ctypes.data, scene, pk.ray.ctypes.data, 0)
                 if opts.smooth:
                     prefetch_corners(pk, n, mesh)
-            nearest(pk, n, table.ids, mesh, isect is not None)
-            surface(pk, n, rays, table, mesh, mats, app, opts)
+            nearest(pk, n, tab, mesh, isect is not None)
+            surface(pk, n, rays, tab, mesh, mats, ap, opts)
             record(pk, n, out, opts)
             if opts.mode != SHADED:
                 continue
             for j in range(lights.kind.shape[0]):
                 light_lanes(j, pk, lights, mesh)
                 if walker is not None:
-                    walk.walk_lanes(wk[0], table, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(PW), pk.wt, pk.wk,
+                    walk.walk_lanes(wk[0], tab, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(PW), pk.wt, pk.wk,
                                     pk.wblocked)
                 cast = shadow_rays(pk, walker is not None, occl is not None)
                 if occl is not None and cast:
-                    if opts.cut_outs:  # the first surface met may be cut out: nearest hits, layer by layer
+                    if app is not None and opts.cut_outs:  # the first surface met may be cut out: layer by layer
                         shadows_as_hits(pk)
                         for _ in range(MAX_LAYERS):
                             isect(pk.valid.ctypes.data, scene, pk.ray.ctypes.data, 0)
-                            if not shadows_beyond_cut_outs(pk, mesh, app, mats):
+                            if not shadows_beyond_cut_outs(pk, mesh, ap, mats):
                                 break
                     else:
                         occl(pk.svalid.ctypes.data, scene, pk.shadow.ctypes.data, 0)
@@ -116,28 +117,30 @@ WEIGHTS = {"walk_lanes": 5.0, "surface": 1.4, "light_lanes": 1.2, "record": 0.7,
            "nearest": 0.5, "lattice_packet": 0.4, "mesh_rays": 0.3, "shadow_rays": 0.3, "sample_packet": 0.3}
 
 
-def calls(walker, sx, lat, tables, out, pk) -> list:
+def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
     """(callee, example arguments) of every compiled function ``trace`` calls, with the
     types it calls them with (``precompile`` compiles them ahead of the driver)."""
     i, yes = np.int64(0), True
-    rays, table, mesh, mats, lights, opts, app = tables
+    rays, mesh, mats, lights, opts = tables
+    # those whose types are every view's first, then those of the shapes' table and the appearance
     found = [(lattice_packets, (lat, i)), (lattice_packet, (lat, i, i, pk)), (sample_packet, (sx, sx, i, pk)),
              (primary, (pk, i, rays)), (end_walks, (pk, i)), (mesh_rays, (pk, i, rays)),
-             (prefetch_corners, (pk, i, mesh)), (nearest, (pk, i, table.ids, mesh, yes)),
-             (surface, (pk, i, rays, table, mesh, mats, app, opts)), (record, (pk, i, out, opts)),
+             (prefetch_corners, (pk, i, mesh)), (record, (pk, i, out, opts)),
              (light_lanes, (i, pk, lights, mesh)), (shadow_rays, (pk, yes, yes)), (shadow_blocked, (pk,)),
-             (phong, (i, pk, mats, lights)), (shaded, (pk, i, out, opts)),
-             (beyond_cut_outs, (pk, i, mesh, app, mats)), (shadows_as_hits, (pk,)),
-             (shadows_beyond_cut_outs, (pk, mesh, app, mats))]
+             (phong, (i, pk, mats, lights)), (shaded, (pk, i, out, opts)), (nearest, (pk, i, table, mesh, yes)),
+             (surface, (pk, i, rays, table, mesh, mats, app, opts))]
+    if app is not None:
+        found += [(beyond_cut_outs, (pk, i, mesh, app, mats)), (shadows_as_hits, (pk,)),
+                  (shadows_beyond_cut_outs, (pk, mesh, app, mats))]
     if walker is not None:
         found.append((walk.walk_lanes, (walker[0], table, walker[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, i, pk.wt,
                                         pk.wk, pk.wblocked)))
     return found
 
 
-def compile_trace(isect, occl, scene, walker, sx, sy, lat, tables, out, pk) -> bool:
+def compile_trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk) -> bool:
     """Compile the variant of ``trace`` for these arguments unless it is compiled or
     cached, its callees on both cores (``precompile``); whether anything was compiled."""
-    return precompile.compile_variant(trace, (isect, occl, scene, walker, sx, sy, lat, tables, out, pk),
-                                      calls(walker, sx, lat, tables, out, pk), WEIGHTS)
+    return precompile.compile_variant(trace, (isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk),
+                                      calls(walker, table, app, sx, lat, tables, out, pk), WEIGHTS)
 
