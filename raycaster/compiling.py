@@ -31,9 +31,9 @@ if TYPE_CHECKING:
     from .scene import Scene
 
 #: seconds of a cold first render (an empty cache, the whole process's compiling), by
-#: the kind of scene: measured on a 2-core machine (the showcase, the torus knot mesh,
-#: the showcase without its mesh; medians of two runs each, 11-16 s, 5-7 s, 11-14 s)
-TYPICAL_SECONDS = {"shapes": 12.0, "meshes": 6.0, "both": 13.0}
+#: the kind of scene, on a 2-core machine: a scene of shapes and meshes 8.5-16 s (the
+#: showcase without and with its textured mesh), the torus knot mesh 5.7-6.5 s
+TYPICAL_SECONDS = {"shapes": 10.0, "meshes": 6.0, "both": 12.0}
 
 _lock = threading.Lock()
 _depth = 0

@@ -176,10 +176,10 @@ def start_compiling() -> bool:
     them on a second core now, while the scene loads (``kernels.precompile``); the first
     view's tracer collects those it needs. Whether anything was started."""
     from .kernels import precompile
-    from .kernels.tile import calls
+    from .kernels.tile import WEIGHTS, calls
 
     table, app, tables, out, pk = example_records()
-    return precompile.start(calls(None, table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk))
+    return precompile.start(calls(None, table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk), WEIGHTS)
 
 
 class Tracer:

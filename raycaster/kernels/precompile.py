@@ -33,9 +33,6 @@ from numba.core import compiler, event
 _LOCK = threading.Lock()
 #: the file (in the second process's own cache folder) each job's result is written to
 _RESULT = "result-%d.pickle"
-#: the second process's start (interpreter, numba and the package imported), in the
-#: units of ``WEIGHTS``
-CHILD_START = 1.0
 
 
 def _install(fn, cres) -> None:
@@ -69,16 +66,10 @@ def _save(fn, sig, cres, payload) -> None:
         pass
 
 
-def _split(jobs, weights):
-    """(this process's jobs, the second process's): the heaviest first, each to the side
-    that will be done sooner (the second starts ``CHILD_START`` late)."""
-    mine, theirs = [], []
-    load = [0.0, CHILD_START]
-    for job in sorted(jobs, key=lambda j: -weights.get(j[0].py_func.__name__, 0.3)):
-        side = 0 if load[0] <= load[1] else 1
-        (mine, theirs)[side].append(job)
-        load[side] += weights.get(job[0].py_func.__name__, 0.3)
-    return mine, theirs
+def _by_weight(jobs, weights):
+    """The jobs, the heaviest first (the second process takes them from the start, this
+    one from the end)."""
+    return sorted(jobs, key=lambda j: -weights.get(j[0].py_func.__name__, 0.3))
 
 
 def _start_child(jobs):
@@ -110,12 +101,23 @@ def _result(folder, k):
 
 
 def _collect(child, folder, jobs, wanted) -> None:
-    """Install what the second process compiled of ``jobs`` (the ``wanted`` ones, as
-    soon as they are all written: the second process is then ended); compile here
-    whatever it did not."""
+    """Share the ``wanted`` ones of ``jobs`` (the second process's list, which it
+    compiles in order) with the second process: this one compiles them from the end of
+    the list while it works from the start, until every one is compiled here or written
+    there; then the second process is ended and what it wrote installed here (whatever
+    it did not write is compiled here)."""
     want = [k for k, j in enumerate(jobs) if j in wanted]
+
+    def written(k):
+        return os.path.exists(os.path.join(folder, _RESULT % k))
+
     if child is not None:
-        while child.poll() is None and not all(os.path.exists(os.path.join(folder, _RESULT % k)) for k in want):
+        for k in reversed(want):
+            if child.poll() is not None or written(k):
+                break  # the two ends have met (or the second process has ended)
+            fn, sig = jobs[k]
+            fn.compile(sig)
+        while child.poll() is None and not all(written(k) or jobs[k][1] in jobs[k][0].overloads for k in want):
             time.sleep(0.01)
     for k in want:
         fn, sig = jobs[k]
@@ -183,11 +185,12 @@ def _end_early() -> None:
         _early.close()
 
 
-def start(calls) -> bool:
+def start(calls, weights) -> bool:
     """Start compiling ``calls`` ((callee, example arguments)) in a second process now,
-    where the disk cache lacks them and this machine has a second core: the callees every
-    variant shares, ahead of the scene (whose load and structure this process does
-    meanwhile). ``compile_variant`` collects them. Whether a process was started."""
+    the heaviest first by ``weights``, where the disk cache lacks them and this machine
+    has a second core: ahead of the scene (whose load and structure this process does
+    meanwhile). ``compile_variant`` collects those it needs. Whether a process was
+    started."""
     global _early
     with _LOCK:
         if _early is not None or (os.cpu_count() or 1) < 2:
@@ -195,7 +198,7 @@ def start(calls) -> bool:
         jobs = _signatures(calls)
         if not jobs or not _cacheable(jobs) or _in_cache(*jobs[0]):  # warm: the shared callees compile together
             return False
-        jobs = [(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)]
+        jobs = _by_weight([(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)], weights)
         _early = _Second(jobs)
         return True
 
@@ -221,11 +224,11 @@ def compile_variant(entry, args, calls, weights) -> bool:
                 pending = set() if early is None else set(early.jobs)
                 jobs = [j for j in wanted if j not in pending and not load_cached(*j)]
                 two = early is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1
-                mine, theirs = _split(jobs, weights) if two else (jobs, [])
-                second = _Second(theirs) if theirs else None
+                second = _Second(_by_weight(jobs, weights)) if two else None
                 try:
-                    for fn, s in mine:
-                        fn.compile(s)
+                    if second is None:  # what no second process compiles: here, the heaviest first
+                        for fn, s in _by_weight(jobs, weights):
+                            fn.compile(s)
                     for other in (early, second):
                         if other is not None:
                             other.collect(set(wanted))

@@ -113,8 +113,9 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
 
 
 #: rough compile times of the callees, relative (for splitting them over two processes)
-WEIGHTS = {"walk_lanes": 5.0, "surface": 1.4, "light_lanes": 1.2, "record": 0.7, "phong": 0.6, "primary": 0.6,
-           "nearest": 0.5, "lattice_packet": 0.4, "mesh_rays": 0.3, "shadow_rays": 0.3, "sample_packet": 0.3}
+WEIGHTS = {"surface": 5.5, "walk_lanes": 5.0, "shadows_beyond_cut_outs": 1.7, "light_lanes": 1.2, "record": 0.7,
+           "phong": 0.6, "primary": 0.6, "nearest": 0.5, "lattice_packet": 0.4, "mesh_rays": 0.3, "shadow_rays": 0.3,
+           "sample_packet": 0.3, "beyond_cut_outs": 0.3, "shadows_as_hits": 0.3}
 
 
 def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
@@ -122,7 +123,6 @@ def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
     types it calls them with (``precompile`` compiles them ahead of the driver)."""
     i, yes = np.int64(0), True
     rays, mesh, mats, lights, opts = tables
-    # those whose types are every view's first, then those of the shapes' table and the appearance
     found = [(lattice_packets, (lat, i)), (lattice_packet, (lat, i, i, pk)), (sample_packet, (sx, sx, i, pk)),
              (primary, (pk, i, rays)), (end_walks, (pk, i)), (mesh_rays, (pk, i, rays)),
              (prefetch_corners, (pk, i, mesh)), (record, (pk, i, out, opts)),
