@@ -29,6 +29,8 @@ REPEAT, CLAMP, MIRROR = 0, 1, 2
 @helper
 def wrap(i, n, mode):  # pragma: no cover - compiled
     """Texel index i (any integer) onto 0 … n − 1 by the wrap mode."""
+    if i >= 0 and i < n:  # inside the image: every mode leaves it (no division)
+        return i
     if mode == CLAMP:
         return min(max(i, 0), n - 1)
     if mode == MIRROR:
