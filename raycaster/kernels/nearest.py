@@ -126,29 +126,36 @@ MAX_LAYERS = 64
 
 
 @helper
+def hit_cut_out(k, pk, mesh, app, mats):  # pragma: no cover - compiled
+    """Whether lane k's mesh hit in the primary packet is cut out (``texture.cut_out``)."""
+    f, geom = face_of_hit(np.int64(pk.ray[E.HIT_GEOM_ID * PW + k]), np.int64(pk.ray[E.HIT_PRIM_ID * PW + k]),
+                          mesh.face_offset, mesh.first_copy)
+    return cut_out(f, np.int64(mesh.ids[geom]), pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app, mats)
+
+
+@helper
+def again_beyond(k, pk, tfar):  # pragma: no cover - compiled
+    """Lane k of the primary packet set to be traced again from just beyond its hit to
+    ``tfar`` (float32)."""
+    pk.ray32[E.RAY_TNEAR * PW + k] = np.nextafter(pk.ray32[E.RAY_TFAR * PW + k], np.float32(INF))
+    pk.ray32[E.RAY_TFAR * PW + k] = tfar
+    pk.ray[E.HIT_GEOM_ID * PW + k] = _INVALID
+    pk.valid[k] = -1
+
+
+@helper
 def beyond_cut_outs(pk, n, mesh, app, mats):  # pragma: no cover - compiled
-    """Lanes k < n whose mesh hit is cut out (``texture.cut_out``) set to be traced again
-    from just beyond it to their former far bound (Embree's ``valid``); returns them."""
+    """Lanes k < n whose mesh hit is cut out set to be traced again from just beyond it
+    to their former far bound (Embree's ``valid``); returns them."""
     count = 0
     for k in range(PW):
         pk.valid[k] = 0
-        if k >= n:
+        if k >= n or pk.ray[E.HIT_GEOM_ID * PW + k] == _INVALID:
             continue
-        g = pk.ray[E.HIT_GEOM_ID * PW + k]
-        if g == _INVALID:
-            continue
-        f, geom = face_of_hit(np.int64(g), np.int64(pk.ray[E.HIT_PRIM_ID * PW + k]), mesh.face_offset,
-                              mesh.first_copy)
-        if not cut_out(f, np.int64(mesh.ids[geom]), pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app,
-                       mats):
-            continue
-        t = pk.ray32[E.RAY_TFAR * PW + k]
-        pk.ray32[E.RAY_TNEAR * PW + k] = np.nextafter(t, np.float32(INF))
-        ts = pk.wt[k]
-        pk.ray32[E.RAY_TFAR * PW + k] = TFAR if ts == INF else next_up(ts)
-        pk.ray[E.HIT_GEOM_ID * PW + k] = _INVALID
-        pk.valid[k] = -1
-        count += 1
+        if hit_cut_out(k, pk, mesh, app, mats):
+            ts = pk.wt[k]
+            again_beyond(k, pk, TFAR if ts == INF else next_up(ts))
+            count += 1
     return count
 
 
@@ -178,19 +185,11 @@ def shadows_beyond_cut_outs(pk, mesh, app, mats):  # pragma: no cover - compiled
         if not pk.valid[k]:
             continue
         pk.valid[k] = 0
-        g = pk.ray[E.HIT_GEOM_ID * PW + k]
-        if g == _INVALID:
+        if pk.ray[E.HIT_GEOM_ID * PW + k] == _INVALID:
             continue
-        f, geom = face_of_hit(np.int64(g), np.int64(pk.ray[E.HIT_PRIM_ID * PW + k]), mesh.face_offset,
-                              mesh.first_copy)
-        if not cut_out(f, np.int64(mesh.ids[geom]), pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], app,
-                       mats):
+        if hit_cut_out(k, pk, mesh, app, mats):
+            again_beyond(k, pk, pk.shadow32[E.RAY_TFAR * PW + k])
+            count += 1
+        else:
             pk.live[k] = False
-            continue
-        t = pk.ray32[E.RAY_TFAR * PW + k]
-        pk.ray32[E.RAY_TNEAR * PW + k] = np.nextafter(t, np.float32(INF))
-        pk.ray32[E.RAY_TFAR * PW + k] = pk.shadow32[E.RAY_TFAR * PW + k]
-        pk.ray[E.HIT_GEOM_ID * PW + k] = _INVALID
-        pk.valid[k] = -1
-        count += 1
     return count
