@@ -78,24 +78,31 @@ def torus_knot(p: int = 2, q: int = 3, segments: int = 480, sides: int = 24,
     return vertices * scale, faces, normals
 
 
-def write_ply(path: str, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> None:
-    """Binary little-endian PLY with float32 positions and normals, uint8/int32 faces."""
-    vert = np.empty(len(vertices), dtype=[("p", "<f4", 3), ("n", "<f4", 3)])
+def _write_ply(path: str, vertices: np.ndarray, faces: np.ndarray, field: tuple, values: np.ndarray,
+               properties: str) -> None:
+    """Binary little-endian PLY with float32 positions, one more per-vertex field
+    (``field`` its numpy dtype entry, ``properties`` its header lines) and uint8/int32 faces."""
+    vert = np.empty(len(vertices), dtype=[("p", "<f4", 3), field])
     vert["p"] = vertices
-    vert["n"] = normals
+    vert[field[0]] = values
     face = np.empty(len(faces), dtype=[("k", "u1"), ("v", "<i4", 3)])
     face["k"] = 3
     face["v"] = faces
     header = (
         "ply\nformat binary_little_endian 1.0\ncomment raycaster assets/make_assets.py\n"
         f"element vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
-        "property float nx\nproperty float ny\nproperty float nz\n"
-        f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+        f"{properties}element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
     )
     with open(path, "wb") as fh:
         fh.write(header.encode("ascii"))
         fh.write(vert.tobytes())
         fh.write(face.tobytes())
+
+
+def write_ply(path: str, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> None:
+    """Binary little-endian PLY with float32 positions and normals, uint8/int32 faces."""
+    _write_ply(path, vertices, faces, ("n", "<f4", 3), normals,
+               "property float nx\nproperty float ny\nproperty float nz\n")
 
 
 # ------------------------------------------------------------------ textures
@@ -332,22 +339,8 @@ def vertex_colour_sphere():
 
 def write_colour_ply(path: str, vertices: np.ndarray, faces: np.ndarray, colours: np.ndarray) -> None:
     """Binary little-endian PLY with float32 positions and uchar RGBA per vertex."""
-    vert = np.empty(len(vertices), dtype=[("p", "<f4", 3), ("c", "u1", 4)])
-    vert["p"] = vertices
-    vert["c"] = colours
-    face = np.empty(len(faces), dtype=[("k", "u1"), ("v", "<i4", 3)])
-    face["k"] = 3
-    face["v"] = faces
-    header = (
-        "ply\nformat binary_little_endian 1.0\ncomment raycaster assets/make_assets.py\n"
-        f"element vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
-        "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n"
-        f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
-    )
-    with open(path, "wb") as fh:
-        fh.write(header.encode("ascii"))
-        fh.write(vert.tobytes())
-        fh.write(face.tobytes())
+    _write_ply(path, vertices, faces, ("c", "u1", 4), colours,
+               "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n")
 
 
 def write_appearance_assets(folder: str) -> list[str]:
