@@ -540,7 +540,8 @@ def test_the_reader_draws_the_showcase_as_the_reference_tracer_does():
     # and bit for bit the geometry of the plain reader's scene through the same kernels
     # (the plain reader keeps no lights nor background)
     for mode in ("ids", "normals", "depth"):
-        a, b = render(s, s.camera, W, H, mode), render(plain, plain.camera, W, H, mode)
+        a = render(s, s.camera, W, H, mode, appearance=False)  # the geometry alone (no cut-outs)
+        b = render(plain, plain.camera, W, H, mode, appearance=False)
         np.testing.assert_array_equal(a.rgb, b.rgb)
         np.testing.assert_array_equal(a.t, b.t)
 
