@@ -119,7 +119,7 @@ def scene_tables(scene) -> tuple[MeshTables, Materials, Appearance | None]:
         with _TABLES_LOCK:
             found = scene.__dict__.get("_tile_tables")
             if found is None:
-                app = getattr(scene, "appearance", None)
+                app = scene.appearance
                 drawn = _appearance(app, scene.ambient, scene.centre) if _has_appearance(app) else None
                 found = scene.__dict__["_tile_tables"] = (_mesh_tables(scene, scene.embree), _materials(scene), drawn)
     return found
@@ -145,8 +145,8 @@ def _lights(lights, shadows: bool) -> tuple[Lights, bool]:
     return table, bool(casts.any())
 
 
-def _options(mode, smooth, appearance, cut_outs, off_min, eye_max, background, miss_rgb) -> Options:
-    return Options(int(mode), bool(smooth), bool(appearance), bool(cut_outs), float(off_min), float(eye_max),
+def _options(mode, smooth, cut_outs, off_min, eye_max, background, miss_rgb) -> Options:
+    return Options(int(mode), bool(smooth), bool(cut_outs), float(off_min), float(eye_max),
                    np.asarray(background, dtype=np.float64),
                    np.asarray(miss_rgb, dtype=np.uint8), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
 
@@ -165,7 +165,7 @@ def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, records.
                         np.zeros(1), i32, np.zeros(1))
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _mesh_tables(None, None), no_mats,
                     _lights([], False)[0],
-                    _options(records.SHADED, True, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
+                    _options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
     out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
     return _NO_SHAPES, _appearance(None, np.zeros(3), np.zeros(3)), tables, out, records.packet()
 
@@ -207,7 +207,7 @@ class Tracer:
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
         miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
-        opts = _options(self.mode, view.smooth, appearance, cut_outs, scene.radius * 2.0 ** -40,
+        opts = _options(self.mode, view.smooth, cut_outs, scene.radius * 2.0 ** -40,
                         np.max(np.abs(view.eye)), bg, miss)
         self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), mesh, mats, lights, opts)
 

@@ -211,15 +211,13 @@ class Lights(NamedTuple):
 
 class Options(NamedTuple):
     """The view's options: ``mode`` (``SHADED`` ...), ``smooth`` (interpolated mesh
-    normals), ``appearance`` (the meshes' own appearance drawn), ``cut_outs`` (and some of
-    it cut out), ``off_min`` the least
+    normals), ``cut_outs`` (some of the appearance drawn is cut out), ``off_min`` the least
     shadow-ray offset, ``eye_max`` the eye's largest coordinate, ``background`` (3,)
     float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits, ``thresholds``/``guess`` the sRGB
     tables of ``kernels.colour``."""
 
     mode: int
     smooth: bool
-    appearance: bool
     cut_outs: bool
     off_min: float
     eye_max: float
