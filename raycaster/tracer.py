@@ -170,16 +170,27 @@ def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, records.
     return _NO_SHAPES, _appearance(None, np.zeros(3), np.zeros(3)), tables, out, records.packet()
 
 
+def _example_walker():
+    """A walker of the type a scene of many shapes has (the structure ``auto`` picks
+    for them), over two boxes."""
+    from .accel import AUTO_KIND, build_boxes
+
+    record = build_boxes(np.zeros((2, 3)), np.ones((2, 3)), AUTO_KIND).walk_record()
+    return record, walk.workspace(record)
+
+
 def start_compiling() -> bool:
-    """Where the kernel's callees for a scene of shapes and meshes with their own
-    appearance (the built-in showcase's) are not in the disk cache yet, start compiling
-    them on a second core now, while the scene loads (``kernels.precompile``); the first
-    view's tracer collects those it needs. Whether anything was started."""
+    """Where the kernel's callees are not in the disk cache yet, start compiling them on
+    a second core now, while the scene loads (``kernels.precompile``): first those every
+    scene's kernel calls with the same types, then those of a scene of shapes and
+    meshes with their own appearance (the built-in showcase's); the first view's tracer
+    hands over the list its scene needs. Whether anything was started."""
     from .kernels import precompile
-    from .kernels.tile import WEIGHTS, calls
+    from .kernels.tile import WEIGHTS, ahead_of_scene, calls
 
     table, app, tables, out, pk = example_records()
-    return precompile.start(calls(None, table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk), WEIGHTS)
+    found = calls(_example_walker(), table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk)
+    return precompile.start(ahead_of_scene(found), WEIGHTS)
 
 
 class Tracer:

@@ -14,9 +14,11 @@ change to them, a new version or an edit, compiles the kernels afresh.
 """
 from __future__ import annotations
 
+import ctypes
 import functools
 import hashlib
 import os
+import threading
 
 from llvmlite import ir
 from numba import njit
@@ -107,6 +109,119 @@ def helper(fn=None, **options):
     wrapper (the code converting Python's arguments, which only a call from Python
     needs; numba refuses such a call), which would only cost compile time."""
     return kernel(fn, no_cpython_wrapper=True, forceinline=True, **options)
+
+
+def driver(fn):
+    """``kernel`` for a function that links many LLVM-inlined callees (the tile kernel's
+    driver): its own code goes straight to the optimisation of the whole linked module
+    (``_lean_compiles``), which does all that the function-level passes run first would."""
+    _DRIVERS.add(fn)
+    return kernel(fn)
+
+
+#: the Python functions ``driver`` marked; the kind of library each compile in progress makes
+_DRIVERS: set = set()
+_making = threading.local()
+HELPER, DRIVER = "helper", "driver"
+
+
+def _kind(compiler) -> str | None:
+    """HELPER for a function of this package numba compiles without a CPython wrapper
+    (only compiled code calls it, and LLVM inlines it there), DRIVER for a ``driver``,
+    else None."""
+    fn = compiler.py_func
+    if not getattr(fn, "__module__", "").startswith(__package__.rsplit(".", 1)[0] + "."):
+        return None
+    if fn in _DRIVERS:
+        return DRIVER
+    return HELPER if compiler.targetoptions.get("no_cpython_wrapper") else None
+
+
+def _lean_compiles() -> bool:
+    """Let numba skip, for this package's functions, the compiling work whose result
+    is never used (whether installed):
+
+    * a helper's library is only ever linked into its callers, where the optimisation
+      of the whole linked module and the machine code are made again: its own module
+      gets the function-level passes only, no machine code, and it is cached as LLVM
+      bitcode (from which a later caller links it the same way);
+    * a driver's own code skips the function-level passes (its linked module is
+      optimised whole).
+
+    The code a caller ends with is optimised by the same passes as before, so images
+    are the same. Needs numba's code-library internals; where they differ from what is
+    expected (another numba), nothing is changed."""
+    from numba.core import codegen, dispatcher
+
+    lib, fc = codegen.CPUCodeLibrary, dispatcher._FunctionCompiler
+    needed = ("_optimize_functions", "_optimize_final_module", "_finalize_final_module", "_finalize_dynamic_globals",
+              "_verify_declare_only_symbols", "serialize_using_object_code", "serialize_using_bitcode")
+    if not all(hasattr(lib, n) for n in needed) or not hasattr(fc, "_compile_core") \
+            or not hasattr(codegen.JITCPUCodegen, "create_library") or not hasattr(codegen.JITCPUCodegen, "set_env") \
+            or not hasattr(codegen.JITCPUCodegen, "unserialize_library"):
+        return False
+    compile_core, create = fc._compile_core, codegen.JITCPUCodegen.create_library
+    unserialize = codegen.JITCPUCodegen.unserialize_library
+    optimize_functions, optimize_module = lib._optimize_functions, lib._optimize_final_module
+    finalize_module, serialize = lib._finalize_final_module, lib.serialize_using_object_code
+
+    def _compile_core(self, args, return_type):
+        stack = _making.__dict__.setdefault("stack", [])
+        stack.append(_kind(self))
+        try:
+            return compile_core(self, args, return_type)
+        finally:
+            stack.pop()
+
+    def create_library(self, name, **kwargs):
+        library = create(self, name, **kwargs)
+        stack = getattr(_making, "stack", None)
+        library._raycast_kind = stack[-1] if stack else None
+        return library
+
+    def _optimize_functions(self, ll_module):
+        if getattr(self, "_raycast_kind", None) != DRIVER:
+            optimize_functions(self, ll_module)
+
+    def _optimize_final_module(self):
+        if getattr(self, "_raycast_kind", None) != HELPER:
+            optimize_module(self)
+
+    def _finalize_final_module(self):
+        if getattr(self, "_raycast_kind", None) != HELPER:
+            return finalize_module(self)
+        self._finalize_dynamic_globals()  # what numba does, without handing the module to the JIT
+        self._verify_declare_only_symbols()
+        self._finalized = True
+
+    def serialize_using_object_code(self):
+        if getattr(self, "_raycast_kind", None) == HELPER:
+            return self.serialize_using_bitcode()
+        return serialize(self)
+
+    def set_env(self, env_name, env):
+        address = self._engine.get_global_value_address(env_name)
+        if address:  # none for a helper, whose module the JIT never loads
+            (ctypes.c_void_p * 1).from_address(address)[0] = ctypes.c_void_p(id(env))
+
+    def unserialize_library(self, serialized):
+        stack = _making.__dict__.setdefault("stack", [])
+        stack.append(HELPER if serialized[1] == "bitcode" else None)  # only helpers are kept as bitcode
+        try:
+            return unserialize(self, serialized)
+        finally:
+            stack.pop()
+
+    fc._compile_core = _compile_core
+    codegen.JITCPUCodegen.unserialize_library = unserialize_library
+    codegen.JITCPUCodegen.create_library = create_library
+    codegen.JITCPUCodegen.set_env = set_env
+    lib._optimize_functions, lib._optimize_final_module = _optimize_functions, _optimize_final_module
+    lib._finalize_final_module, lib.serialize_using_object_code = _finalize_final_module, serialize_using_object_code
+    return True
+
+
+LEAN = _lean_compiles()
 
 
 def _strip(context, builder, ty, value):

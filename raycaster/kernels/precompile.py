@@ -17,8 +17,10 @@ Where no second process can be started, or it fails, this process compiles the r
 from __future__ import annotations
 
 import atexit
+import hashlib
 import os
 import pickle
+import queue
 import shutil
 import subprocess
 import sys
@@ -31,8 +33,26 @@ from numba import typeof
 from numba.core import compiler, event
 
 _LOCK = threading.Lock()
-#: the file (in the second process's own cache folder) each job's result is written to
-_RESULT = "result-%d.pickle"
+#: the files (in the second process's own cache folder) of a job: its claim, its result
+#: (a compile result as numba's cache stores it), the mark of a job that failed there
+_CLAIM, _RESULT, _FAILED = "claim-%s", "result-%s.pickle", "failed-%s"
+
+
+def _key(job) -> str:
+    """A job's name in the shared folder (the same in both processes)."""
+    fn, sig = job
+    return hashlib.sha1(pickle.dumps((fn.py_func.__module__, fn.py_func.__qualname__, str(sig)))).hexdigest()[:20]
+
+
+def _claim(folder, job) -> bool:
+    """Whether this process may compile ``job``: the first of the two to claim it does."""
+    try:
+        os.close(os.open(os.path.join(folder, _CLAIM % _key(job)), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+    except FileExistsError:
+        return False
+    except OSError:  # a folder that cannot be written: compiled here
+        return True
+    return True
 
 
 def _install(fn, cres) -> None:
@@ -67,14 +87,20 @@ def _save(fn, sig, cres, payload) -> None:
 
 
 def _by_weight(jobs, weights):
-    """The jobs, the heaviest first (the second process takes them from the start, this
-    one from the end)."""
+    """The jobs, the heaviest first (the order both processes take them in)."""
     return sorted(jobs, key=lambda j: -weights.get(j[0].py_func.__name__, 0.3))
 
 
-def _start_child(jobs):
-    """The second process, given ``jobs`` ((function, signature) pairs), or None."""
-    payload = pickle.dumps([(fn.py_func.__module__, fn.py_func.__qualname__, sig) for fn, sig in jobs])
+def _message(jobs, final: bool) -> bytes:
+    """A list of jobs for the second process, as it reads them from its stdin: the
+    pickle's length, then the pickle."""
+    data = pickle.dumps(([(fn.py_func.__module__, fn.py_func.__qualname__, sig) for fn, sig in jobs], final))
+    return len(data).to_bytes(8, "little") + data
+
+
+def _start_child(jobs, final: bool):
+    """The second process, given its first list of ``jobs`` ((function, signature)
+    pairs), and its folder; the process is None where none could be started."""
     env = dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="raycast-compile-"))
     try:
         child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
@@ -82,8 +108,8 @@ def _start_child(jobs):
     except OSError:
         return None, env["NUMBA_CACHE_DIR"]
     try:
-        child.stdin.write(payload)
-        child.stdin.close()
+        child.stdin.write(_message(jobs, final))
+        child.stdin.flush()
     except OSError:
         child.kill()
         child.wait()
@@ -91,39 +117,37 @@ def _start_child(jobs):
     return child, env["NUMBA_CACHE_DIR"]
 
 
-def _result(folder, k):
-    """Job k's result as the second process wrote it, or None (not yet, or unreadable)."""
+def _result(folder, job):
+    """``job``'s result as the second process wrote it, or None (not written, failed, or
+    unreadable)."""
     try:
-        with open(os.path.join(folder, _RESULT % k), "rb") as f:
+        with open(os.path.join(folder, _RESULT % _key(job)), "rb") as f:
             return pickle.load(f)
-    except Exception:  # noqa: BLE001 - not written (yet), or broken: compiled here instead
+    except Exception:  # noqa: BLE001 - not written, or broken: compiled here instead
         return None
 
 
-def _collect(child, folder, jobs, wanted) -> None:
-    """Share the ``wanted`` ones of ``jobs`` (the second process's list, which it
-    compiles in order) with the second process: this one compiles them from the end of
-    the list while it works from the start, until every one is compiled here or written
-    there; then the second process is ended and what it wrote installed here (whatever
-    it did not write is compiled here)."""
-    want = [k for k, j in enumerate(jobs) if j in wanted]
+def _collect(child, folder, jobs) -> None:
+    """Compile ``jobs`` (the heaviest first) with the second process: each takes the
+    heaviest job neither has claimed yet, so the two finish together; then this one
+    waits for the second process's results and installs them (whatever that one could
+    not compile is compiled here)."""
+    def settled(job):
+        k = _key(job)
+        return any(os.path.exists(os.path.join(folder, f % k)) for f in (_RESULT, _FAILED))
 
-    def written(k):
-        return os.path.exists(os.path.join(folder, _RESULT % k))
-
-    if child is not None:
-        for k in reversed(want):
-            if child.poll() is not None or written(k):
-                break  # the two ends have met (or the second process has ended)
-            fn, sig = jobs[k]
-            fn.compile(sig)
-        while child.poll() is None and not all(written(k) or jobs[k][1] in jobs[k][0].overloads for k in want):
-            time.sleep(0.01)
-    for k in want:
-        fn, sig = jobs[k]
+    mine = set()
+    for job in jobs:
+        if child is None or child.poll() is not None or _claim(folder, job):
+            mine.add(job)
+            job[0].compile(job[1])
+    theirs = [j for j in jobs if j not in mine]
+    while theirs and child.poll() is None and not all(settled(j) for j in theirs):
+        time.sleep(0.005)
+    for fn, sig in theirs:
         if sig in fn.overloads:
             continue
-        payload = _result(folder, k) if child is not None else None
+        payload = _result(folder, (fn, sig))
         if payload is not None:
             cres = compiler.CompileResult._rebuild(fn.targetctx, *payload)
             _install(fn, cres)
@@ -154,16 +178,24 @@ def _cacheable(jobs) -> bool:
 
 
 class _Second:
-    """A second process compiling ``jobs``; ``collect`` installs its results here."""
+    """A second process compiling jobs, from a first list (``jobs``); ``collect`` gives it
+    the list that is needed and installs its results here."""
 
-    def __init__(self, jobs):
+    def __init__(self, jobs, final: bool):
         self.jobs = jobs
-        self.child, self.folder = _start_child(jobs)
+        self.child, self.folder = _start_child(jobs, final)
 
-    def collect(self, wanted=None) -> None:
-        """Install the results of the ``wanted`` jobs (default: all)."""
+    def collect(self, jobs) -> None:
+        """Compile ``jobs`` (the heaviest first) together with the second process (which
+        drops those of its first list that are not among them), its results installed."""
         try:
-            _collect(self.child, self.folder, self.jobs, set(self.jobs) if wanted is None else wanted)
+            if self.child is not None:
+                try:
+                    self.child.stdin.write(_message(jobs, True))
+                    self.child.stdin.flush()
+                except OSError:  # it has ended: compiled here
+                    pass
+            _collect(self.child, self.folder, jobs)
         finally:
             self.close()
 
@@ -186,11 +218,11 @@ def _end_early() -> None:
 
 
 def start(calls, weights) -> bool:
-    """Start compiling ``calls`` ((callee, example arguments)) in a second process now,
-    the heaviest first by ``weights``, where the disk cache lacks them and this machine
-    has a second core: ahead of the scene (whose load and structure this process does
-    meanwhile). ``compile_variant`` collects those it needs. Whether a process was
-    started."""
+    """Start compiling ``calls`` ((callee, example arguments), in that order) in a second
+    process now, where the disk cache lacks them and this machine has a second core:
+    ahead of the scene (whose load and structure this process does meanwhile).
+    ``compile_variant`` then gives it the variant's own list, which it takes over from
+    its next job on. Whether a process was started."""
     global _early
     with _LOCK:
         if _early is not None or (os.cpu_count() or 1) < 2:
@@ -198,16 +230,16 @@ def start(calls, weights) -> bool:
         jobs = _signatures(calls)
         if not jobs or not _cacheable(jobs) or _in_cache(*jobs[0]):  # warm: the shared callees compile together
             return False
-        jobs = _by_weight([(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)], weights)
-        _early = _Second(jobs)
+        jobs = [(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)]
+        _early = _Second(jobs, final=False)
         return True
 
 
 def compile_variant(entry, args, calls, weights) -> bool:
     """Compile ``entry`` (a dispatcher) for the types of ``args`` unless it is compiled or
     cached, first its ``calls`` ((callee, example arguments) as ``entry`` calls them)
-    split over this process and a second one (the one ``start`` began, if any). Returns
-    whether anything was compiled."""
+    shared between this process and a second one (the one ``start`` began, if any).
+    Returns whether anything was compiled."""
     global _early
     sig = tuple(typeof(a) for a in args)
     with _LOCK:
@@ -217,24 +249,16 @@ def compile_variant(entry, args, calls, weights) -> bool:
                 return False
             # one compile as numba's listeners see it, the wait for the second process included
             with event.trigger_event("numba:compile", data={"dispatcher": entry, "args": sig, "return_type": None}):
-                wanted = _signatures(calls)
-                if early is not None and not set(early.jobs) & set(wanted):
-                    early.close()  # started for another kind of scene: nothing of it is needed here
+                jobs = _by_weight([j for j in _signatures(calls) if not load_cached(*j)], weights)
+                second = early
+                if second is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
+                    second = _Second(jobs, final=True)
+                if second is not None:
                     early = None
-                pending = set() if early is None else set(early.jobs)
-                jobs = [j for j in wanted if j not in pending and not load_cached(*j)]
-                two = early is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1
-                second = _Second(_by_weight(jobs, weights)) if two else None
-                try:
-                    if second is None:  # what no second process compiles: here, the heaviest first
-                        for fn, s in _by_weight(jobs, weights):
-                            fn.compile(s)
-                    for other in (early, second):
-                        if other is not None:
-                            other.collect(set(wanted))
-                finally:
-                    if second is not None:
-                        second.close()
+                    second.collect(jobs)
+                else:
+                    for fn, s in jobs:
+                        fn.compile(s)
                 entry.compile(sig)
             return True
         finally:
@@ -242,22 +266,56 @@ def compile_variant(entry, args, calls, weights) -> bool:
                 early.close()
 
 
+def _read(stream, inbox: queue.Queue) -> None:
+    """The lists of jobs from ``stream`` into ``inbox`` as they come, then None."""
+    while True:
+        size = stream.read(8)
+        if len(size) < 8:
+            break
+        inbox.put(pickle.loads(stream.read(int.from_bytes(size, "little"))))
+    inbox.put(None)
+
+
 def _child() -> int:
-    """The second process: compile the jobs read from stdin in order, each result into
-    a file of its own in its cache folder (its own: a cache that one process writes at a
-    time) as soon as it is compiled."""
-    jobs = pickle.loads(sys.stdin.buffer.read())
+    """The second process: compile jobs in the order of the latest list read from stdin
+    (the last one marked final), skipping those the first process has claimed, each
+    result into a file of its own in its cache folder (its own: a cache that one
+    process writes at a time) as soon as it is compiled."""
     folder = os.environ["NUMBA_CACHE_DIR"]
-    for k, (module, name, sig) in enumerate(jobs):
+    inbox: queue.Queue = queue.Queue()
+    threading.Thread(target=_read, args=(sys.stdin.buffer, inbox), daemon=True).start()
+    jobs, final, done = [], False, set()
+    while True:
+        try:
+            got = inbox.get_nowait() if jobs or final else inbox.get()
+        except queue.Empty:
+            got = ()
+        if got is None:
+            final = True  # no further list: the one there is is the last
+        elif got:
+            jobs, final = got
+        todo = [j for j in jobs if j not in done]
+        if not todo:
+            if final:
+                return 0
+            continue
+        job = todo[0]
+        done.add(job)
+        module, name, sig = job
         fn = import_module(module)
         for part in name.split("."):
             fn = getattr(fn, part)
-        fn.compile(sig)
-        path = os.path.join(folder, _RESULT % k)
-        with open(path + ".part", "wb") as f:
-            pickle.dump(fn.overloads[sig]._reduce(), f)
-        os.replace(path + ".part", path)  # whole or not at all: the first process reads it as it appears
-    return 0
+        if not _claim(folder, (fn, sig)):
+            continue
+        k = _key((fn, sig))
+        try:
+            fn.compile(sig)
+            path = os.path.join(folder, _RESULT % k)
+            with open(path + ".part", "wb") as f:
+                pickle.dump(fn.overloads[sig]._reduce(), f)
+            os.replace(path + ".part", path)  # whole or not at all: the first process reads it as it appears
+        except Exception:  # noqa: BLE001 - compiled by the first process instead
+            open(os.path.join(folder, _FAILED % k), "wb").close()
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import precompile, walk
-from .jit import kernel, unmanaged
+from .jit import driver, unmanaged
 from .lights import light_lanes, phong, shadow_blocked, shadow_rays
 from .nearest import (
     MAX_LAYERS,
@@ -51,7 +51,7 @@ from .surface import surface
 from .write import record, shaded
 
 
-@kernel
+@driver
 def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):  # pragma: no cover - compiled
     """Trace and colour samples: with samples (``sx`` not empty) the image positions
     (sx[i], sy[i]) into row i of ``out``, PW consecutive samples to a packet; else the
@@ -136,6 +136,22 @@ def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
         found.append((walk.walk_lanes, (walker[0], table, walker[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, i, pk.wt,
                                         pk.wk, pk.wblocked)))
     return found
+
+
+#: the callees whose argument types depend on the scene (its shapes' table and structure,
+#: its meshes' appearance); the others' types are the same for every scene
+BY_SCENE = frozenset({"nearest", "surface", "walk_lanes", "beyond_cut_outs", "shadows_as_hits",
+                      "shadows_beyond_cut_outs"})
+
+
+def ahead_of_scene(found: list) -> list:
+    """``calls``' list in the order to compile it before the scene is known: the
+    callees every scene shares, then the others, each part the heaviest first."""
+    def order(c):
+        name = c[0].py_func.__name__
+        return name in BY_SCENE, -WEIGHTS.get(name, 0.3)
+
+    return sorted(found, key=order)
 
 
 def compile_trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk) -> bool:
