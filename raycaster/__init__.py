@@ -12,7 +12,7 @@ from importlib import import_module
 
 #: each public name and the module that defines it
 _EXPORTS = {
-    "Camera": "camera", "Hits": "scene", "Light": "scene", "Material": "scene", "Mesh": "meshes",
+    "Camera": "camera", "Light": "scene", "Material": "scene", "Mesh": "meshes",
     "MeshError": "meshes", "MODES": "shading", "ProgressiveRenderer": "progressive",
     "RenderResult": "render", "Scene": "scene", "SceneError": "scenefile", "View": "render",
     "load_scene": "scenefile", "render": "render",

@@ -264,31 +264,3 @@ class EmbreeMeshes:
                 if not self._committed:
                     self.scene.commit()
                     self._committed = True
-
-    def intersect(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray | None = None) -> dict:
-        """Nearest hit: dict with tfar, primID, geomID, u, v (Embree's outputs; primID and
-        geomID −1 at a miss), in the packets the mesh kernels trace primary rays in."""
-        from .kernels import rays
-
-        self.commit()
-        res = rays.intersect(self.scene, o32, d32, np.float32(1e37) if tfar is None else tfar)
-        if self.first_copy is not None:
-            # Embree returns any of several meshes hit at exactly the same t; where
-            # they share the triangle hit, the lowest mesh id wins (the scene format).
-            hit = np.nonzero(res["primID"] >= 0)[0]
-            g = self.face_offset[res["geomID"][hit]] + res["primID"][hit]
-            first = self.first_copy[g]
-            moved = first != g
-            if moved.any():
-                rows, first = hit[moved], first[moved]
-                geom = np.searchsorted(self.face_offset, first, side="right") - 1
-                res["geomID"][rows] = geom
-                res["primID"][rows] = first - self.face_offset[geom]
-        return res
-
-    def occluded(self, o32: np.ndarray, d32: np.ndarray, tfar: np.ndarray) -> np.ndarray:
-        """True where something lies on the ray before ``tfar``."""
-        from .kernels import rays
-
-        self.commit()
-        return rays.occluded(self.scene, o32, d32, tfar)

@@ -1,5 +1,5 @@
-"""Scene: primitives (analytic shapes and meshes), materials, lights, background; the
-nearest hit over all of them and the any-hit test for shadow rays.
+"""Scene: primitives (analytic shapes and meshes), materials, lights, background, and
+what the kernels trace them through (the shapes' table and structures, Embree's scene).
 
 Primitives keep their ids in file order (the scene format, Ids). Rays are made in the
 scene's centred coordinates (world minus ``centre``, computed in float64), and every
@@ -27,8 +27,6 @@ from .kernels import walk
 from .kernels.shapes import ShapeTable
 from .meshes import EmbreeMeshes, Mesh
 from .shapes import Shape
-
-F32_MAX = np.float32(3.0e38)
 
 
 def _rgb(value, name="colour") -> np.ndarray:
@@ -156,25 +154,6 @@ def headlight() -> Light:
     return Light("directional", (1.0, 1.0, 1.0), direction=(0.0, 0.0, -1.0), follows_camera=True,
                  casts_shadows=False)
 
-
-@dataclass
-class Hits:
-    """Nearest hits of N rays (structure of arrays).
-
-    ``t`` float64 distance along the unit direction (inf at a miss); ``prim`` the
-    primitive id (−1 at a miss); ``face`` the global mesh face index (−1 unless a mesh
-    was hit) and ``u``, ``v`` Embree's barycentrics there.
-    """
-
-    t: np.ndarray
-    prim: np.ndarray
-    face: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-
-    @property
-    def hit(self) -> np.ndarray:
-        return self.prim >= 0
 
 
 def _index(names: list[str], name: str) -> int:
@@ -554,130 +533,3 @@ class Scene:
         for n in self.notices:
             lines.append(f"notice: {n}")
         return "\n".join(lines)
-
-    # ------------------------------------------------------------ intersection
-    def intersect(self, o: np.ndarray, d: np.ndarray, accel: str = "auto") -> Hits:
-        """Nearest hit (t > 0) of rays in centred coordinates over every primitive.
-
-        ``o`` is (3,) or (N, 3) float64, ``d`` (N, 3) float64 unit. The analytic shapes
-        are traced by the compiled walk through the acceleration structure ``accel``
-        (raycaster.accel.CHOICES; every choice gives the same answer), the meshes by
-        Embree. At equal t the lower primitive id wins.
-        """
-        n = len(d)
-        t = np.full(n, np.inf)
-        prim = np.full(n, -1, dtype=np.int32)
-        if n and self.shapes:
-            structure, table = self.compiled_walk(accel)
-            t, k = walk.trace_nearest(structure, table, o, d)
-            hit = k >= 0
-            prim[hit] = table.ids[k[hit]]
-        face = np.full(n, -1, dtype=np.int64)
-        u = np.zeros(n, dtype=np.float32)
-        v = np.zeros(n, dtype=np.float32)
-        emb = self.embree
-        if emb is not None and n:
-            o32 = np.asarray(o, dtype=np.float32)
-            d32 = np.ascontiguousarray(d, dtype=np.float32)
-            # Pass the analytic hits' t as the far bound, rounded up so that a mesh hit
-            # at the same distance is still reported (and the id rule decides).
-            tfar = np.minimum(t, F32_MAX).astype(np.float32)
-            tfar = np.nextafter(tfar, np.float32(np.inf))
-            res = emb.intersect(o32, d32, tfar)
-            pm = res["primID"]
-            mhit = pm >= 0
-            if mhit.any():
-                idx = np.nonzero(mhit)[0]
-                geom = res["geomID"][idx]
-                tm = res["tfar"][idx].astype(np.float64)
-                mid = self.mesh_ids[geom]
-                better = (tm < t[idx]) | ((tm == t[idx]) & (mid < prim[idx]))
-                sel = idx[better]
-                t[sel] = tm[better]
-                prim[sel] = mid[better]
-                face[sel] = emb.face_offset[geom[better]] + pm[sel]
-                u[sel] = res["u"][sel]
-                v[sel] = res["v"][sel]
-        return Hits(t, prim, face, u, v)
-
-    def normals(self, o: np.ndarray, d: np.ndarray, hits: Hits, smooth: bool = True):
-        """(shading normal, geometric normal) at the hits, both (N, 3) float64 unit,
-        outward as the primitive defines it (not yet turned to the viewer); 0 at misses."""
-        n = len(d)
-        ns = np.zeros((n, 3))
-        ng = np.zeros((n, 3))
-        mesh_rows = np.nonzero(hits.face >= 0)[0]
-        if len(mesh_rows):
-            emb = self.embree
-            f = hits.face[mesh_rows]
-            fn = emb.face_normals[f].astype(np.float64)
-            ng[mesh_rows] = fn
-            if smooth:
-                cn = emb.corner_normals[f]
-                u = hits.u[mesh_rows]
-                v = hits.v[mesh_rows]
-                w = 1.0 - u - v
-                s = cn[:, 0:3] * w[:, None] + cn[:, 3:6] * u[:, None] + cn[:, 6:9] * v[:, None]
-                s = s.astype(np.float64)
-                ln = np.linalg.norm(s, axis=1)
-                ok = ln > 0
-                s[ok] /= ln[ok, None]
-                s[~ok] = fn[~ok]
-                ns[mesh_rows] = s
-            else:
-                ns[mesh_rows] = fn
-        shape_rows = np.nonzero((hits.prim >= 0) & (hits.face < 0))[0]
-        if len(shape_rows):
-            pids = hits.prim[shape_rows]
-            order = np.argsort(pids, kind="stable")
-            sorted_rows = shape_rows[order]
-            uniq, starts = np.unique(pids[order], return_index=True)
-            ends = np.append(starts[1:], len(order))
-            # shape index from primitive id, and the run each lies in
-            kidx = np.searchsorted(self.shape_ids, uniq)
-            run_of = self._row_run[kidx]
-            for r in np.unique(run_of):
-                sel = np.flatnonzero(run_of == r)
-                run = self._runs[r]
-                rows = np.concatenate([sorted_rows[starts[i]:ends[i]] for i in sel])
-                local = np.repeat(self._row_local[kidx[sel]], ends[sel] - starts[sel])
-                oo = o[rows] if o.ndim == 2 else o
-                nk = run.normals(local, oo + hits.t[rows, None] * d[rows], self._shift)
-                if nk is not None:  # the kind's normal over all its rows at once
-                    ng[rows] = nk
-                    ns[rows] = nk
-                    continue
-                for i in sel:
-                    rows = sorted_rows[starts[i]:ends[i]]
-                    oo = o[rows] if o.ndim == 2 else o
-                    p = oo + hits.t[rows, None] * d[rows]
-                    nk = self.shapes[int(kidx[i])].normal(p)
-                    ng[rows] = nk
-                    ns[rows] = nk
-        return ns, ng
-
-    def occluded(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray, from_prim: np.ndarray,
-                 accel: str = "auto") -> np.ndarray:
-        """Any-hit test for shadow rays: True where a primitive lies at 0 < t < tmax.
-
-        ``from_prim`` is the primitive each ray leaves from: a convex analytic shape
-        never shadows its own lit side, so it is skipped for its own rays. ``accel``
-        (raycaster.accel.CHOICES) picks the structure the compiled walk finds the
-        analytic shapes through.
-        """
-        n = len(d)
-        blocked = np.zeros(n, dtype=bool)
-        if n == 0:
-            return blocked
-        if self.shapes:
-            structure, table = self.compiled_walk(accel)
-            blocked = walk.trace_occluded(structure, table, o, d, tmax, from_prim)
-        emb = self.embree
-        if emb is not None:
-            rows = np.nonzero(~blocked)[0]
-            if len(rows):
-                o32 = np.ascontiguousarray(o[rows], dtype=np.float32)
-                d32 = np.ascontiguousarray(d[rows], dtype=np.float32)
-                tf = np.minimum(tmax[rows], F32_MAX).astype(np.float32)
-                blocked[rows[emb.occluded(o32, d32, tf)]] = True
-        return blocked

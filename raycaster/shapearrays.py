@@ -10,8 +10,8 @@ element for element, so that
 
 * ``bounds(shift)`` is ``Shape.bounds()`` of each shape moved by ``shift``;
 * ``table(shift)`` is what ``shape_table`` makes of those moved shapes;
-* ``shape(k, shift)`` is the moved shape k as its ``raycaster.shapes`` object (the
-  numpy oracle), made only when something asks for it
+* ``shape(k, shift)`` is the moved shape k as its ``raycaster.shapes`` object, made
+  only when something asks for it
 
 bit for bit (tests/test_shape_arrays.py checks each kind). ``shift`` None means no
 move at all (world coordinates), which is not the same as adding zeros: x + 0.0 turns
@@ -209,12 +209,6 @@ class ShapeRun:
     def kinds(self) -> list[str]:
         return [self.kind] * len(self)
 
-    def normals(self, k: np.ndarray, p: np.ndarray, shift) -> np.ndarray | None:
-        """The outward unit normals of shapes ``k`` (run rows) at points ``p`` (one
-        row each), as ``Shape.normal`` gives them; None where the kind has no
-        vectorised form (``Scene.normals`` then asks each shape's object)."""
-        return None
-
 
 def _join(run: ShapeRun, runs) -> ShapeRun:
     """``run`` (made of ``runs``' arrays) with their ids and the inverse of their matrix."""
@@ -258,11 +252,6 @@ class Spheres(ShapeRun):
 
     def _base_shape(self, k, shift):
         return S.Sphere(_moved(self.center[k], shift), self.radius[k], self.material[k])
-
-    def normals(self, k, p, shift):
-        if self.matrix is not None:
-            return None
-        return S.normalize(p - _moved(self.center[k], shift))
 
 
 class Boxes(ShapeRun):
@@ -309,12 +298,6 @@ class Boxes(ShapeRun):
 
     def _base_shape(self, k, shift):
         return S.Box(_moved(self.lo[k], shift), _moved(self.hi[k], shift), self.material[k])
-
-    def normals(self, k, p, shift):
-        if self.matrix is not None:
-            return None
-        lo, hi = _moved(self.lo[k], shift), _moved(self.hi[k], shift)
-        return S.box_normal(p, 0.5 * (lo + hi), 0.5 * (hi - lo))
 
 
 class _Upright(ShapeRun):

@@ -1,9 +1,10 @@
 """The numpy pipeline: the scene format's formulas over arrays of rays, stage by stage
-(``Scene.intersect``, ``Scene.normals``, Phong below), kept as the tests' oracle of
-the compiled tile kernel (``raycaster.kernels.tile``), which must give its samples bit
-for bit. It shares with the kernel only the per-ray shape tests of the walks (which
-tests/test_accel.py and tests/test_kernel_shapes.py check against the numpy shapes) and
-the specular power (``kernels.maths.power``).
+(``raycaster.tools.numpy_scene``'s ``intersect`` and ``normals``, Phong and the id
+colours below), kept as the tests' oracle of the compiled tile kernel
+(``raycaster.kernels.tile``), which must give its samples bit for bit. It shares with the
+kernel only the per-ray shape tests of the walks (which tests/test_accel.py and
+tests/test_kernel_shapes.py check against the numpy shapes) and the specular power
+(``kernels.maths.power``).
 """
 from __future__ import annotations
 
@@ -11,9 +12,10 @@ import numpy as np
 
 from raycaster.kernels.maths import power
 from raycaster.samples import Samples
-from raycaster.scene import Hits
-from raycaster.shading import MESH_OFFSET, SHAPE_OFFSET, id_colors, shadow_offset, srgb_encode, to_u8
-from raycaster.shapes import dot
+from raycaster.shading import MESH_OFFSET, SHAPE_OFFSET, srgb_encode, to_u8
+from raycaster.tools import numpy_scene as NS
+from raycaster.tools.numpy_scene import shadow_offset
+from raycaster.tools.numpy_shapes import dot
 
 
 def trace(view, x, y) -> Samples:
@@ -24,15 +26,15 @@ def trace(view, x, y) -> Samples:
     scene = view.scene
     d = view.camera.directions(view.width, view.height, x, y)
     o = view.eye
-    hits = scene.intersect(o, d, accel=view.accel)
+    hits = NS.intersect(scene, o, d, accel=view.accel)
     rows = np.nonzero(hits.prim >= 0)[0]
     normals = np.zeros((n, 3), dtype=np.float32)
     value = None
     rgb = None
     ns = ng = p = None
     if len(rows):
-        hr = _subset(hits, rows)
-        ns, ng = scene.normals(o, d[rows], hr, view.smooth)
+        hr = hits.subset(rows)
+        ns, ng = NS.normals(scene, o, d[rows], hr, view.smooth)
         # Turn the shading normal to face the viewer (N·V <= 0 with V the ray).
         flip = dot(ns, d[rows]) > 0
         ns[flip] *= -1.0
@@ -68,8 +70,14 @@ def render_arrays(view):
     return trace(view, xs.ravel(), ys.ravel())
 
 
-def _subset(h, rows):
-    return Hits(h.t[rows], h.prim[rows], h.face[rows], h.u[rows], h.v[rows])
+def id_colors(ids: np.ndarray) -> np.ndarray:
+    """(N, 3) uint8 colour of primitive ids: the low 24 bits of (k + 1)·0x9E3779B1."""
+    h = ((np.asarray(ids, dtype=np.int64) + 1) * 0x9E3779B1) & 0xFFFFFF
+    out = np.empty(h.shape + (3,), dtype=np.uint8)
+    out[..., 0] = (h >> 16) & 0xFF
+    out[..., 1] = (h >> 8) & 0xFF
+    out[..., 2] = h & 0xFF
+    return out
 
 
 def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str = "auto") -> np.ndarray:
@@ -138,7 +146,7 @@ def phong(scene, lights, o, d, hits, rows, p, n, ng, shadows: bool, accel: str =
             # light behind the outward normal) its far wall may hide the light: there
             # the ray must test its own shape too (a planar one it never meets).
             own = np.where(side > 0, prim[idx], -1)
-            blocked = scene.occluded(so, np.ascontiguousarray(Li), tmax, own, accel=accel)
+            blocked = NS.occluded(scene, so, np.ascontiguousarray(Li), tmax, own, accel=accel)
             idx = idx[~blocked]
             if len(idx) == 0:
                 continue

@@ -3,7 +3,7 @@ identical blocked flags (any-hit) on random scenes, degenerate scenes and whole 
 each structure walked by the compiled walks of ``raycaster.kernels.walk``.
 
 The reference answers are computed here by testing every shape on every ray with the
-numpy shapes (tests/walks.py: ``brute_nearest``, ``Shape.intersect``) or by the
+numpy shapes (tests/walks.py: ``brute_nearest``, ``numpy_shapes.intersect``) or by the
 core's own brute force (``accel="none"``), never by the structures themselves.
 """
 from __future__ import annotations
@@ -20,6 +20,7 @@ from raycaster.render import render
 from raycaster.scene import Light, Scene
 from raycaster.shapearrays import shape_table
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
+from raycaster.tools import numpy_scene as NS
 
 STRUCTURES = ("bvh", "grid", "octree", "bsp")
 
@@ -293,14 +294,14 @@ def test_scene_queries_match_core_loops():
     scene = _thousand_spheres()
     rng = np.random.default_rng(15)
     o, d = random_rays(rng, 3000, 10.0)
-    ref = scene.intersect(o, d, accel="none")
+    ref = NS.intersect(scene, o, d, accel="none")
     tmax = rng.uniform(0, 30, 3000)
-    ref_b = scene.occluded(o, d, tmax, ref.prim, accel="none")
+    ref_b = NS.occluded(scene, o, d, tmax, ref.prim, accel="none")
     for kind in accel.CHOICES:
-        h = scene.intersect(o, d, accel=kind)
+        h = NS.intersect(scene, o, d, accel=kind)
         np.testing.assert_array_equal(h.prim, ref.prim)
         np.testing.assert_array_equal(h.t, ref.t)
-        np.testing.assert_array_equal(scene.occluded(o, d, tmax, ref.prim, accel=kind), ref_b)
+        np.testing.assert_array_equal(NS.occluded(scene, o, d, tmax, ref.prim, accel=kind), ref_b)
 
 
 def test_thousand_spheres_render_identically_with_every_choice():
@@ -353,7 +354,7 @@ def test_sparse_samples_and_picks_match_brute_force():
     x = rng.uniform(0, W, 300)
     y = rng.uniform(0, H, 300)
     d = cam.directions(W, H, x, y)
-    ref = scene.intersect(cam.eye - scene.centre, d, accel="none")
+    ref = NS.intersect(scene, cam.eye - scene.centre, d, accel="none")
     assert (ref.prim >= 0).mean() > 0.3
     for kind in ("auto",) + STRUCTURES:
         view = View(scene, cam, W, H, "ids", accel=kind)

@@ -1,5 +1,5 @@
 """The compiled per-ray primitives (raycaster.kernels.shapes) against the numpy shapes
-(raycaster.shapes) bit for bit: t and normals on many rays per primitive — from outside
+(raycaster.tools.numpy_shapes) bit for bit: t and normals on many rays per primitive — from outside
 and inside, grazing silhouettes, through rims, edges and vertices, along the axes, from
 a million units away — and the shape table built from a scene."""
 import numpy as np
@@ -10,6 +10,7 @@ from raycaster import shapes as S
 from raycaster.kernels import shapes as K
 from raycaster.scene import Material, Scene
 from raycaster.shapearrays import shape_table
+from raycaster.tools.numpy_shapes import intersect, normal
 
 STAR = [(np.cos(a) * r, np.sin(a) * r, 0.1) for a, r in
         zip(np.linspace(0, 2 * np.pi, 10, endpoint=False), [1.0, 0.4] * 5, strict=True)]
@@ -177,25 +178,25 @@ def table():
 def test_compiled_t_is_numpys_bit_for_bit(table, k, name):
     shape = SHAPES[name]
     o, d = _rays(shape, seed=k)
-    ref = shape.intersect(o, d)
+    ref = intersect(shape, o, d)
     got = K.intersect(table, k, o, d)
     np.testing.assert_array_equal(_bits(got), _bits(ref), err_msg=name)
     if name != "degenerate triangle":
         assert np.isfinite(ref).sum() > 100, name  # the rays do test the shape
     # one origin shared by every ray
-    np.testing.assert_array_equal(_bits(K.intersect(table, k, o[0], d[:300])), _bits(shape.intersect(o[0], d[:300])))
+    np.testing.assert_array_equal(_bits(K.intersect(table, k, o[0], d[:300])), _bits(intersect(shape, o[0], d[:300])))
 
 
 @pytest.mark.parametrize("k, name", list(enumerate(SHAPES)))
 def test_compiled_normals_are_numpys_bit_for_bit(table, k, name):
     shape = SHAPES[name]
     o, d = _rays(shape, seed=100 + k)
-    t = shape.intersect(o, d)
+    t = intersect(shape, o, d)
     hit = np.isfinite(t)
-    p = o[hit] + t[hit, None] * d[hit]  # as Scene.normals makes the points
+    p = o[hit] + t[hit, None] * d[hit]  # as numpy_scene.normals makes the points
     # and points near rims and edges, where the closed shapes choose between faces
     p = np.concatenate([p, _special_points(shape)])
-    np.testing.assert_array_equal(_bits(K.normal_at(table, k, p)), _bits(shape.normal(p)), err_msg=name)
+    np.testing.assert_array_equal(_bits(K.normal_at(table, k, p)), _bits(normal(shape, p)), err_msg=name)
 
 
 def test_sphere_roots_are_the_cancellation_free_ones():
@@ -219,7 +220,7 @@ def test_axis_parallel_rays_divide_as_numpy_does():
     o = np.array([[0.5, 0.2, -4.0], [-4, 0.3, 0.1], [0.1, -4, 0.2], [1.0, 0.0, -3.0], [0.2, 0.2, 0.0]])
     d = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [1.0, 0, 0]])
     for k, s in enumerate(shapes):
-        np.testing.assert_array_equal(_bits(K.intersect(tab, k, o, d)), _bits(s.intersect(o, d)))
+        np.testing.assert_array_equal(_bits(K.intersect(tab, k, o, d)), _bits(intersect(s, o, d)))
 
 
 def test_table_layout():
@@ -258,7 +259,7 @@ def test_scene_table_has_the_scenes_ids_and_materials():
     # the shapes as the scene keeps them: centred
     o = np.array([[0.0, 0.0, -10.0]]) - scene.centre
     d = np.array([[0.0, 0.0, 1.0]])
-    assert K.intersect(tab, 0, o, d)[0] == scene.shapes[0].intersect(o, d)[0]
+    assert K.intersect(tab, 0, o, d)[0] == intersect(scene.shapes[0], o, d)[0]
 
 
 @njit(nogil=True)

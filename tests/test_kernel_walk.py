@@ -2,7 +2,7 @@
 shapes and blocked flags on random scenes, lattice scenes with rays along cell and split
 planes, origins inside shapes, ties, and through ``Scene``'s own structures.
 
-The brute-force answers are computed here from the numpy shapes (``Shape.intersect``),
+The brute-force answers are computed here from the numpy shapes (``numpy_shapes.intersect``),
 never from the kernels."""
 import numpy as np
 import pytest
@@ -18,6 +18,7 @@ from raycaster.kernels import walk as W
 from raycaster.scene import Scene
 from raycaster.shapearrays import shape_table
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Plane, Polygon, Sphere, Transformed, Triangle
+from raycaster.tools import numpy_scene as NS
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -149,7 +150,7 @@ def test_one_origin_for_all_rays():
 
 def test_through_the_scenes_structures():
     # Scene.accelerator's structure over Scene.shapes, with the scene's ids (a mesh
-    # among the primitives takes an id): the walk's hits are Scene.intersect's
+    # among the primitives takes an id): the walk's hits are numpy_scene.intersect's
     from raycaster.meshes import Mesh
 
     rng = np.random.default_rng(14)
@@ -163,7 +164,7 @@ def test_through_the_scenes_structures():
         a = scene.accelerator(kind)
         s = W.brute_force(len(scene.shapes)) if a is None else a.walk_record()
         t, k = W.trace_nearest(s, table, o, d)
-        hits = scene.intersect(o, d, accel=kind)
+        hits = NS.intersect(scene, o, d, accel=kind)
         shape_hit = (hits.prim >= 0) & (hits.face < 0)
         np.testing.assert_array_equal(t[shape_hit], hits.t[shape_hit], err_msg=kind)
         np.testing.assert_array_equal(table.ids[k[shape_hit]], hits.prim[shape_hit], err_msg=kind)

@@ -1,6 +1,6 @@
 """The compiled tile kernel (raycaster/kernels) against the numpy pipeline.
 
-The numpy pipeline (tests/numpy_path.py: Scene.intersect, Scene.normals and Phong over
+The numpy pipeline (tests/numpy_path.py: numpy_scene's intersect and normals, Phong over
 arrays) is a separate implementation of the same scene-format formulas; the kernel must
 give the same samples bit for bit, in every mode, with every kind of light and shadows
 on and off, for jittered positions as well as pixel centres, for scenes of meshes, of

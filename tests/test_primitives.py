@@ -11,6 +11,7 @@ from geometry import ray_grid, unit
 from raycaster import Camera, Mesh, Scene, render
 from raycaster.scenefile import load_scene
 from raycaster.shapes import Box, Cone, Cylinder, Ellipsoid, Polygon, Sphere, Transformed, Triangle
+from raycaster.tools.numpy_shapes import intersect, normal
 
 RNG_SEED = 426
 
@@ -39,17 +40,17 @@ def test_box_hits_and_normals_with_corners_in_any_order():
             d[:, axis] = -sign
             o = pts.copy()
             o[:, axis] = 10.0 * sign
-            t = box.intersect(o, d)
+            t = intersect(box, o, d)
             face = hi[axis] if sign > 0 else lo[axis]
             np.testing.assert_allclose(t, 10.0 * sign - face if sign > 0 else face + 10.0, rtol=1e-15)
-            n = box.normal(o + t[:, None] * d)
+            n = normal(box, o + t[:, None] * d)
             ref = np.zeros((len(pts), 3))
             ref[:, axis] = sign
             assert np.array_equal(n, ref)
     # from inside: the exit point; beside it: a miss; parallel to a face outside it: a miss
-    t = box.intersect(np.array([0.0, 0.0, 0.0]), np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]))
+    t = intersect(box, np.array([0.0, 0.0, 0.0]), np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]))
     np.testing.assert_allclose(t, [2.0, 2.0])
-    t = box.intersect(np.array([[3.0, 0.0, 5.0], [0.0, 1.5 + 1e-9, 5.0]]), np.array([[0.0, 0.0, -1.0]] * 2))
+    t = intersect(box, np.array([[3.0, 0.0, 5.0], [0.0, 1.5 + 1e-9, 5.0]]), np.array([[0.0, 0.0, -1.0]] * 2))
     assert np.all(t == np.inf)
     with pytest.raises(ValueError, match="zero extent along y"):
         Box((0, 1, 0), (1, 1, 1))
@@ -58,7 +59,7 @@ def test_box_hits_and_normals_with_corners_in_any_order():
 def test_box_diagonal_ray_hits_the_corner_region_like_the_slab_formula():
     box = Box((-1, -1, -1), (1, 1, 1))
     o, d = random_rays(2000, np.zeros(3), 1.2)
-    t = box.intersect(o, d)
+    t = intersect(box, o, d)
     with np.errstate(divide="ignore"):
         t1, t2 = (-1 - o) / d, (1 - o) / d
     near = np.minimum(t1, t2).max(axis=1)
@@ -76,25 +77,25 @@ def test_cylinder_side_caps_and_misses():
     y = np.array([-0.7, 0.0, 0.3, -0.79, 0.1])
     o = np.stack([c[0] + x, c[1] + y, np.full_like(x, 10.0)], axis=1)
     d = np.tile([0.0, 0.0, -1.0], (len(x), 1))
-    t = cyl.intersect(o, d)
+    t = intersect(cyl, o, d)
     zs = np.sqrt(r * r - x * x)
     np.testing.assert_allclose(t, 10.0 - (c[2] + zs), rtol=1e-14)
-    np.testing.assert_allclose(cyl.normal(o + t[:, None] * d), np.stack([x, 0 * x, zs], 1) / r, atol=1e-14)
+    np.testing.assert_allclose(normal(cyl, o + t[:, None] * d), np.stack([x, 0 * x, zs], 1) / r, atol=1e-14)
     # vertical rays hit the caps
     o = np.array([[c[0] + 0.3, 5.0, c[2] - 0.4], [c[0] - 0.1, -5.0, c[2] + 0.7]])
     d = np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]])
-    t = cyl.intersect(o, d)
+    t = intersect(cyl, o, d)
     np.testing.assert_allclose(t, [5.0 - (c[1] + h / 2), (c[1] - h / 2) + 5.0], rtol=1e-14)
-    assert np.array_equal(cyl.normal(o + t[:, None] * d), [[0, 1, 0], [0, -1, 0]])
+    assert np.array_equal(normal(cyl, o + t[:, None] * d), [[0, 1, 0], [0, -1, 0]])
     # beyond the radius, above the top, and an oblique ray through the top cap into the side
     o = np.array([[c[0] + 0.81, c[1], 10.0], [c[0], c[1] + h / 2 + 0.01, 10.0]])
-    assert np.all(cyl.intersect(o, np.array([[0.0, 0.0, -1.0]] * 2)) == np.inf)
+    assert np.all(intersect(cyl, o, np.array([[0.0, 0.0, -1.0]] * 2)) == np.inf)
     o = c + np.array([0.0, 2.0, 0.0])
     d = unit(np.array([[0.0, -1.0, 0.3]]))
-    t = cyl.intersect(o, d)
+    t = intersect(cyl, o, d)
     np.testing.assert_allclose(t, (2.0 - h / 2) / -d[0, 1], rtol=1e-14)  # the top cap
     inside = c + np.array([0.0, 0.0, 0.0])
-    t = cyl.intersect(inside, np.array([[1.0, 0.0, 0.0]]))
+    t = intersect(cyl, inside, np.array([[1.0, 0.0, 0.0]]))
     np.testing.assert_allclose(t, [r], rtol=1e-15)
 
 
@@ -109,29 +110,29 @@ def test_cone_side_base_and_apex_region():
     rho = k * (apex_y - y)
     o = np.stack([c[0] + x, y, np.full_like(x, 8.0)], axis=1)
     d = np.tile([0.0, 0.0, -1.0], (len(x), 1))
-    t = cone.intersect(o, d)
+    t = intersect(cone, o, d)
     z = np.sqrt(rho * rho - x * x)
     np.testing.assert_allclose(t, 8.0 - (c[2] + z), rtol=1e-13)
     # the outward normal is the gradient of x² + z² − k²(y − apex_y)², pointing up the side
     p = o + t[:, None] * d
     grad = np.stack([x, k * k * (apex_y - y), z], axis=1)
-    np.testing.assert_allclose(cone.normal(p), unit(grad), atol=1e-12)
+    np.testing.assert_allclose(normal(cone, p), unit(grad), atol=1e-12)
     # a ray from below hits the base disc; a vertical ray from above hits the side where ρ = |x|
     o = np.array([[c[0] + 0.5, -10.0, c[2]], [c[0] + 0.6, 10.0, c[2]]])
     d = np.array([[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]])
-    t = cone.intersect(o, d)
+    t = intersect(cone, o, d)
     np.testing.assert_allclose(t, [c[1] - h / 2 + 10.0, 10.0 - (apex_y - 0.6 / k)], rtol=1e-13)
-    np.testing.assert_allclose(cone.normal(o[:1] + t[:1, None] * d[:1]), [[0.0, -1.0, 0.0]])
+    np.testing.assert_allclose(normal(cone, o[:1] + t[:1, None] * d[:1]), [[0.0, -1.0, 0.0]])
     # above the apex, and outside the base radius: misses
     o = np.array([[c[0], apex_y + 0.01, 8.0], [c[0] + r + 0.01, c[1] - h / 2 + 1e-3, 8.0]])
-    assert np.all(cone.intersect(o, np.array([[0.0, 0.0, -1.0]] * 2)) == np.inf)
+    assert np.all(intersect(cone, o, np.array([[0.0, 0.0, -1.0]] * 2)) == np.inf)
 
 
 def test_cone_ray_parallel_to_the_side_has_its_single_root():
     cone = Cone((0, 0, 0), 1.0, 1.0)  # apex (0, .5, 0), side slope 1
     d = unit(np.array([[1.0, -1.0, 0.0]]))  # parallel to the side line x = 0.5 − y
     o = np.array([-1.0, 0.5, 0.0])  # meets the other side line x = y − 0.5 at y = 0
-    t = cone.intersect(o, d)
+    t = intersect(cone, o, d)
     p = o + t[0] * d[0]
     np.testing.assert_allclose(p, [-0.5, 0.0, 0.0], atol=1e-14)
 
@@ -140,7 +141,7 @@ def test_ellipsoid_hits_and_normals_against_the_quadric():
     c, rad = np.array([1.0, -2.0, 0.5]), np.array([2.0, 0.7, 1.3])
     e = Ellipsoid(c, rad)
     o, d = random_rays(3000, c, 2.0)
-    t = e.intersect(o, d)
+    t = intersect(e, o, d)
     # textbook quadratic of |(o + t d − c)/rad|² = 1, fine at this scale
     f, g = (o - c) / rad, d / rad
     A, B, C = (g * g).sum(1), 2 * (f * g).sum(1), (f * f).sum(1) - 1
@@ -152,7 +153,7 @@ def test_ellipsoid_hits_and_normals_against_the_quadric():
     np.testing.assert_allclose(t, ref, rtol=1e-10)
     hit = np.isfinite(t)
     p = o[hit] + t[hit, None] * d[hit]
-    np.testing.assert_allclose(e.normal(p), unit((p - c) / rad ** 2), atol=1e-13)
+    np.testing.assert_allclose(normal(e, p), unit((p - c) / rad ** 2), atol=1e-13)
     with pytest.raises(ValueError, match="positive radii"):
         Ellipsoid((0, 0, 0), (1, 0, 1))
 
@@ -164,7 +165,7 @@ def test_ellipsoid_far_from_the_origin_keeps_its_digits():
     o = c + np.array([10.0, 0.3, -0.2])
     d = np.array([[-1.0, 0.0, 0.0]])
     x = 0.5 * math.sqrt(1 - (0.3 / 2.0) ** 2 - 0.2 ** 2)
-    np.testing.assert_allclose(e.intersect(o, d), [10.0 - x], rtol=1e-12)
+    np.testing.assert_allclose(intersect(e, o, d), [10.0 - x], rtol=1e-12)
 
 
 STAR = np.array([[math.cos(math.pi / 2 + k * math.pi / 5) * (1.0 if k % 2 == 0 else 0.4),
@@ -186,7 +187,7 @@ def test_concave_star_polygon_inside_is_the_union_of_its_pieces():
     xy = rng.uniform(-1.1, 1.1, size=(4000, 2))
     o = np.concatenate([xy, np.full((len(xy), 1), 3.0)], axis=1)
     d = np.tile([0.0, 0.0, -1.0], (len(xy), 1))
-    t = poly.intersect(o, d)
+    t = intersect(poly, o, d)
     # reference: the star is the inner pentagon (fan of triangles) plus five tip triangles
     inner = STAR[1::2, :2]
     ref = np.zeros(len(xy), bool)
@@ -203,7 +204,7 @@ def test_concave_star_polygon_inside_is_the_union_of_its_pieces():
     assert ref.sum() > 400 and (~ref).sum() > 400
     assert np.array_equal(np.isfinite(t[far]), ref[far])
     np.testing.assert_allclose(t[ref & far], 4.0, rtol=1e-15)
-    assert np.array_equal(poly.normal(o[:3]), np.tile([0.0, 0.0, 1.0], (3, 1)))
+    assert np.array_equal(normal(poly, o[:3]), np.tile([0.0, 0.0, 1.0], (3, 1)))
 
 
 def test_self_intersecting_pentagram_follows_the_even_odd_rule():
@@ -211,7 +212,7 @@ def test_self_intersecting_pentagram_follows_the_even_odd_rule():
                     for k in range(5)])
     poly = Polygon(pts)
     o = np.array([[0.0, 0.0, 1.0], [0.0, 0.8, 1.0], [0.0, -0.9, 1.0]])
-    t = poly.intersect(o, np.tile([0.0, 0.0, -1.0], (3, 1)))
+    t = intersect(poly, o, np.tile([0.0, 0.0, -1.0], (3, 1)))
     # the centre pentagon is crossed twice (outside); a tip once (inside); below the star, outside
     assert t[0] == np.inf and t[1] == 1.0 and t[2] == np.inf
 
@@ -226,7 +227,7 @@ def test_polygon_in_a_tilted_plane_and_its_refusals():
     pts2 = np.array([[0.5, 0.5], [1.5, 0.5], [0.5, 1.5], [1.5, 1.5], [2.5, 0.5]])
     target = base + pts2[:, :1] * u + pts2[:, 1:] * v
     o = target + 5.0 * poly.n
-    t = poly.intersect(o, np.tile(-poly.n, (len(o), 1)))
+    t = intersect(poly, o, np.tile(-poly.n, (len(o), 1)))
     np.testing.assert_allclose(t[:3], 5.0, rtol=1e-13)
     assert np.all(t[3:] == np.inf)  # the notch of the L and beyond it
     with pytest.raises(ValueError, match="not planar"):
@@ -255,26 +256,26 @@ def test_intersect_is_nan_free_positive_and_re_intersects(shape):
     ax = np.repeat(np.eye(3), 10, axis=0) * np.repeat([1, -1] * 15, 3).reshape(30, 3)
     o = np.concatenate([o, -4.0 * ax + np.random.default_rng(1).uniform(-0.5, 0.5, (30, 3))])
     d = np.concatenate([d, ax])
-    t = shape.intersect(o, d)
+    t = intersect(shape, o, d)
     assert t.dtype == np.float64 and t.shape == (len(d),)
     assert not np.isnan(t).any()
     assert np.all((t > 0) | (t == np.inf))
     hit = np.isfinite(t)
     assert hit.sum() > 150
     # the same rays with a shared (3,) origin give the same answer as per-ray origins
-    np.testing.assert_array_equal(shape.intersect(o[0], d[:50]), shape.intersect(np.tile(o[0], (50, 1)), d[:50]))
+    np.testing.assert_array_equal(intersect(shape, o[0], d[:50]), intersect(shape, np.tile(o[0], (50, 1)), d[:50]))
     # the hit point is on the surface: a ray started a little before it hits at the remaining distance
     p = o[hit] + t[hit, None] * d[hit]
     back = 1e-3
-    t2 = shape.intersect(p - back * d[hit], d[hit])
+    t2 = intersect(shape, p - back * d[hit], d[hit])
     np.testing.assert_allclose(t2, back, rtol=1e-6)
-    n = shape.normal(p)
+    n = normal(shape, p)
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, rtol=1e-12)
     lo, hi = shape.bounds()
     assert np.all(p >= lo - 1e-9) and np.all(p <= hi + 1e-9)
     # shifted moves every hit by the offset
     off = np.array([3.0, -2.0, 1.0])
-    np.testing.assert_allclose(shape.shifted(off).intersect(o + off, d), t, rtol=1e-12)
+    np.testing.assert_allclose(intersect(shape.shifted(off), o + off, d), t, rtol=1e-12)
     assert shape.convex
 
 
@@ -282,9 +283,9 @@ def test_intersect_is_nan_free_positive_and_re_intersects(shape):
 def test_closed_shapes_have_outward_normals(shape):
     """A ray from outside enters against the outward normal (d·n < 0)."""
     o, d = random_rays(2000, np.zeros(3), 1.5, seed=7)
-    t = shape.intersect(o, d)
+    t = intersect(shape, o, d)
     hit = np.isfinite(t)
-    n = shape.normal(o[hit] + t[hit, None] * d[hit])
+    n = normal(shape, o[hit] + t[hit, None] * d[hit])
     assert np.all((n * d[hit]).sum(1) < 1e-12)
 
 
@@ -378,12 +379,12 @@ def test_scaled_sphere_is_the_ellipsoid():
     ts = Transformed(Sphere((0, 0, 0), 1.0), M)
     e = Ellipsoid((1.0, -0.5, 2.0), (2.0, 0.5, 1.2))
     o, d = random_rays(3000, np.array([1.0, -0.5, 2.0]), 2.0)
-    t1, t2 = ts.intersect(o, d), e.intersect(o, d)
+    t1, t2 = intersect(ts, o, d), intersect(e, o, d)
     assert np.array_equal(np.isfinite(t1), np.isfinite(t2)) and np.isfinite(t1).sum() > 500
     hit = np.isfinite(t1)
     np.testing.assert_allclose(t1[hit], t2[hit], rtol=1e-12)
     p = o[hit] + t1[hit, None] * d[hit]
-    np.testing.assert_allclose(ts.normal(p), e.normal(p), atol=1e-12)
+    np.testing.assert_allclose(normal(ts, p), normal(e, p), atol=1e-12)
     np.testing.assert_allclose(np.array(ts.bounds()), np.array(e.bounds()), atol=1e-15)
 
 
@@ -395,27 +396,27 @@ def test_translated_and_rotated_boxes_against_boxes_built_in_world_coordinates()
     M[np.abs(M) < 1e-15] = 0.0
     direct = Box((1.75, 0.5, -1.0), (2.25, 1.5, 1.0))
     tt = Transformed(box, M)
-    t1, t2 = tt.intersect(o, d), direct.intersect(o, d)
+    t1, t2 = intersect(tt, o, d), intersect(direct, o, d)
     assert np.isfinite(t2).sum() > 500
     assert np.array_equal(np.isfinite(t1), np.isfinite(t2))
     hit = np.isfinite(t1)
     np.testing.assert_allclose(t1[hit], t2[hit], rtol=1e-12)
     p = o[hit] + t1[hit, None] * d[hit]
-    np.testing.assert_allclose(tt.normal(p), direct.normal(p), atol=1e-12)
+    np.testing.assert_allclose(normal(tt, p), normal(direct, p), atol=1e-12)
     # turned 30 degrees: against its twelve faces as float64 triangles in world coordinates
     M = translate((2.0, 1.0, 0.0)) @ rot_y(30)
     tt = Transformed(box, M)
     cube = trimesh.creation.box(bounds=[box.lo, box.hi])
     wv = cube.vertices @ M[:3, :3].T + M[:3, 3]
     tris = [Triangle(*wv[f]) for f in cube.faces]
-    t_tri = np.min([tr.intersect(o, d) for tr in tris], axis=0)
-    t1 = tt.intersect(o, d)
+    t_tri = np.min([intersect(tr, o, d) for tr in tris], axis=0)
+    t1 = intersect(tt, o, d)
     assert np.array_equal(np.isfinite(t1), np.isfinite(t_tri))
     hit = np.isfinite(t1)
     np.testing.assert_allclose(t1[hit], t_tri[hit], rtol=1e-12)
-    k = np.argmin([tr.intersect(o[hit], d[hit]) for tr in tris], axis=0)
+    k = np.argmin([intersect(tr, o[hit], d[hit]) for tr in tris], axis=0)
     n_tri = np.array([tr.n for tr in tris])[k]
-    np.testing.assert_allclose(tt.normal(o[hit] + t1[hit, None] * d[hit]), n_tri, atol=1e-9)
+    np.testing.assert_allclose(normal(tt, o[hit] + t1[hit, None] * d[hit]), n_tri, atol=1e-9)
 
 
 def test_scene_file_group_scale_renders_like_the_ellipsoid_command(tmp_path):
@@ -469,4 +470,4 @@ def test_cylinder_cone_and_ellipsoid_near_their_silhouettes_from_far_away(far):
         x = rho * frac
         o = np.stack([x, y, np.full_like(x, far)], axis=1)
         ref = far - np.sqrt((rho - x) * (rho + x))
-        np.testing.assert_allclose(shape.intersect(o, d), ref, rtol=4e-16 * 4, atol=0, err_msg=shape.kind)
+        np.testing.assert_allclose(intersect(shape, o, d), ref, rtol=4e-16 * 4, atol=0, err_msg=shape.kind)

@@ -1,7 +1,8 @@
 """Runs of shapes as arrays (raycaster.shapearrays) against the shape objects they stand
-for (raycaster.shapes, the numpy oracle), bit for bit: bounds, the kernels' table rows,
-the objects made on demand, normals; and a Scene built from runs against one built from
-the same shapes as objects."""
+for (raycaster.shapes), bit for bit: bounds, the kernels' table rows, the objects made on
+demand, the numpy oracle's normals of a run (raycaster.tools.numpy_scene) against its
+objects' (raycaster.tools.numpy_shapes); and a Scene built from runs against one built
+from the same shapes as objects."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +12,8 @@ from raycaster import shapearrays as A
 from raycaster import shapes as S
 from raycaster.scene import Scene
 from raycaster.shapearrays import shape_table
+from raycaster.tools import numpy_scene as NS
+from raycaster.tools.numpy_shapes import normal
 
 RNG = np.random.default_rng(7)
 N = 50
@@ -80,10 +83,10 @@ def test_a_run_is_its_shapes_bit_for_bit(transformed, shift):
         made_table = shape_table([run.shape(k, offset) for k in range(N)])
         _same(made_table.params, ref.params)
         p = RNG.normal(size=(N, 3))
-        normals = run.normals(np.arange(N), p, offset)
+        normals = NS.run_normals(run, np.arange(N), p, offset)
         if normals is not None:
             for k, o in enumerate(moved):
-                _same(normals[k], o.normal(p[k:k + 1])[0])
+                _same(normals[k], normal(o, p[k:k + 1])[0])
 
 
 @pytest.mark.parametrize("bad,words", [
@@ -135,11 +138,11 @@ def test_a_scene_of_runs_is_the_scene_of_its_shapes():
     o = np.zeros(3) + 300.0
     d = RNG.normal(size=(2000, 3))
     d = -np.abs(d) / np.linalg.norm(d, axis=1)[:, None]
-    ha, hb = a.intersect(o, d), b.intersect(o, d)
+    ha, hb = NS.intersect(a, o, d), NS.intersect(b, o, d)
     _same(ha.t, hb.t)
     _same(ha.prim, hb.prim)
     assert (ha.prim >= 0).sum() > 100
-    for x, y in zip(a.normals(o, d, ha), b.normals(o, d, hb), strict=True):
+    for x, y in zip(NS.normals(a, o, d, ha), NS.normals(b, o, d, hb), strict=True):
         _same(x, y)
 
 
@@ -148,7 +151,7 @@ def test_shapes_are_made_only_when_asked_for():
     scene = Scene([A.Spheres(c, np.ones(1000), np.zeros(1000, np.int64) - 1)])
     assert len(scene.shapes) == 1000 and not scene.shapes._made
     scene.compiled_walk("bvh")
-    scene.intersect(np.array([0.0, 0.0, 50.0]), np.array([[0.0, 0.0, -1.0]]))
+    NS.intersect(scene, np.array([0.0, 0.0, 50.0]), np.array([[0.0, 0.0, -1.0]]))
     assert not scene.shapes._made
     s = scene.shapes[-1]
     assert isinstance(s, S.Sphere) and list(scene.shapes._made) == [999]

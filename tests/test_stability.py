@@ -16,8 +16,10 @@ from raycaster.camera import Camera
 from raycaster.meshes import Mesh, MeshError
 from raycaster.render import render
 from raycaster.scene import Scene
+from raycaster.tools import numpy_scene as NS
 from raycaster.tools import reference as ref
 from raycaster.tools import stability as st
+from raycaster.tools.numpy_shapes import intersect
 
 
 def failing(rows):
@@ -38,7 +40,7 @@ def test_watertight_random_rays_never_miss():
 
 
 def test_triangles_sharing_an_edge_have_no_crack():
-    """Core fix: Triangle.intersect was Möller–Trumbore, which let about 3 % of rays
+    """Core fix: the triangle's intersection was Möller–Trumbore, which let about 3 % of rays
     through the shared edge of two triangles pass between them."""
     (r,) = st.shared_edges(False)
     assert r["rays"] >= 20_000
@@ -70,7 +72,7 @@ def test_rays_entering_through_a_rim_meet_it(kind):
 
     enters = inside(rim + 1e-6 * d) & ~inside(rim - 1e-6 * d)
     assert enters.sum() > 1_500
-    t = shape.intersect(eye[enters], d[enters])
+    t = intersect(shape, eye[enters], d[enters])
     want = np.linalg.norm(rim - eye, axis=1)[enters]
     np.testing.assert_allclose(t, want, rtol=1e-9)
 
@@ -157,7 +159,7 @@ def test_degenerate_triangles_are_dropped_and_never_hit():
     bad_pts = bad_pts[np.all(np.isfinite(bad_pts), axis=1)]
     d = bad_pts - sc.centre - o
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    h = sc.intersect(o, d)
+    h = NS.intersect(sc, o, d)
     want = ref.trace(Scene([Mesh(V[:F[good].max() + 1], F[good])]), o, d)
     np.testing.assert_array_equal(h.prim >= 0, want.ids >= 0)
     np.testing.assert_allclose(h.t[h.prim >= 0], want.t[h.prim >= 0], rtol=1e-5)
@@ -290,7 +292,7 @@ def test_rays_from_inside_a_sphere_hit_it_on_the_surface(c, r, far, seed):
     p = centre + r * 0.9 * rng.uniform(-1, 1, (64, 3)) / math.sqrt(3)
     d = st.unit_vectors(64, rng)
     sph = S.Sphere(centre, r)
-    t = sph.intersect(p, d)
+    t = intersect(sph, p, d)
     assert np.all(np.isfinite(t)) and np.all(t > 0)
     q = p + t[:, None] * d
     scale = np.abs(centre).max() + r

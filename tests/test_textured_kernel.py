@@ -11,6 +11,8 @@ import pytest
 from raycaster import View, render
 from raycaster.scene import Light
 from raycaster.scenefile import load_scene
+from raycaster.tools import numpy_scene as NS
+from raycaster.tools.numpy_shapes import normal
 
 ASSETS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "assets")
 FILES = ["textured-cube.glb", "textured-can.obj", "vertex-colours.ply"]
@@ -22,7 +24,7 @@ def _rays(view):
     x = (i + 0.5).ravel().astype(np.float64)
     y = (j + 0.5).ravel().astype(np.float64)
     d = view.camera.directions(W, H, x, y)
-    return x, y, view.scene.intersect(view.eye, d)
+    return x, y, NS.intersect(view.scene, view.eye, d)
 
 
 def _oracle_at_hits(scene, hits):
@@ -143,7 +145,7 @@ def _object_uv(scene, shape, p):
         axis = np.argmax(np.abs(q), axis=1)
         return oracle.box_uv(p, shape.lo, shape.hi, axis, np.sign(q[np.arange(len(q)), axis]))
     if isinstance(shape, (S.Cylinder, S.Cone)):
-        ny = np.array([shape.normal(x[None])[0, 1] for x in p])
+        ny = np.array([normal(shape, x[None])[0, 1] for x in p])
         part = np.where(np.abs(ny) == 1.0, np.sign(ny), 0).astype(int)
         return oracle.cylinder_uv(p, shape.center, shape.radius, shape.height, part)
     if isinstance(shape, S.Triangle):
@@ -162,7 +164,7 @@ def test_analytic_shapes_are_textured_in_their_own_frame(tmp_path):
     j, i = np.mgrid[0:h, 0:w]
     x, y = (i + 0.5).ravel().astype(float), (j + 0.5).ravel().astype(float)
     d = view.camera.directions(w, h, x, y)
-    hits = scene.intersect(view.eye, d)
+    hits = NS.intersect(scene, view.eye, d)
     s = view.trace(x, y)
     np.testing.assert_array_equal(s.ids, hits.prim)
     by_id = dict(zip(scene.shape_ids.tolist(), scene.shapes, strict=True))

@@ -1,12 +1,13 @@
-"""Brute force over the numpy shapes (``Shape.intersect`` on every ray, never the
-kernels or the structures) and the check that every structure's compiled walk gives its
-answers: shared by the tests of the structures (test_accel.py) and of the walks
-(test_kernel_walk.py)."""
+"""Brute force over the numpy shapes (``raycaster.tools.numpy_shapes.intersect`` of every
+shape on every ray, never the kernels or the structures) and the check that every
+structure's compiled walk gives its answers: shared by the tests of the structures
+(test_accel.py) and of the walks (test_kernel_walk.py)."""
 import numpy as np
 
 from raycaster.accel import build
 from raycaster.kernels import walk as W
 from raycaster.shapearrays import shape_table
+from raycaster.tools.numpy_shapes import intersect
 
 #: every choice of structure, brute force's own walk (``none``) included
 STRUCTURES = ("none", "bvh", "grid", "octree", "bsp")
@@ -18,7 +19,7 @@ def brute_nearest(shapes, ids, o, d):
     n = len(d)
     if not shapes:
         return np.full(n, np.inf), np.full(n, -1)
-    T = np.array([s.intersect(o, d) for s in shapes])  # (S, N)
+    T = np.array([intersect(s, o, d) for s in shapes])  # (S, N)
     T = np.where(np.isnan(T), np.inf, T)
     ids = np.asarray(ids)
     best = T.min(axis=0)
@@ -31,7 +32,7 @@ def brute_occluded(shapes, ids, o, d, tmax, from_prim):
     ray's ``from_prim`` passed by."""
     blocked = np.zeros(len(d), dtype=bool)
     for s, pid in zip(shapes, ids, strict=True):
-        hit = s.intersect(o, d) < tmax
+        hit = intersect(s, o, d) < tmax
         if s.convex:
             hit &= from_prim != pid
         blocked |= hit

@@ -1,7 +1,8 @@
 """An independent float64 reference tracer, written for clarity, used to measure error.
 
-It shares no ray or intersection code with the fast path (``camera.directions``,
-the shapes' ``intersect``/``normal``, ``Scene.intersect``, Embree): it reads only the
+It shares no ray or intersection code with the fast path or its numpy oracle
+(``camera.directions``, the kernels, ``tools.numpy_shapes``, ``tools.numpy_scene``,
+Embree): it reads only the
 primitives' parameters and the mesh arrays, and
 
 * makes its own primary rays from the scene format's formula, normalising D directly;

@@ -20,6 +20,7 @@ from raycaster.scene import Light, Material, Scene
 from raycaster.scenefile import load_scene
 
 from .. import reference as ref
+from ..numpy_scene import intersect
 from .common import LATERAL_LIMIT, row
 from .scenes import (
     analytic_primitives,
@@ -200,7 +201,7 @@ def _aim(sc, eye, target):
     ones farther than LATERAL_LIMIT from an edge, the largest such distance)."""
     d = target - eye
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    fast = sc.intersect(eye, d)
+    fast = intersect(sc, eye, d)
     want = ref.trace(sc, eye, d)
     bad = np.nonzero(fast.prim.astype(np.int64) != want.ids)[0]
     if not len(bad):

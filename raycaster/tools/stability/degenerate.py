@@ -13,6 +13,7 @@ from raycaster.render import render
 from raycaster.scene import Scene
 
 from .. import reference as ref
+from ..numpy_scene import intersect
 from .common import LATERAL_LIMIT, row
 from .scenes import icosphere, mixed_primitives, orbit_camera, unit_vectors
 
@@ -94,7 +95,7 @@ def degenerate(full: bool) -> list[dict]:
     o[bad == 2, 2] = np.nan
     o[bad == 3, 0] = -np.inf
     with np.errstate(all="ignore"):
-        h = mixed.intersect(o, d)
+        h = intersect(mixed, o, d)
     fails = int(np.count_nonzero(h.prim >= 0) + np.count_nonzero(np.isnan(h.t)))
     rows.append(row("NaN and inf rays: hits or NaN t", n, fails, 0.0))
 

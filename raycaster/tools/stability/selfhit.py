@@ -6,10 +6,13 @@ import numpy as np
 
 from raycaster import shapes as S
 from raycaster.meshes import Mesh
-from raycaster.scene import Hits, Scene
-from raycaster.shading import MESH_OFFSET, SHAPE_OFFSET, shadow_offset
+from raycaster.scene import Scene
+from raycaster.shading import MESH_OFFSET, SHAPE_OFFSET
 
+from .. import numpy_scene as NS
 from .. import reference as ref
+from ..numpy_scene import shadow_offset
+from ..numpy_shapes import intersect
 from .common import row
 from .scenes import icosphere, unit_vectors
 
@@ -38,7 +41,7 @@ def _self_hit_scene(kind: str, mag: float, v, f):
 def self_intersection(full: bool) -> list[dict]:
     """Shadow rays leaving points on a sphere, a plane and a convex mesh at coordinate
     magnitudes 1e-3 … 1e6 towards random directions on the outer side, from origins
-    offset by shading.phong's rule (along the geometric normal by
+    offset by the kernel's rule (kernels/surface.py: along the geometric normal by
     max(k·(|p| + |o| + t), radius·2⁻⁴⁰), k = MESH_OFFSET or SHAPE_OFFSET): none may
     hit the surface it leaves (all three are convex: any hit is a self-hit)."""
     rng = np.random.default_rng(8)
@@ -53,10 +56,10 @@ def self_intersection(full: bool) -> list[dict]:
             aim = c + 0.9 * size * rng.uniform(-1, 1, (n, 3))
             d = aim - eye
             d /= np.linalg.norm(d, axis=1, keepdims=True)
-            hits = sc.intersect(eye, d)
+            hits = NS.intersect(sc, eye, d)
             k = np.nonzero(hits.prim == 0)[0]
-            h = Hits(hits.t[k], hits.prim[k], hits.face[k], hits.u[k], hits.v[k])
-            _, ng = sc.normals(eye, d[k], h, smooth=False)
+            h = hits.subset(k)
+            _, ng = NS.normals(sc, eye, d[k], h, smooth=False)
             p = eye + h.t[:, None] * d[k]
             scale = MESH_OFFSET if kind == "mesh" else SHAPE_OFFSET
             off = np.maximum(shadow_offset(eye, p, h.t, scale), sc.radius * 2.0 ** -40)
@@ -66,10 +69,10 @@ def self_intersection(full: bool) -> list[dict]:
             if kind == "mesh":
                 # The mesh alone in the same centred frame: anything blocking is itself.
                 alone = Scene([prim])
-                blocked = alone.occluded(so + sc.centre - alone.centre, L, np.full(len(k), np.inf),
-                                         np.full(len(k), -1))
+                blocked = NS.occluded(alone, so + sc.centre - alone.centre, L, np.full(len(k), np.inf),
+                                      np.full(len(k), -1))
             else:
-                blocked = np.isfinite(sc.shapes[0].intersect(so, L))
+                blocked = np.isfinite(intersect(sc.shapes[0], so, L))
             rays += len(k)
             fails += int(np.count_nonzero(blocked))
         rows.append(row(f"self-intersection: shadow rays from a {kind}, magnitudes 1e-3..1e6 (self-hits)",
@@ -92,8 +95,8 @@ def _convex(kind: str, at: np.ndarray, size: float) -> S.Shape:
 
 def self_intersection_inside(full: bool) -> list[dict]:
     """Shadow rays from the inner side of convex shapes (the eye inside, the light
-    behind the outward normal: shading.phong then tests the shape itself), offset
-    inward by phong's rule, at magnitudes 1e-3 … 1e6: each must meet the far wall
+    behind the outward normal: the kernel then tests the shape itself), offset
+    inward by the same rule, at magnitudes 1e-3 … 1e6: each must meet the far wall
     where the reference, from the same origin, does (|Δt| <= 1e-6·t), not its own
     near wall."""
     rng = np.random.default_rng(13)
@@ -108,10 +111,10 @@ def self_intersection_inside(full: bool) -> list[dict]:
             sc = Scene([shape, S.Sphere(-at, size)]) if mag > 1 else Scene([shape])
             eye = at - sc.centre + size * np.array([0.05, -0.3, 0.02])   # inside every shape here
             d = unit_vectors(n, rng)
-            hits = sc.intersect(eye, d)
+            hits = NS.intersect(sc, eye, d)
             k = np.nonzero(hits.prim == 0)[0]
-            h = Hits(hits.t[k], hits.prim[k], hits.face[k], hits.u[k], hits.v[k])
-            _, ng = sc.normals(eye, d[k], h, smooth=False)
+            h = hits.subset(k)
+            _, ng = NS.normals(sc, eye, d[k], h, smooth=False)
             p = eye + h.t[:, None] * d[k]
             off = np.maximum(shadow_offset(eye, p, h.t, SHAPE_OFFSET), sc.radius * 2.0 ** -40)
             L = unit_vectors(len(k), rng)
@@ -119,7 +122,7 @@ def self_intersection_inside(full: bool) -> list[dict]:
             keep = np.sum(L * ng, axis=1) < -0.1                               # not grazing
             so = (p - off[:, None] * ng)[keep]
             L = L[keep]
-            t_fast = sc.shapes[0].intersect(so, L)
+            t_fast = intersect(sc.shapes[0], so, L)
             t_ref, _ = ref.hit_shape(sc.shapes[0], so, L)
             rel = np.abs(t_fast - t_ref) / t_ref
             rays += len(L)

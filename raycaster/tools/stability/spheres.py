@@ -10,6 +10,7 @@ import numpy as np
 
 from raycaster import shapes as S
 
+from ..numpy_shapes import intersect
 from .common import EPS64, row
 from .scenes import unit_vectors
 
@@ -80,7 +81,7 @@ def far_spheres(full: bool) -> list[dict]:
         margin, t_exact = exact_sphere(o, d, c, r)
         tol = 1e-9 * r * r
         for kind, shape in _round_shapes(c, r).items():
-            t = float(shape.intersect(o, d[None])[0])
+            t = float(intersect(shape, o, d[None])[0])
             if t_exact is not None and margin > tol and not math.isfinite(t):
                 false[kind] += 1
             elif margin < -tol and math.isfinite(t):

@@ -8,6 +8,7 @@ from raycaster import shapes as S
 from raycaster.meshes import Mesh
 from raycaster.scene import Scene
 
+from ..numpy_scene import intersect
 from .common import row
 from .scenes import icosphere, interior_points, jittered_uv_sphere, subdivided_cube, teapot, unit_vectors
 
@@ -82,7 +83,7 @@ def shared_edges(full: bool) -> list[dict]:
         across = np.sign(np.sum(n * (c - o), axis=1)) != np.sign(np.sum(n * (e - o), axis=1))
         o, p = o[across], p[across]
         d = (p - o) / np.linalg.norm(p - o, axis=1, keepdims=True)
-        h = sc.intersect(o, d)
+        h = intersect(sc, o, d)
         misses += int(np.count_nonzero(h.prim < 0))
         hit = h.prim >= 0
         want = np.linalg.norm(p - o, axis=1)
@@ -94,5 +95,5 @@ def shared_edges(full: bool) -> list[dict]:
 def _misses(scene: Scene, o: np.ndarray, d: np.ndarray, chunk: int = 1 << 17) -> int:
     count = 0
     for s in range(0, len(d), chunk):
-        count += int(np.count_nonzero(scene.intersect(o[s:s + chunk], d[s:s + chunk]).prim < 0))
+        count += int(np.count_nonzero(intersect(scene, o[s:s + chunk], d[s:s + chunk]).prim < 0))
     return count
