@@ -168,3 +168,108 @@ def test_no_kernel_function_is_longer_than_the_rule():
             long.update({f"{mod}.{name}": n for name, n in function_lengths(path).items()
                          if n > KERNEL_FUNCTION_LINES})
     assert long == {}
+
+
+#: the one edge from the core into ``raycaster/tools/``: ``raycast bench`` loading the benchmark
+CORE_TO_TOOLS_ALLOWED = {("raycaster.cli", "raycaster.tools.bench")}
+
+
+def absolute_imports(path: str) -> set[str]:
+    """The first part of every absolute import of a module (``import a.b``, ``from a import b``)."""
+    out = set()
+    for node in ast.walk(ast.parse(open(path).read(), path)):
+        if isinstance(node, ast.Import):
+            out.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def test_the_import_rules_see_an_import_of_the_tools_and_of_a_test_helper(tmp_path):
+    pkg = tmp_path / "raycaster"
+    (pkg / "tools").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "tools" / "__init__.py").write_text("")
+    (pkg / "tools" / "oracle.py").write_text("")
+    (pkg / "core.py").write_text("def f():\n    from .tools import oracle\n    import numpy_path\n")
+    mods = modules(str(pkg))
+    assert import_graph(mods)["raycaster.core"] == {"raycaster.tools.oracle"}
+    assert absolute_imports(mods["raycaster.core"]) == {"numpy_path"}
+
+
+def test_the_core_imports_neither_the_tools_nor_the_tests():
+    """The core (``raycaster`` outside ``tools/``) never imports ``raycaster/tools/`` (but
+    for the benchmark, from ``raycast bench``) nor a module of ``tests/``: the numpy oracle
+    lives there, for the tests and the tools only."""
+    mods = modules()
+    graph = import_graph(mods)
+    tools = {m for m in graph if m == "raycaster.tools" or m.startswith("raycaster.tools.")}
+    assert "raycaster.tools.numpy_shapes" in tools and "raycaster.tools.numpy_scene" in tools
+    core = set(graph) - tools
+    into_tools = {(m, t) for m in core for t in graph[m] if t in tools}
+    assert into_tools == CORE_TO_TOOLS_ALLOWED
+    helpers = {f[:-3] for f in os.listdir(HERE) if f.endswith(".py")} | {"tests"}
+    assert {"numpy_path", "walks", "conftest"} <= helpers
+    assert {m: absolute_imports(mods[m]) & helpers for m in sorted(core)
+            if absolute_imports(mods[m]) & helpers} == {}
+
+
+def reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    """The modules ``start`` imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        for t in graph[todo.pop()]:
+            if t not in seen:
+                seen.add(t)
+                todo.append(t)
+    return seen
+
+
+def test_the_reference_tracer_stays_independent_of_the_numpy_oracle_and_the_kernels():
+    graph = import_graph(modules())
+    assert "raycaster.tools.numpy_shapes" in reachable(graph, "raycaster.tools.numpy_scene")
+    shared = {m for m in reachable(graph, "raycaster.tools.reference")
+              if m.startswith(("raycaster.tools.numpy_", "raycaster.kernels", "raycaster.embree"))}
+    assert shared == set()
+
+
+def test_the_numpy_tracing_is_not_in_the_core():
+    """Scenes, shapes, runs of shapes and Embree's meshes hold no numpy tracing: the
+    renderer traces through the kernels, and the numpy oracle is
+    ``raycaster.tools.numpy_shapes`` and ``raycaster.tools.numpy_scene``."""
+    import raycaster
+    from raycaster import shading, shapearrays, shapes
+    from raycaster.meshes import EmbreeMeshes
+    from raycaster.scene import Scene
+
+    assert [n for n in ("intersect", "occluded", "normals") if hasattr(Scene, n)] == []
+    assert [n for n in ("intersect", "occluded") if hasattr(EmbreeMeshes, n)] == []
+    assert not hasattr(shapearrays.ShapeRun, "normals")
+    kinds = [c for c in vars(shapes).values() if isinstance(c, type) and issubclass(c, shapes.Shape)]
+    assert shapes.Sphere in kinds and shapes.Transformed in kinds
+    assert [c.__name__ for c in kinds if hasattr(c, "intersect") or hasattr(c, "normal")] == []
+    assert [n for n in ("id_colors", "shadow_offset") if hasattr(shading, n)] == []
+    assert "Hits" not in raycaster.__all__
+
+
+def test_the_numpy_oracle_covers_every_shape_of_the_core():
+    """Every shape class of the core has its numpy intersection and normal, so that a kind
+    added to the core without its oracle fails here."""
+    from raycaster import shapes
+    from raycaster.tools import numpy_shapes
+
+    kinds = [c for c in vars(shapes).values() if isinstance(c, type) and issubclass(c, shapes.Shape)
+             and c is not shapes.Shape]
+    assert len(kinds) == 9
+    assert [c.__name__ for c in kinds if c not in numpy_shapes._INTERSECT or c not in numpy_shapes._NORMAL] == []
+
+
+def test_importing_the_renderer_does_not_load_the_numpy_oracle():
+    code = ("import sys\n"
+            "import raycaster.scene, raycaster.render, raycaster.progressive, raycaster.tracer, raycaster.scenefile\n"
+            "import raycaster.shapes, raycaster.shapearrays, raycaster.meshes, raycaster.shading\n"
+            "print(sorted(m for m in sys.modules\n"
+            "             if m.startswith('raycaster.tools') or m in ('numpy_path', 'walks')))\n")
+    r = run_python(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
