@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import overload
 
-from .shapes import INF, array_kernel, hit, inline, kernel, permuted
+from .shapes import INF, array_kernel, hit, inline, kernel, llvm_inline, permuted
 
 #: ``Structure.kind``: every shape on every ray, a tree of boxes, a kd-tree, a grid
 NONE, TREE, KD, GRID = range(4)
@@ -328,9 +328,9 @@ def _test_rows(table, rows, a, b, o, d, tmax, skip, best_t, best_k):  # pragma: 
 
 
 test_rows = kernel(_test_rows)
-#: the same inlined, where a walk has one call site for all its rows (the tree walk): a
-#: call passes the table's arrays, which cost more than a few sphere tests
-_test_rows_inline = inline(_test_rows)
+#: the same inlined by LLVM where the tree walk calls it (one call site for all its
+#: rows): compiled once, and no call passing the table's arrays per leaf
+_test_rows_inline = llvm_inline(_test_rows)
 
 
 # -------------------------------------------------------------------- walks
