@@ -462,6 +462,51 @@ def test_a_cold_variant_compiles_its_callees_on_two_processes_and_a_warm_one_not
     assert b["rgb"] == a["rgb"]
 
 
+_LEAN = """
+import json, sys, numpy as np, trimesh
+from numba.core import event
+from raycaster import Camera, Mesh, Scene, render
+from raycaster.kernels import jit, surface, tile
+from raycaster.scene import Light
+from raycaster.shapes import Box, Sphere
+
+here = []
+class Compiles(event.Listener):
+    def on_start(self, e): here.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e): pass
+event.register("numba:compile", Compiles())
+shapes = [Sphere((x, 0, 0), 0.4) for x in range(-2, 3)] + [Box((-3, -1.5, -1), (3, -1, 1))]
+ico = trimesh.creation.icosphere(1)
+extra = [Mesh(ico.vertices * 0.5 + (0, 1.2, 0), ico.faces)] if sys.argv[1] == "mesh" else []
+scene = Scene(shapes + extra, [], [Light("point", (1, 1, 1), position=(0, 5, 5))])
+rgb = render(scene, Camera((1, 1, 8), (0, 0, -1), (0, 1, 0), 0.5), 48, 32).rgb
+lib = next(iter(surface.surface.overloads.values())).library
+drv = next(iter(tile.trace.overloads.values())).library
+name = next(iter(surface.surface.overloads.values())).fndesc.llvm_func_name
+print(json.dumps({"lean": jit.LEAN, "kinds": [lib._raycast_kind, drv._raycast_kind],
+                  "machine_code": lib.codegen._engine.is_symbol_defined(name), "here": here,
+                  "rgb": rgb.astype(np.int64).ravel().tolist()}))
+"""
+
+
+def test_helpers_get_no_machine_code_and_link_from_the_cache_into_a_new_variant(tmp_path):
+    """A helper (only ever LLVM-inlined into its callers) is compiled without machine code
+    of its own and cached as LLVM bitcode; a later process compiling another variant of
+    the driver links the cached helpers (compiling only what that variant adds) and draws
+    what a process compiling everything from nothing draws."""
+    first = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "shared"))
+    a = _run(_LEAN.replace("sys.argv[1]", "'mesh'"), first)
+    assert a.returncode == 0, a.stderr
+    a = json.loads(a.stdout.splitlines()[-1])
+    assert a["lean"] and a["kinds"] == ["helper", "driver"] and not a["machine_code"]
+    b = _run(_LEAN.replace("sys.argv[1]", "'shapes'"), first)  # another variant: no Embree
+    c = _run(_LEAN.replace("sys.argv[1]", "'shapes'"), dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "fresh")))
+    assert b.returncode == 0 and c.returncode == 0, b.stderr + c.stderr
+    b, c = json.loads(b.stdout.splitlines()[-1]), json.loads(c.stdout.splitlines()[-1])
+    assert "trace" in b["here"] and "surface" not in b["here"] and "record" not in b["here"]
+    assert b["rgb"] == c["rgb"] and len(set(b["rgb"])) > 2
+
+
 def test_the_example_records_have_the_types_of_a_real_view():
     """The shared callees compiled ahead of the scene (``tracer.start_compiling``) are
     those a real view's kernel calls: the example records type as a view's do."""
