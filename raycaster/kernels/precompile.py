@@ -3,14 +3,16 @@
 numba compiles one function at a time under one lock, in Python, so a first run spends
 its seconds on a single core. The driver's callees (the stages and the shapes' walk)
 are separate functions whose argument types are known before the driver is compiled,
-so ``compile_variant`` splits them between this process and a second one
-(``python -m raycaster.kernels.precompile``), which compiles its share and sends the
-results back as numba's disk cache stores them; this process installs them (and saves
+so ``compile_variant`` shares them between this process and a second one
+(``python -m raycaster.kernels.precompile``): each takes the heaviest callee neither
+has claimed, and the second sends its results back as numba's disk cache stores them; this process installs them (and saves
 them in its own cache, so that only one process ever writes it), then compiles the
 driver, which links the stages it finds compiled. The code is the same as if this
 process had compiled everything itself: the same functions, types and options, and
 the same machine.
 
+The second process can be started before the scene is known (``start``), on the
+callees every scene shares; ``compile_variant`` then sends it the variant's own list.
 Nothing is done twice on a warm cache: a variant found there is loaded as numba would.
 Where no second process can be started, or it fails, this process compiles the rest.
 """
