@@ -156,7 +156,7 @@ def _rays(cam, a_tab, eye) -> Rays:
                 np.asarray(eye, dtype=np.float32))
 
 
-def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, records.Packet]:
+def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, np.ndarray]:
     """Records of the types a view of shapes and meshes with their own appearance (the
     built-in showcase) passes: empty tables, no light. The kernel's callees compile from
     their types alone."""
@@ -261,7 +261,7 @@ class Tracer:
         if len(x):
             pk, walker = self._buffers()
             self._run(pk, walker, x, y, NO_LATTICES, self._out(*out))
-            return Samples(*out, shadow_rays=int(pk.shadow_rays[0]))
+            return Samples(*out, shadow_rays=int(pk["shadow_rays"][0, 0]))
         return Samples(*out)
 
     def trace_lattices(self, lat: Lattices) -> Samples:

@@ -5,11 +5,11 @@ its seconds on a single core. The driver's callees (the stages and the shapes' w
 are separate functions whose argument types are known before the driver is compiled,
 so ``compile_variant`` shares them between this process and a second one
 (``python -m raycaster.kernels.precompile``): each takes the heaviest callee neither
-has claimed, and the second sends its results back as numba's disk cache stores them; this process installs them (and saves
-them in its own cache, so that only one process ever writes it), then compiles the
-driver, which links the stages it finds compiled. The code is the same as if this
-process had compiled everything itself: the same functions, types and options, and
-the same machine.
+has claimed, and the second sends its results back as numba's disk cache stores
+them; this process installs them (and saves them in its own cache, so that only one
+process ever writes it), then compiles the driver, which links the stages it finds
+compiled. The code is the same as if this process had compiled everything itself: the
+same functions, types and options, and the same machine.
 
 The second process can be started before the scene is known (``start``), on the
 callees every scene shares; ``compile_variant`` then sends it the variant's own list.

@@ -252,78 +252,71 @@ class Tables(NamedTuple):
     options: Options
 
 
-class Packet(NamedTuple):
-    """One thread's workspace: the values of a packet's PW lanes, reused for every packet.
+#: the fields of a ``Packet``: name, numpy type, shape (a flag is uint8: 0 or 1)
+_FIELDS = (("ray", np.uint32, (E.packet_words(PW),)), ("ray32", np.float32, (E.packet_words(PW),)),
+           ("valid", np.int32, (PW,)), ("shadow", np.uint32, (12 * PW,)), ("shadow32", np.float32, (12 * PW,)),
+           ("svalid", np.int32, (PW,)), ("x", np.float64, (PW,)), ("y", np.float64, (PW,)), ("dst", np.int64, (PW,)),
+           ("d", np.float64, (3, PW)), ("t", np.float64, (PW,)), ("pid", np.int64, (PW,)),
+           ("face", np.int64, (PW,)), ("row", np.int64, (PW,)), ("p", np.float64, (3, PW)),
+           ("normal", np.float64, (3, PW)), ("geometric", np.float64, (3, PW)), ("material", np.int64, (PW,)),
+           ("hit", np.uint8, (PW,)), ("kd", np.float64, (3, PW)), ("flat", np.float64, (3, PW)),
+           ("unlit", np.uint8, (PW,)), ("uv", np.float64, (2, PW)), ("colour", np.float64, (3, PW)),
+           ("offset", np.float64, (PW,)), ("ldir", np.float64, (3, PW)), ("nl", np.float64, (PW,)),
+           ("scale", np.float64, (PW,)), ("live", np.uint8, (PW,)), ("wo", np.float64, (3, PW)),
+           ("wd", np.float64, (3, PW)), ("wtmax", np.float64, (PW,)), ("wskip", np.int64, (PW,)),
+           ("wt", np.float64, (PW,)), ("wk", np.int64, (PW,)), ("wblocked", np.uint8, (PW,)),
+           ("shadow_rays", np.int64, (1,)))
+#: fields that are a float32 view of the one before them (the same bytes)
+_VIEWS = ("ray32", "shadow32")
 
-    Embree's packets: ``ray`` (RTCRayHit8, uint32 words) with ``ray32`` its float32 view
-    and ``valid``; ``shadow`` (RTCRay8) with ``shadow32`` and ``svalid`` (64-byte aligned).
-    Per lane: ``x``, ``y`` the image position and ``dst`` the output row; ``d`` (3, PW)
-    the direction; ``t``, ``pid``, ``face`` (−1: a shape), ``row`` (the shape table's,
-    −1: none) of the nearest hit; ``p`` the hit point, ``normal`` the shading normal,
-    ``geometric`` a shape's normal, ``material``, ``hit`` (a hit, shaded);
-    ``kd`` (3, PW) the base colour B, ``flat`` the flat mode's colour, ``unlit`` (B + e,
-    no lights), ``uv`` (2, PW) the texture coordinates (NaN: none);
-    ``colour`` (3, PW) the running colour, ``offset`` the shadow ray's; for the light at
-    hand ``ldir`` its unit direction, ``nl`` N·L, ``scale`` its attenuation and spot factor,
-    ``live`` still lit. The shapes' walk reads ``wo``, ``wd`` (3, PW), ``wtmax``,
-    ``wskip`` and writes ``wt``, ``wk``, ``wblocked``. ``shadow_rays`` (1,) counts the
-    shadow rays cast."""
 
-    ray: np.ndarray
-    ray32: np.ndarray
-    valid: np.ndarray
-    shadow: np.ndarray
-    shadow32: np.ndarray
-    svalid: np.ndarray
-    x: np.ndarray
-    y: np.ndarray
-    dst: np.ndarray
-    d: np.ndarray
-    t: np.ndarray
-    pid: np.ndarray
-    face: np.ndarray
-    row: np.ndarray
-    p: np.ndarray
-    normal: np.ndarray
-    geometric: np.ndarray
-    material: np.ndarray
-    hit: np.ndarray
-    kd: np.ndarray
-    flat: np.ndarray
-    unlit: np.ndarray
-    uv: np.ndarray
-    colour: np.ndarray
-    offset: np.ndarray
-    ldir: np.ndarray
-    nl: np.ndarray
-    scale: np.ndarray
-    live: np.ndarray
-    wo: np.ndarray
-    wd: np.ndarray
-    wtmax: np.ndarray
-    wskip: np.ndarray
-    wt: np.ndarray
-    wk: np.ndarray
-    wblocked: np.ndarray
-    shadow_rays: np.ndarray
+def _packet_dtype() -> np.dtype:
+    """The record type of a ``Packet``: Embree's buffers first, each at a multiple of 64
+    bytes from the record's start (the record itself 64-byte aligned), the views on their
+    words, the lanes' values after them."""
+    names, formats, offsets = [], [], []
+    at = 0
+    for name, kind, shape in _FIELDS:
+        if name in _VIEWS:
+            offsets.append(offsets[-1])
+        else:
+            step = E.ALIGN if kind in (np.uint32, np.int32) else 8
+            at = -(-at // step) * step
+            offsets.append(at)
+            at += int(np.prod(shape)) * np.dtype(kind).itemsize
+        names.append(name)
+        formats.append((kind, shape))
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                     "itemsize": -(-at // E.ALIGN) * E.ALIGN})
 
+
+#: One thread's workspace: the values of a packet's PW lanes, reused for every packet, as
+#: one record (compiled code passes a record as a pointer, where it passes a tuple of
+#: arrays array by array, field by field, to every stage: seconds of compiling).
+#:
+#: Embree's packets: ``ray`` (RTCRayHit8, uint32 words) with ``ray32`` its float32 view
+#: and ``valid``; ``shadow`` (RTCRay8) with ``shadow32`` and ``svalid`` (64-byte aligned).
+#: Per lane: ``x``, ``y`` the image position and ``dst`` the output row; ``d`` (3, PW)
+#: the direction; ``t``, ``pid``, ``face`` (−1: a shape), ``row`` (the shape table's,
+#: −1: none) of the nearest hit; ``p`` the hit point, ``normal`` the shading normal,
+#: ``geometric`` a shape's normal, ``material``, ``hit`` (a hit, shaded);
+#: ``kd`` (3, PW) the base colour B, ``flat`` the flat mode's colour, ``unlit`` (B + e,
+#: no lights), ``uv`` (2, PW) the texture coordinates (NaN: none);
+#: ``colour`` (3, PW) the running colour, ``offset`` the shadow ray's; for the light at
+#: hand ``ldir`` its unit direction, ``nl`` N·L, ``scale`` its attenuation and spot factor,
+#: ``live`` still lit. The shapes' walk reads ``wo``, ``wd`` (3, PW), ``wtmax``,
+#: ``wskip`` and writes ``wt``, ``wk``, ``wblocked``. ``shadow_rays`` (1,) counts the
+#: shadow rays cast. ``hit``, ``unlit``, ``live`` and ``wblocked`` are flags (0 or 1).
+Packet = _packet_dtype()
 
 #: ``Packet.wskip`` of a lane the walk passes by (``kernels.walk.OFF``)
 _OFF = -3
 
 
-def packet() -> Packet:
-    """A fresh workspace (allocated by Python, kept alive by the caller for its calls)."""
-    ray = E.packet_buffer(PW)[0]
-    shadow = E.aligned_zeros(12 * PW, np.uint32)
-    v3 = lambda: np.empty((3, PW))  # noqa: E731
-    v1 = lambda: np.empty(PW)  # noqa: E731
-    i1 = lambda: np.empty(PW, np.int64)  # noqa: E731
-    return Packet(ray=ray, ray32=ray.view(np.float32), valid=E.aligned_zeros(PW, np.int32),
-                  shadow=shadow, shadow32=shadow.view(np.float32), svalid=E.aligned_zeros(PW, np.int32),
-                  x=v1(), y=v1(), dst=i1(), d=v3(), t=v1(), pid=i1(), face=i1(), row=i1(),
-                  p=v3(), normal=v3(), geometric=v3(), material=i1(), hit=np.zeros(PW, np.bool_),
-                  kd=v3(), flat=v3(), unlit=np.zeros(PW, np.bool_), uv=np.empty((2, PW)),
-                  colour=v3(), offset=v1(), ldir=v3(), nl=v1(), scale=v1(), live=np.zeros(PW, np.bool_),
-                  wo=v3(), wd=v3(), wtmax=v1(), wskip=np.full(PW, _OFF, np.int64), wt=v1(), wk=i1(),
-                  wblocked=np.zeros(PW, np.bool_), shadow_rays=np.zeros(1, np.int64))
+def packet() -> np.ndarray:
+    """A fresh workspace: a (1,) array of one ``Packet`` record at a 64-byte aligned
+    address (allocated by Python, kept alive by the caller for its calls); the driver
+    passes its record (``pk[0]``) to the stages."""
+    pk = E.aligned_zeros(1, Packet)
+    pk["wskip"] = _OFF
+    return pk

@@ -62,10 +62,11 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
     stack) of the shapes (None: no shapes), for primary and shadow rays alike;
     ``table`` the shapes' ``ShapeTable`` and ``app`` the meshes' ``Appearance`` (None:
     no shapes, no appearance drawn: their code is not compiled); ``tables`` the view's
-    ``Tables``; ``out`` the ``Outputs``; ``pk`` this thread's ``Packet``."""
+    ``Tables``; ``out`` the ``Outputs``; ``pk`` this thread's workspace (``records.packet``)."""
     # numba drops the code of ``walker is not None`` (``app``, ``table``) at compile time
     # only while it is the argument itself, never assigned: the stripped copy has another name
-    wk, tab, ap, sx, sy, lat, tables, out, pk = unmanaged((walker, table, app, sx, sy, lat, tables, out, pk))
+    wk, tab, ap, sx, sy, lat, tables, out, work = unmanaged((walker, table, app, sx, sy, lat, tables, out, pk))
+    pk = work[0]  # the record: passed on as a pointer
     rays, mesh, mats, lights, opts = tables
     count = sx.shape[0]
     for r in range(1 if count else lat.x0.shape[0]):
@@ -74,8 +75,7 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
             n = sample_packet(sx, sy, q, pk) if count else lattice_packet(lat, r, q, pk)
             primary(pk, n, rays)
             if walker is not None:
-                walk.walk_lanes(wk[0], tab, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(n), pk.wt, pk.wk,
-                                pk.wblocked)
+                walk.walk_lanes(wk[0], tab, wk[1], pk, np.int64(n))
             end_walks(pk, n)
             if isect is not None:
                 mesh_rays(pk, n, rays)
@@ -95,8 +95,7 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
             for j in range(lights.kind.shape[0]):
                 light_lanes(j, pk, lights, mesh)
                 if walker is not None:
-                    walk.walk_lanes(wk[0], tab, wk[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, np.int64(PW), pk.wt, pk.wk,
-                                    pk.wblocked)
+                    walk.walk_lanes(wk[0], tab, wk[1], pk, np.int64(PW))
                 cast = shadow_rays(pk, walker is not None, occl is not None)
                 if occl is not None and cast:
                     if app is not None and opts.cut_outs:  # the first surface met may be cut out: layer by layer
@@ -123,6 +122,7 @@ def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
     types it calls them with (``precompile`` compiles them ahead of the driver)."""
     i, yes = np.int64(0), True
     rays, mesh, mats, lights, opts = tables
+    pk = pk[0]  # the stages take the record
     found = [(lattice_packets, (lat, i)), (lattice_packet, (lat, i, i, pk)), (sample_packet, (sx, sx, i, pk)),
              (primary, (pk, i, rays)), (end_walks, (pk, i)), (mesh_rays, (pk, i, rays)),
              (prefetch_corners, (pk, i, mesh)), (record, (pk, i, out, opts)),
@@ -133,8 +133,7 @@ def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
         found += [(beyond_cut_outs, (pk, i, mesh, app, mats)), (shadows_as_hits, (pk,)),
                   (shadows_beyond_cut_outs, (pk, mesh, app, mats))]
     if walker is not None:
-        found.append((walk.walk_lanes, (walker[0], table, walker[1], pk.wo, pk.wd, pk.wtmax, pk.wskip, i, pk.wt,
-                                        pk.wk, pk.wblocked)))
+        found.append((walk.walk_lanes, (walker[0], table, walker[1], pk, i)))
     return found
 
 

@@ -727,18 +727,20 @@ OFF = -3
 
 
 @kernel
-def walk_lanes(s, table, ws, o, d, tmax, skip, n, t_out, k_out, blocked):  # pragma: no cover - compiled
-    """``walk`` of lanes k < n of a tile kernel's packet: the ray (o[:, k], d[:, k])
-    ((3, W) float64 rows), tmax[k], skip[k] (``NEAREST``, a primitive id or −1 as in
-    ``test_rows``; ``OFF``: the lane is passed by) into t_out[k], k_out[k], blocked[k].
+def walk_lanes(s, table, ws, pk, n):  # pragma: no cover - compiled
+    """``walk`` of lanes k < n of a tile kernel's packet (``records.Packet``): the ray
+    (pk.wo[:, k], pk.wd[:, k]), pk.wtmax[k], pk.wskip[k] (``NEAREST``, a primitive id or
+    −1 as in ``test_rows``; ``OFF``: the lane is passed by) into pk.wt[k], pk.wk[k],
+    pk.wblocked[k].
 
     One call per packet, the walk inlined here (see ``walk``): a call per ray would pass
     the record's and the table's two dozen arrays each time."""
+    o, d = pk.wo, pk.wd
     for k in range(n):
-        sk = skip[k]
+        sk = pk.wskip[k]
         if sk == OFF:
             continue
-        t, kk, b = walk(s, table, (o[0, k], o[1, k], o[2, k]), (d[0, k], d[1, k], d[2, k]), tmax[k], sk, ws)
-        t_out[k] = t
-        k_out[k] = kk
-        blocked[k] = b
+        t, kk, b = walk(s, table, (o[0, k], o[1, k], o[2, k]), (d[0, k], d[1, k], d[2, k]), pk.wtmax[k], sk, ws)
+        pk.wt[k] = t
+        pk.wk[k] = kk
+        pk.wblocked[k] = b
