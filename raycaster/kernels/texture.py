@@ -24,6 +24,9 @@ import numpy as np
 from .jit import helper
 
 REPEAT, CLAMP, MIRROR = 0, 1, 2
+#: ``texel``'s ``decode``: a colour (through the sRGB table) or data; passed as np.int64
+#: (numba compiles a function again for each literal value it is called with)
+DATA, COLOUR = 0, 1
 
 
 @helper
@@ -42,7 +45,7 @@ def wrap(i, n, mode):  # pragma: no cover - compiled
 @helper
 def texel(app, slot, u, v, decode):  # pragma: no cover - compiled
     """(r, g, b, a) of texture slot ``slot`` at (u, v): colour through the sRGB table
-    where ``decode``, else v / 255 (data); alpha a / 255."""
+    where ``decode`` is ``COLOUR``, else v / 255 (``DATA``); alpha a / 255."""
     A = app.slot_xform
     gv = 1.0 - v
     tu = A[slot, 0, 0] * u + A[slot, 0, 1] * gv + A[slot, 0, 2]
@@ -129,8 +132,8 @@ def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compi
     b0 = 1.0 - b1 - b2
     u = v = np.nan
     if app.corner_uv.shape[0]:
-        u = _corner(app.corner_uv, f, 0, 2, b0, b1, b2)
-        v = _corner(app.corner_uv, f, 1, 2, b0, b1, b2)
+        u = _corner(app.corner_uv, f, np.int64(0), np.int64(2), b0, b1, b2)
+        v = _corner(app.corner_uv, f, np.int64(1), np.int64(2), b0, b1, b2)
     colours(k, f, m, u, v, b0, b1, b2, app, mats, pk)
     if mats.normal_tex[m] >= 0 and app.corner_tangent.shape[0] and u == u and v == v:
         normal_mapped(k, f, m, u, v, b0, b1, b2, app, mats, pk)
@@ -142,7 +145,7 @@ def normal_mapped(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover
     read as data (v/255·2 − 1), x and y times the map's scale, in the frame (T, B, N):
     T the interpolated tangent made orthogonal to N, B = w·(N × T), w the sign of the
     interpolated handedness (1 where it is 0); unchanged where T lies along N."""
-    x, y, z, _ = texel(app, mats.normal_tex[m], u, v, False)
+    x, y, z, _ = texel(app, mats.normal_tex[m], u, v, np.int64(DATA))
     s = mats.normal_scale[m]
     x = (x * 2.0 - 1.0) * s
     y = (y * 2.0 - 1.0) * s
@@ -190,11 +193,11 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
     textured = slot >= 0 and has_uv
     t0 = t1 = t2 = 1.0
     if textured:
-        t0, t1, t2, _ = texel(app, slot, u, v, True)
+        t0, t1, t2, _ = texel(app, slot, u, v, np.int64(COLOUR))
     eslot = mats.emissive_tex[m]
     e0, e1, e2 = mats.e[m, 0], mats.e[m, 1], mats.e[m, 2]
     if eslot >= 0 and has_uv:
-        x0, x1, x2, _ = texel(app, eslot, u, v, True)
+        x0, x1, x2, _ = texel(app, eslot, u, v, np.int64(COLOUR))
         e0, e1, e2 = e0 * x0, e1 * x1, e2 * x2
     texs = (t0, t1, t2)
     es = (e0, e1, e2)
@@ -204,7 +207,7 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
         col = mats.kd[m, c]
         amb = mats.ka[m, c]
         if vertex:
-            vc = _corner(app.corner_colour, f, c, 4, b0, b1, b2)
+            vc = _corner(app.corner_colour, f, c, np.int64(4), b0, b1, b2)
             col = col * vc
             amb = amb * vc
         if face:
@@ -240,13 +243,13 @@ def cut_out(f, pid, bu, bv, app, mats):  # pragma: no cover - compiled
     b0 = 1.0 - b1 - b2
     a = mats.alpha[m]
     if app.corner_colour.shape[0]:
-        a = a * _corner(app.corner_colour, f, 3, 4, b0, b1, b2)
+        a = a * _corner(app.corner_colour, f, np.int64(3), np.int64(4), b0, b1, b2)
     if app.face_colour.shape[0]:
         a = a * app.face_colour[f, 3]
     slot = mats.base_tex[m]
     if slot >= 0 and app.corner_uv.shape[0]:
-        u = _corner(app.corner_uv, f, 0, 2, b0, b1, b2)
-        v = _corner(app.corner_uv, f, 1, 2, b0, b1, b2)
+        u = _corner(app.corner_uv, f, np.int64(0), np.int64(2), b0, b1, b2)
+        v = _corner(app.corner_uv, f, np.int64(1), np.int64(2), b0, b1, b2)
         if u == u and v == v:
-            a = a * texel(app, slot, u, v, True)[3]
+            a = a * texel(app, slot, u, v, np.int64(COLOUR))[3]
     return a < mats.cutoff[m]
