@@ -408,7 +408,7 @@ class _Reader:
     def cmd_material(self, cmd):
         v = self.numbers(cmd, 17)
         tex = self.word(cmd, "a texture name (or 0)")
-        texture, ref = (None, None) if self.t.toks[tex] == b"0" else self.texture(tex)
+        texture, ref = (None, None) if self.t.raw(tex) == b"0" else self.texture(tex)
         mat = Material(ka=v[0:3], kd=v[3:6], ks=v[6:9], kt=v[9:12], e=v[12:15], n=v[15], ir=v[16],
                        texture=texture, base_tex=ref)
         if np.any(mat.kt != 0) or mat.ir != 1.0:
