@@ -11,6 +11,11 @@ aside) times a power of ten 10**e with |e| <= 22 is converted here exactly as st
 would: m and 10**|e| are both exact in float64, so one multiplication or division,
 correctly rounded, gives the correctly rounded value (Clinger's fast path). The rest
 (long mantissas, large exponents) are listed for the caller to convert.
+
+Per token the scan keeps only its value and its code; the tokens that are not numbers
+in the range every coordinate must lie in (command names, file names, anything else,
+and numbers out of range) are listed with their byte offsets: they are what the
+reader checks and what its messages name.
 """
 from __future__ import annotations
 
@@ -22,24 +27,24 @@ from .kernels.jit import jit
 POWERS = np.array([float(10**k) for k in range(23)])
 #: the largest integer below which every integer is exact in float64
 EXACT = np.uint64(2**53)
-#: what a token is: not a number, a number converted here, a number left to the caller
-NOT_NUMBER, NUMBER, SLOW = 0, 1, 2
+#: a token's code where it is not a command name: the one character ``0``, anything else
+ZERO, OTHER = -2, -1
 
 
 @jit
-def scan(a, i, nt, ns, names, lengths, powers, starts, nums, code, slow):
-    """Scan bytes ``a`` from offset ``i``, token ``nt`` on: write each token's offset
-    into ``starts``, its value into ``nums`` (NaN where it is not a number or is one left
-    to the caller), the index of the command name it is in ``names`` ((K, W) bytes,
-    ``lengths`` each) or −1 into ``code``, and the tokens left to the caller into
-    ``slow`` from entry ``ns`` on. Stops at the end of ``a`` or where ``starts`` or
-    ``slow`` is full; returns (the offset it stopped at, the token count, the count in
-    ``slow``)."""
+def scan(a, i, nt, ns, no, names, lengths, powers, lo, hi, nums, code, slow, odd, odd_at):
+    """Scan bytes ``a`` from offset ``i``, token ``nt`` on. Writes each token's value
+    into ``nums`` (NaN where it is not a number, or is one left to the caller, listed
+    from entry ``ns`` of ``slow`` on), its code into ``code`` (the index of the command
+    name it is in ``names``, (K, W) bytes of ``lengths`` each, else ``ZERO`` or
+    ``OTHER``), and, from entry ``no`` on, the tokens that are not numbers 0 or of a
+    magnitude in [lo, hi] (NaN is not) into ``odd``, their offsets into ``odd_at``.
+    Stops at the end of ``a`` or where an array is full; returns (the offset it stopped
+    at, the token count, the count in ``slow``, the count in ``odd``)."""
     n = len(a)
     width = names.shape[1]
-    cap = len(starts)
-    cap_slow = len(slow)
-    while i < n and nt < cap and ns < cap_slow:
+    cap, cap_slow, cap_odd = len(nums), len(slow), len(odd)
+    while i < n and nt < cap and ns < cap_slow and no < cap_odd:
         c = a[i]
         if c == 32 or (9 <= c <= 13):
             i += 1
@@ -105,12 +110,14 @@ def scan(a, i, nt, ns, names, lengths, powers, starts, nums, code, slow):
         k = j
         while k < n and not (a[k] == 32 or (9 <= a[k] <= 13)):
             k += 1
-        starts[nt] = s
-        code[nt] = -1
+        code[nt] = OTHER
         value = np.nan
+        listed = False
         if ok and k == j:
             if mant == 0:
                 value = 0.0
+                if k - s == 1:
+                    code[nt] = ZERO
             elif exact and mant <= EXACT and -22 <= scale <= 22:
                 value = float(mant)
                 if scale > 0:
@@ -120,6 +127,7 @@ def scan(a, i, nt, ns, names, lengths, powers, starts, nums, code, slow):
             else:
                 slow[ns] = nt
                 ns += 1
+                listed = True
             if neg:
                 value = -value
         elif k - s <= width:
@@ -135,6 +143,11 @@ def scan(a, i, nt, ns, names, lengths, powers, starts, nums, code, slow):
                         code[nt] = q
                         break
         nums[nt] = value
+        m = abs(value)
+        if listed or not (value == 0 or (lo <= m <= hi)):
+            odd[no] = nt
+            odd_at[no] = s
+            no += 1
         nt += 1
         i = k
-    return i, nt, ns
+    return i, nt, ns, no

@@ -77,19 +77,99 @@ class Material:
         self.ir = float(self.ir)
 
     @classmethod
-    def of_rows(cls, v: np.ndarray) -> list[Material]:
-        """Materials without texture from (n, 17) rows of finite numbers, in the order
-        of the ``material`` command (ka, kd, ks, kt, e, n, ir): the checks of the
+    def of_row(cls, row: np.ndarray) -> Material:
+        """A material without texture from a row of 17 finite numbers in the order of
+        the ``material`` command (ka, kd, ks, kt, e, n, ir): the checks of the
         constructor need not run again."""
-        v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1, 17)
-        out = []
-        new = object.__new__
-        for row, n, ir in zip(v, v[:, 15].tolist(), v[:, 16].tolist(), strict=True):
-            m = new(cls)
-            m.ka, m.kd, m.ks, m.kt, m.e = row[0:3], row[3:6], row[6:9], row[9:12], row[12:15]
-            m.n, m.ir, m.texture = n, ir, None
-            out.append(m)
-        return out
+        m = object.__new__(cls)
+        m.ka, m.kd, m.ks, m.kt, m.e = row[0:3], row[3:6], row[6:9], row[9:12], row[12:15]
+        m.n, m.ir, m.texture = float(row[15]), float(row[16]), None
+        return m
+
+    def row(self) -> np.ndarray:
+        """The material's 17 numbers (ka, kd, ks, kt, e, n, ir)."""
+        return np.concatenate([self.ka, self.kd, self.ks, self.kt, self.e, [self.n, self.ir]])
+
+
+#: the columns of a material's row: name -> (first, last + 1)
+ROW = {"ka": (0, 3), "kd": (3, 6), "ks": (6, 9), "kt": (9, 12), "e": (12, 15), "n": (15, 16), "ir": (16, 17)}
+
+
+class MaterialTable(Sequence):
+    """Materials as a table: one row of 17 numbers each (``ROW``: ka, kd, ks, kt, e, n,
+    ir), a ``Material`` object made only when one is asked for. A material given as an
+    object (one with a texture, a mesh part's) is kept as it is (``given``); a scene of
+    a hundred thousand materials read from a file holds a few arrays, not a hundred
+    thousand objects."""
+
+    def __init__(self, materials: Sequence[Material] = ()):
+        self._chunks: list[np.ndarray] = []
+        self._rows: np.ndarray | None = np.zeros((0, 17))
+        self._n = 0
+        self._objects: dict[int, Material] = {}
+        self._given: list[int] = []
+        if isinstance(materials, MaterialTable):
+            self._chunks = [materials.rows]
+            self._rows, self._n = materials.rows, len(materials)
+            self._objects = dict(materials._objects)
+            self._given = list(materials._given)
+        else:
+            self.extend(materials)
+
+    def append_rows(self, rows: np.ndarray) -> None:
+        """Add the materials without texture of (k, 17) rows of finite numbers."""
+        rows = np.ascontiguousarray(rows, dtype=np.float64).reshape(-1, 17)
+        self._chunks.append(rows)
+        self._n += len(rows)
+        self._rows = None
+
+    def append(self, material: Material) -> None:
+        """Add ``material``, kept as the object it is."""
+        self._objects[self._n] = material
+        self._given.append(self._n)
+        self.append_rows(material.row())
+
+    def extend(self, materials) -> None:
+        for m in materials:
+            self.append(m)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """(M, 17) float64: every material's row."""
+        if self._rows is None:
+            self._rows = np.concatenate(self._chunks) if len(self._chunks) != 1 else self._chunks[0]
+            self._chunks = [self._rows]
+        return self._rows
+
+    def column(self, name: str) -> np.ndarray:
+        """(M, 3) or (M,) float64: the column ``name`` of ``ROW`` over every material (a copy)."""
+        a, b = ROW[name]
+        c = self.rows[:, a:b]
+        return np.ascontiguousarray(c if b - a > 1 else c[:, 0])
+
+    @property
+    def given(self) -> list[int]:
+        """The indices of the materials given as objects, increasing."""
+        return list(self._given)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[i] for i in range(*k.indices(len(self)))]
+        k = int(k)
+        if k < 0:
+            k += self._n
+        if not 0 <= k < self._n:
+            raise IndexError("material index out of range")
+        found = self._objects.get(k)
+        if found is None:
+            found = self._objects[k] = Material.of_row(self.rows[k])
+        return found
+
+    def __repr__(self) -> str:
+        return f"<{self._n} materials>"
 
 
 DEFAULT_MATERIAL = Material()
@@ -228,9 +308,11 @@ class Scene:
     primitives : analytic shapes (``raycaster.shapes`` objects, or runs of them as
         arrays: ``raycaster.shapearrays``) and meshes in world coordinates, in id order;
         a run takes an id per shape, or the ids it carries (``ShapeRun.ids``).
-    materials : the scene's materials; a primitive's ``material`` indexes them,
+    materials : the scene's materials (``Material`` objects or a ``MaterialTable``);
+        a primitive's ``material`` indexes them,
         −1 meaning the default material. ``Scene.materials`` is these, the default
-        material, then the meshes' own materials (their parts'), each mesh's once;
+        material, then the meshes' own materials (their parts'), each mesh's once, as a
+        ``MaterialTable``;
         ``scene_material_count`` is the number given here.
     lights : the lights; an empty list means the two default directional lights.
     camera : the scene's camera, or None (a bare mesh).
@@ -248,7 +330,8 @@ class Scene:
         self.path = path
         self.background = _rgb(background, "background")
         self.ambient = _rgb(ambient, "ambient")
-        self.materials = list(materials) + [default_material]
+        self.materials = MaterialTable(materials)
+        self.materials.append(default_material)
         default_index = len(self.materials) - 1
         self.lights = list(lights) if lights else default_lights()
         self.lines = list(lines)
@@ -329,10 +412,15 @@ class Scene:
                 his.append(hi[None])
         if los:
             lo_all, hi_all = np.concatenate(los), np.concatenate(his)
-            finite = np.isfinite(lo_all).all(axis=1) & np.isfinite(hi_all).all(axis=1)
+            finite = np.isfinite(lo_all[:, 0])  # column by column: a reduction along rows of 3 is slow
+            for x in (lo_all, hi_all):
+                for k in range(3):
+                    finite &= np.isfinite(x[:, k])
         else:
             finite = np.zeros(0, bool)
-        if finite.any():
+        if len(finite) and finite.all():
+            lo, hi = np.min(lo_all, axis=0), np.max(hi_all, axis=0)
+        elif finite.any():
             lo = np.min(lo_all[finite], axis=0)
             hi = np.max(hi_all[finite], axis=0)
         else:
@@ -388,11 +476,8 @@ class Scene:
 
         # Per-material tables for shading (index by prim_material[prim]).
         m = self.materials
-        self.mat_ka = np.array([x.ka for x in m])
-        self.mat_kd = np.array([x.kd for x in m])
-        self.mat_ks = np.array([x.ks for x in m])
-        self.mat_e = np.array([x.e for x in m])
-        self.mat_n = np.array([x.n for x in m])
+        self.mat_ka, self.mat_kd, self.mat_ks = m.column("ka"), m.column("kd"), m.column("ks")
+        self.mat_e, self.mat_n = m.column("e"), m.column("n")
         self._appearance_tables(part_base)
         self.camera = camera
 
@@ -405,9 +490,14 @@ class Scene:
         read joins the notices."""
         from .appearance import material_arrays, scene_appearance
 
-        arrays, textures, notes = material_arrays(self.materials)
+        # the arrays of the materials given as objects; the others' are a plain material's
+        given = self.materials.given
+        arrays, textures, notes = material_arrays([self.materials[k] for k in given])
+        plain, _, _ = material_arrays([DEFAULT_MATERIAL])
         for name, a in arrays.items():
-            setattr(self, name, a)
+            column = np.repeat(plain[name], len(self.materials))
+            column[given] = a
+            setattr(self, name, column)
         for mesh in self.meshes:
             if mesh.appearance is not None:
                 notes = list(mesh.appearance.notices) + notes

@@ -32,7 +32,7 @@ from .camera import Camera
 from .confine import PathRefused, confine, escaped, folders, shown
 from .meshes import Mesh, MeshError, range_problem
 from .meshfiles import load_mesh
-from .scene import BARE_MESH_AMBIENT, BARE_MESH_MATERIAL, Light, Material, Scene, headlight
+from .scene import BARE_MESH_AMBIENT, BARE_MESH_MATERIAL, Light, Material, MaterialTable, Scene, headlight
 from .scenefile_tokens import Tokens
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".dae", ".3mf", ".xaml", ".3dxml")
@@ -82,12 +82,47 @@ NAMES = ("camera", "background", "ambient", "material", "dir_light", "point_ligh
          "mesh", "begin", "end", "include")
 COMMANDS = frozenset(NAMES)
 _CODE = {name: k for k, name in enumerate(NAMES)}
-#: the commands read in blocks: the tokens that follow one (a material index and numbers)
-_BLOCK = {"sphere": 5, "box": 7, "cylinder": 6, "cone": 6, "ellipsoid": 7, "tri": 10, "line": 7, "material": 18}
-_MATERIAL, _LINE = _CODE["material"], _CODE["line"]
+class _Kind:
+    """A primitive command read as arrays, one command or a million alike: the numbers
+    after its material index (``arity``), the rule they must meet beyond the range
+    every number meets (``ok``: (k, arity) numbers -> (k,) bool, None for none), and
+    the run they make (``make``: (k, arity) numbers, (k,) material rows, the group's
+    4x4 matrix or None -> a ``shapearrays`` run; None for a line, which is kept, not
+    a primitive). A kind whose numbers are ``points`` (a triangle, a line) has them
+    moved into world coordinates as they are read: an affine map keeps a triangle a
+    triangle. The messages for a command that breaks a rule are its run's
+    (``ShapeRun.check``), or the number's."""
+
+    __slots__ = ("name", "arity", "ok", "make", "points")
+
+    def __init__(self, name, arity, ok=None, make=None, points=False):
+        self.name, self.arity, self.ok, self.make, self.points = name, arity, ok, make, points
+
+
+def _positive(*cols):
+    return lambda v: (v[:, cols] > 0).all(axis=1)
+
+
+KINDS = {k.name: k for k in (
+    _Kind("sphere", 4, _positive(3), lambda v, m, M: A.Spheres(v[:, 0:3], v[:, 3], m, M)),
+    _Kind("box", 6, lambda v: (v[:, 0:3] != v[:, 3:6]).all(axis=1),
+          lambda v, m, M: A.Boxes(v[:, 0:3], v[:, 3:6], m, M)),
+    _Kind("cylinder", 5, _positive(3, 4), lambda v, m, M: A.Cylinders(v[:, 0:3], v[:, 3], v[:, 4], m, M)),
+    _Kind("cone", 5, _positive(3, 4), lambda v, m, M: A.Cones(v[:, 0:3], v[:, 3], v[:, 4], m, M)),
+    _Kind("ellipsoid", 6, _positive(3, 4, 5), lambda v, m, M: A.Ellipsoids(v[:, 0:3], v[:, 3:6], m, M)),
+    _Kind("tri", 9, make=lambda v, m, M: A.Triangles(v.reshape(-1, 3, 3), m), points=True),
+    _Kind("line", 6, points=True),
+)}
+#: a material without texture is read in blocks too: its 17 numbers and the texture '0'
+MATERIAL_ARITY = 18
+_MATERIAL = _CODE["material"]
+#: the tokens that follow a command read in blocks (−1: a command read on its own)
 _ARITY = np.full(len(NAMES), -1, np.int64)
-for _name, _n in _BLOCK.items():
-    _ARITY[_CODE[_name]] = _n
+_ARITY[_MATERIAL] = MATERIAL_ARITY
+_KIND: list[_Kind | None] = [None] * len(NAMES)
+for _k in KINDS.values():
+    _ARITY[_CODE[_k.name]] = 1 + _k.arity
+    _KIND[_CODE[_k.name]] = _k
 
 
 _EYE = np.eye(4)
@@ -125,7 +160,7 @@ class _Reader:
         self._map = np.zeros(16, np.int64)  # the same as an array (its first len(materials) entries)
         self.begins: list[int] = []  # tokens of this file's open 'begin's
         code = toks.code
-        self.cmd_pos = np.flatnonzero(code >= 0)
+        self.cmd_pos = toks.odd[code[toks.odd] >= 0]
         # where a block ends: after command c unless c and the next may both be read in
         # blocks and the next comes exactly c's numbers later
         if len(self.cmd_pos):
@@ -213,170 +248,140 @@ class _Reader:
             if _ARITY[c] >= 0 and self.block(i):
                 continue
             self.i += 1
-            getattr(self, "cmd_" + NAMES[c])(i)
+            kind = _KIND[c]
+            if kind is not None:
+                self.command(i, kind)
+            else:
+                getattr(self, "cmd_" + NAMES[c])(i)
         if self.begins:
             raise self.error(self.begins[-1], "'begin' without a matching 'end' before the end of the file")
 
     def block(self, i: int) -> bool:
-        """Read the commands from token ``i`` on as one block (consecutive commands of the
-        kinds of ``_BLOCK``, each followed by exactly its numbers), kind by kind as
-        arrays, up to the first command that breaks a rule, which is left to the
-        one-by-one reader; False if that is the first."""
+        """Read the commands from token ``i`` on as one block (consecutive commands of
+        ``KINDS`` and materials without texture, each followed by exactly its numbers),
+        kind by kind as arrays, up to the first command that breaks a rule, which is
+        left to the one-by-one reader; False if that is the first."""
         ci = int(np.searchsorted(self.cmd_pos, i))
         e = int(np.searchsorted(self.block_ends, ci))
         last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
-        if last == ci:
-            return self._single(i)
         pos = self.cmd_pos[ci:last + 1]
         codes = self.t.code[pos].astype(np.int64)
         if pos[-1] + _ARITY[codes[-1]] >= len(self.t):  # the last command runs out of tokens
             pos, codes = pos[:-1], codes[:-1]
         if not len(pos):
             return False
+        # every number in range: the block's odd tokens (``Tokens.odd``) are its command names alone
+        stop = int(pos[-1] + _ARITY[codes[-1]]) + 1
+        odd = self.t.odd
+        a, b = np.searchsorted(odd, [pos[0], stop])
+        cut = len(pos)
+        if b - a != len(pos):
+            seg = odd[a:b]  # the names and the tokens that are not numbers in range
+            differ = seg[:len(pos)] != pos
+            k = int(differ.argmax()) if differ.any() else len(pos)
+            cut = int(np.searchsorted(pos, seg[k], side="right")) - 1
+            if cut == 0:
+                return False
         # the materials each command may name: this file's so far, and those of the block before it
         is_mat = codes == _MATERIAL
         known = len(self.materials) + np.cumsum(is_mat) - is_mat
-        cut = len(pos)
         kinds = {}
-        for c in np.unique(codes):
-            rows = np.flatnonzero(codes == c)
-            name = NAMES[c]
-            v = self.t.nums[pos[rows, None] + np.arange(1, _ARITY[c] + 1)]
-            ok = np.isfinite(v).all(axis=1) & _in_range(v).all(axis=1)
-            if name == "material":
-                tex = pos[rows] + _ARITY[c]
-                ok &= (v[:, -1] == 0) & self.t.is_zero(tex)  # no texture: '0' itself
+        for c in np.unique(codes[:cut]) if not (codes[:cut] == codes[0]).all() else codes[:1]:
+            rows = np.flatnonzero(codes[:cut] == c)
+            v = self._numbers_of(pos[rows], int(_ARITY[c]), rows[-1] - rows[0] == len(rows) - 1)
+            if c == _MATERIAL:
+                ok = (v[:, -1] == 0) & self.t.is_zero(pos[rows] + MATERIAL_ARITY)  # no texture: '0' itself
             else:
                 m = v[:, 0]
-                ok &= (m == np.trunc(m)) & (m >= -1) & (m < known[rows])
-                if name == "sphere":
-                    ok &= v[:, 4] > 0
-                elif name == "box":
-                    ok &= (v[:, 1:4] != v[:, 4:7]).all(axis=1)
-                elif name in ("cylinder", "cone"):
-                    ok &= (v[:, 4] > 0) & (v[:, 5] > 0)
-                elif name == "ellipsoid":
-                    ok &= (v[:, 4:7] > 0).all(axis=1)
+                ok = (m == np.trunc(m)) & (m >= -1) & (m < known[rows])
+                kind = _KIND[c]
+                if kind.ok is not None:
+                    ok &= kind.ok(v[:, 1:])
             bad = np.flatnonzero(~ok)
             if len(bad):
                 cut = min(cut, int(rows[bad[0]]))
-            kinds[name] = (rows, v)
+            kinds[int(c)] = (rows, v)
         if cut == 0:
             return False
         pos, codes = pos[:cut], codes[:cut]
-        is_prim = (codes != _MATERIAL) & (codes != _LINE)
-        self.b.count_primitives(self, pos[is_prim], int(is_prim.sum()))
+        is_prim = (codes != _MATERIAL) & (codes != _CODE["line"])
+        count = int(is_prim.sum())
+        self.b.count_primitives(self, pos[is_prim], count)
         ids = self.b.count + np.cumsum(is_prim) - 1  # the id of each primitive command
-        group = self.b.group()
-        matrix = None if group is None else group.matrix
-        group_material = self.b.group_material()
-        if "material" in kinds:
-            rows, v = kinds.pop("material")
+        if _MATERIAL in kinds:
+            rows, v = kinds.pop(_MATERIAL)
+            self._materials_block(v[rows < cut])
+        for c, (rows, v) in kinds.items():
             keep = rows < cut
-            self._materials_block(v[keep])
-        fm = self._map
-        for name, (rows, v) in kinds.items():
-            keep = rows < cut
-            rows, v = rows[keep], v[keep]
-            if not len(rows):
-                continue
-            m = v[:, 0].astype(np.int64)
-            material = np.where(m == -1, group_material, fm[np.maximum(m, 0)])
-            if name in ("tri", "line"):
-                M = np.eye(4) if matrix is None else matrix
-                w = v[:, 1:].reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-                if name == "line":
-                    self.b.lines.extend(w.reshape(len(rows), 2, 3))
-                    continue
-                run = A.Triangles(w.reshape(len(rows), 3, 3), material)
-            elif name == "sphere":
-                run = A.Spheres(v[:, 1:4], v[:, 4], material, matrix)
-            elif name == "box":
-                run = A.Boxes(v[:, 1:4], v[:, 4:7], material, matrix)
-            elif name == "cylinder":
-                run = A.Cylinders(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
-            elif name == "cone":
-                run = A.Cones(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
-            else:
-                run = A.Ellipsoids(v[:, 1:4], v[:, 4:7], material, matrix)
-            if run.matrix is not None:
-                run._inv = group.inverse
-            try:
-                run.check()
-            except A.ShapeError as exc:
-                raise SceneError(f"{self.at(int(pos[rows[exc.index]]))}: '{name}': {exc}") from None
-            run.ids = ids[rows]
-            self.b.add(run, self, pos[rows], run.ids)
-        self.b.count += int(is_prim.sum())
+            if not keep.all():
+                rows, v = rows[keep], v[keep]
+            if len(rows):
+                self._emit(_KIND[c], pos[rows], v, ids[rows])
+        self.b.count += count
         self.i = int(pos[-1]) + int(_ARITY[codes[-1]]) + 1
         return True
 
-    def _single(self, i: int) -> bool:
-        """``block`` for a block of one primitive command (a shape in a group of its
-        own, say): the same rules, checked on the numbers one by one; False where one
-        is broken (the one-by-one reader then says which)."""
-        c = int(self.t.code[i])
-        name = NAMES[c]
-        arity = int(_ARITY[c])
-        if name == "material" or i + arity >= len(self.t):
-            return False
-        v = self.t.nums[i + 1:i + 1 + arity]
-        if not np.all(_in_range(v) & np.isfinite(v)):
-            return False
-        m = float(v[0])
-        if m != int(m) or not -1 <= m < len(self.materials):
-            return False
-        if name == "sphere":
-            ok = v[4] > 0
-        elif name == "box":
-            ok = bool(np.all(v[1:4] != v[4:7]))
-        elif name in ("cylinder", "cone"):
-            ok = v[4] > 0 and v[5] > 0
-        elif name == "ellipsoid":
-            ok = bool(np.all(v[4:7] > 0))
-        else:
-            ok = True
-        if not ok:
-            return False
-        m = int(m)
-        material = np.array([self.b.group_material() if m == -1 else self.materials[m]], np.int64)
+    def _numbers_of(self, pos: np.ndarray, arity: int, contiguous: bool) -> np.ndarray:
+        """(k, arity) the numbers after the commands at tokens ``pos`` (a view where the
+        commands are ``contiguous``: one after another)."""
+        nums = self.t.nums
+        if contiguous:
+            start = int(pos[0])
+            return nums[start:start + len(pos) * (arity + 1)].reshape(-1, arity + 1)[:, 1:]
+        return np.lib.stride_tricks.sliding_window_view(nums, arity)[pos + 1]
+
+    def command(self, cmd: int, kind: _Kind) -> None:
+        """A command of ``KINDS`` read on its own, its tokens checked one by one (the
+        block refused it: this says why), through the same run as a block's."""
+        m = self.material(cmd)
+        v = self.numbers(cmd, kind.arity)
+        is_prim = kind.make is not None
+        if is_prim:
+            self.b.count_primitives(self, np.array([cmd]), 1)
+        row = np.concatenate([[m], v])[None]
+        self._emit(kind, np.array([cmd]), row, np.array([self.b.count]), resolved=True)
+        self.b.count += is_prim
+
+    def _emit(self, kind: _Kind, pos: np.ndarray, v: np.ndarray, ids: np.ndarray, resolved: bool = False) -> None:
+        """The run of ``kind`` the commands at tokens ``pos`` make: (k, 1 + arity)
+        numbers, their material index first (this file's, or the scene's where
+        ``resolved``), primitive ids ``ids``; its rules checked, the first broken named
+        by its command's line."""
         group = self.b.group()
-        matrix = None if group is None else group.matrix
-        pos = np.array([i])
-        w = v[1:]
-        if name in ("tri", "line"):
-            M = _EYE if matrix is None else matrix
-            w = w.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-            if name == "line":
-                self.b.lines.append(w)
-                self.i = i + arity + 1
-                return True
-            run = A.Triangles(w[None], material)
-        elif name == "sphere":
-            run = A.Spheres(w[None, 0:3], w[3:4], material, matrix)
-        elif name == "box":
-            run = A.Boxes(w[None, 0:3], w[None, 3:6], material, matrix)
-        elif name == "cylinder":
-            run = A.Cylinders(w[None, 0:3], w[3:4], w[4:5], material, matrix)
-        elif name == "cone":
-            run = A.Cones(w[None, 0:3], w[3:4], w[4:5], material, matrix)
+        m = v[:, 0].astype(np.int64)
+        if resolved:
+            material = m
         else:
-            run = A.Ellipsoids(w[None, 0:3], w[None, 3:6], material, matrix)
+            material = np.where(m == -1, self.b.group_material(), self._map[np.maximum(m, 0)])
+        w = v[:, 1:]
+        matrix = None if group is None else group.matrix
+        if kind.points:
+            if matrix is None:
+                w = w + 0.0  # as the identity map in the group's arithmetic below: -0 becomes +0
+            else:
+                w = w.reshape(-1, 3) @ matrix[:3, :3].T
+                w += matrix[:3, 3]
+                w = w.reshape(len(pos), -1)
+            matrix = None
+            if kind.make is None:
+                self.b.lines.extend(w.reshape(len(pos), -1, 3))
+                return
+        run = kind.make(w, material, matrix)
         if run.matrix is not None:
             run._inv = group.inverse
-        self.b.count_primitives(self, pos, 1)
-        run.ids = np.array([self.b.count])
-        self.b.add(run, self, pos, run.ids)
-        self.b.count += 1
-        self.i = i + arity + 1
-        return True
+        try:
+            run.check()
+        except A.ShapeError as exc:
+            raise SceneError(f"{self.at(int(pos[exc.index]))}: '{kind.name}': {exc}") from None
+        run.ids = ids
+        self.b.add(run, self, pos, ids)
 
     def _materials_block(self, v: np.ndarray) -> None:
         """The materials of a block: (n, 18) numbers, the texture 0 (none)."""
         if np.any(v[:, 9:12] != 0) or np.any(v[:, 16] != 1.0):
             self.b.note("transmission (kt) and refraction (ir) are read but not rendered")
         first = len(self.b.materials)
-        self.b.materials.extend(Material.of_rows(v[:, :17]))
+        self.b.materials.append_rows(v[:, :17])
         self._mapped(range(first, len(self.b.materials)))
 
     def _mapped(self, scene_indices) -> None:
@@ -471,53 +476,21 @@ class _Reader:
         try:
             shape = make()
             group = self.b.group()
-            if group is not None and not isinstance(shape, (S.Triangle, S.Polygon)):
+            if group is not None and not isinstance(shape, S.Polygon):
                 shape = S.transformed(shape, group.matrix)
         except ValueError as exc:
             raise SceneError(f"{self.at(cmd)}: '{self.cmd(cmd)}': {exc}") from None
         self.b.add(shape, self, np.array([cmd]))
-
-    def cmd_sphere(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 4)
-        self._add(cmd, lambda: S.Sphere(v[0:3], v[3], m))
 
     def cmd_plane(self, cmd):
         m = self.material(cmd)
         v = self.numbers(cmd, 6)
         self._add(cmd, lambda: S.Plane(v[0:3], v[3:6], m))
 
-    def cmd_box(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 6)
-        self._add(cmd, lambda: S.Box(v[0:3], v[3:6], m))
-
-    def cmd_cylinder(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 5)
-        self._add(cmd, lambda: S.Cylinder(v[0:3], v[3], v[4], m))
-
-    def cmd_cone(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 5)
-        self._add(cmd, lambda: S.Cone(v[0:3], v[3], v[4], m))
-
-    def cmd_ellipsoid(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 6)
-        self._add(cmd, lambda: S.Ellipsoid(v[0:3], v[3:6], m))
-
     def _world_points(self, v: np.ndarray) -> np.ndarray:
         """(k, 3) points of the current group's object space in world coordinates."""
         M = self.b.matrix()
         return v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-
-    def cmd_tri(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 9)
-        # A triangle maps to a triangle under an affine map: transform its vertices.
-        w = self._world_points(v)
-        self._add(cmd, lambda: S.Triangle(w[0], w[1], w[2], m))
 
     def cmd_polygon(self, cmd):
         m = self.material(cmd)
@@ -530,11 +503,6 @@ class _Reader:
         # Like a triangle, a planar polygon stays one under an affine map.
         w = self._world_points(v)
         self._add(cmd, lambda: S.Polygon(w, m))
-
-    def cmd_line(self, cmd):
-        self.material(cmd)
-        v = self.numbers(cmd, 6)
-        self.b.lines.append(self._world_points(v))
 
     def cmd_mesh(self, cmd):
         m = self.material(cmd)
@@ -648,7 +616,7 @@ class _Builder:
         self.primitives: list = []
         self.sources: list[tuple[int, _Reader, np.ndarray]] = []  # (first id, reader, command tokens)
         self.count = 0
-        self.materials: list[Material] = []
+        self.materials = MaterialTable()
         self.lights: list[Light] = []
         self.lines: list = []
         self.camera: Camera | None = None

@@ -273,8 +273,8 @@ class Boxes(ShapeRun):
 
     def __init__(self, a, b, material, matrix=None):
         super().__init__(material, matrix)
-        a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
-        b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+        a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
+        b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         self._corners = (a, b)
         self.lo = np.minimum(a, b)
         self.hi = np.maximum(a, b)
@@ -429,7 +429,9 @@ class Triangles(ShapeRun):
 
     def _base_bounds(self, shift):
         v = _moved(self.v, shift)
-        return v.min(axis=1), v.max(axis=1)
+        # vertex by vertex (the order of v.min(axis=1), which is slow along rows of 3)
+        a, b, c = v[:, 0], v[:, 1], v[:, 2]
+        return np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
 
     def _base_rows(self, shift):
         v = _moved(self.v, shift)
