@@ -86,12 +86,13 @@ class _Kind:
     """A primitive command read as arrays, one command or a million alike: the numbers
     after its material index (``arity``), the rule they must meet beyond the range
     every number meets (``ok``: (k, arity) numbers -> (k,) bool, None for none), and
-    the run they make (``make``: (k, arity) numbers, (k,) material rows, the group's
-    4x4 matrix or None -> a ``shapearrays`` run; None for a line, which is kept, not
-    a primitive). A kind whose numbers are ``points`` (a triangle, a line) has them
-    moved into world coordinates as they are read: an affine map keeps a triangle a
-    triangle. The messages for a command that breaks a rule are its run's
-    (``ShapeRun.check``), or the number's."""
+    the run they make (``make``: (k, arity) numbers, (k,) material rows, the groups'
+    (G, 4, 4) matrices or None and the row of each command's (−1: none) -> a
+    ``shapearrays`` run; None for a line, which is kept, not a primitive). A kind
+    whose numbers are ``points`` (a triangle, a line) has them moved into world
+    coordinates as they are read: an affine map keeps a triangle a triangle. The
+    messages for a command that breaks a rule are its run's (``ShapeRun.check``), or
+    the number's."""
 
     __slots__ = ("name", "arity", "ok", "make", "points")
 
@@ -104,21 +105,24 @@ def _positive(*cols):
 
 
 KINDS = {k.name: k for k in (
-    _Kind("sphere", 4, _positive(3), lambda v, m, M: A.Spheres(v[:, 0:3], v[:, 3], m, M)),
+    _Kind("sphere", 4, _positive(3), lambda v, m, M, g: A.Spheres(v[:, 0:3], v[:, 3], m, M, g)),
     _Kind("box", 6, lambda v: (v[:, 0:3] != v[:, 3:6]).all(axis=1),
-          lambda v, m, M: A.Boxes(v[:, 0:3], v[:, 3:6], m, M)),
-    _Kind("cylinder", 5, _positive(3, 4), lambda v, m, M: A.Cylinders(v[:, 0:3], v[:, 3], v[:, 4], m, M)),
-    _Kind("cone", 5, _positive(3, 4), lambda v, m, M: A.Cones(v[:, 0:3], v[:, 3], v[:, 4], m, M)),
-    _Kind("ellipsoid", 6, _positive(3, 4, 5), lambda v, m, M: A.Ellipsoids(v[:, 0:3], v[:, 3:6], m, M)),
-    _Kind("tri", 9, make=lambda v, m, M: A.Triangles(v.reshape(-1, 3, 3), m), points=True),
+          lambda v, m, M, g: A.Boxes(v[:, 0:3], v[:, 3:6], m, M, g)),
+    _Kind("cylinder", 5, _positive(3, 4), lambda v, m, M, g: A.Cylinders(v[:, 0:3], v[:, 3], v[:, 4], m, M, g)),
+    _Kind("cone", 5, _positive(3, 4), lambda v, m, M, g: A.Cones(v[:, 0:3], v[:, 3], v[:, 4], m, M, g)),
+    _Kind("ellipsoid", 6, _positive(3, 4, 5), lambda v, m, M, g: A.Ellipsoids(v[:, 0:3], v[:, 3:6], m, M, g)),
+    _Kind("tri", 9, make=lambda v, m, M, g: A.Triangles(v.reshape(-1, 3, 3), m), points=True),
     _Kind("line", 6, points=True),
 )}
-#: a material without texture is read in blocks too: its 17 numbers and the texture '0'
+#: a material without texture is read in blocks too: its 17 numbers and the texture
+#: '0'; so are groups: a begin's material index and matrix, an end
 MATERIAL_ARITY = 18
-_MATERIAL = _CODE["material"]
+_MATERIAL, _BEGIN, _END = _CODE["material"], _CODE["begin"], _CODE["end"]
 #: the tokens that follow a command read in blocks (−1: a command read on its own)
 _ARITY = np.full(len(NAMES), -1, np.int64)
 _ARITY[_MATERIAL] = MATERIAL_ARITY
+_ARITY[_BEGIN] = 17
+_ARITY[_END] = 0
 _KIND: list[_Kind | None] = [None] * len(NAMES)
 for _k in KINDS.values():
     _ARITY[_CODE[_k.name]] = 1 + _k.arity
@@ -258,9 +262,9 @@ class _Reader:
 
     def block(self, i: int) -> bool:
         """Read the commands from token ``i`` on as one block (consecutive commands of
-        ``KINDS`` and materials without texture, each followed by exactly its numbers),
-        kind by kind as arrays, up to the first command that breaks a rule, which is
-        left to the one-by-one reader; False if that is the first."""
+        ``KINDS``, materials without texture and groups, each followed by exactly its
+        numbers), kind by kind as arrays, up to the first command that breaks a rule,
+        which is left to the one-by-one reader; False if that is the first."""
         ci = int(np.searchsorted(self.cmd_pos, i))
         e = int(np.searchsorted(self.block_ends, ci))
         last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
@@ -280,46 +284,172 @@ class _Reader:
             differ = seg[:len(pos)] != pos
             k = int(differ.argmax()) if differ.any() else len(pos)
             cut = int(np.searchsorted(pos, seg[k], side="right")) - 1
-            if cut == 0:
-                return False
+        # groups: an 'end' of a group opened before the block, or one too deep, is left to
+        # the one-by-one reader; depth[r]: the block's groups open at row r (after it)
+        grouped = bool((codes[:cut] == _BEGIN).any() or (codes[:cut] == _END).any())
+        if grouped:
+            depth = np.cumsum((codes == _BEGIN).astype(np.int64) - (codes == _END))
+            over = (depth < 0) | ((codes == _BEGIN) & (depth + len(self.b.stack) > L.MAX_GROUP_DEPTH))
+            k = int(over[:cut].argmax())
+            if over[k]:
+                cut = min(cut, k)
+        if cut == 0:
+            return False
         # the materials each command may name: this file's so far, and those of the block before it
         is_mat = codes == _MATERIAL
         known = len(self.materials) + np.cumsum(is_mat) - is_mat
         kinds = {}
-        for c in np.unique(codes[:cut]) if not (codes[:cut] == codes[0]).all() else codes[:1]:
-            rows = np.flatnonzero(codes[:cut] == c)
+        head = codes[:cut]
+        for c in np.unique(head) if not (head == head[0]).all() else head[:1]:
+            if c == _END:
+                continue
+            rows = np.flatnonzero(head == c)
             v = self._numbers_of(pos[rows], int(_ARITY[c]), rows[-1] - rows[0] == len(rows) - 1)
             if c == _MATERIAL:
                 ok = (v[:, -1] == 0) & self.t.is_zero(pos[rows] + MATERIAL_ARITY)  # no texture: '0' itself
             else:
                 m = v[:, 0]
                 ok = (m == np.trunc(m)) & (m >= -1) & (m < known[rows])
-                kind = _KIND[c]
-                if kind.ok is not None:
-                    ok &= kind.ok(v[:, 1:])
+                if c == _BEGIN:
+                    ok &= (v[:, 13:16] == 0).all(axis=1) & (v[:, 16] == 1)  # an affine matrix
+                elif _KIND[c].ok is not None:
+                    ok &= _KIND[c].ok(v[:, 1:])
             bad = np.flatnonzero(~ok)
             if len(bad):
                 cut = min(cut, int(rows[bad[0]]))
             kinds[int(c)] = (rows, v)
+        groups = None
+        if grouped and _BEGIN in kinds:
+            rows, v = kinds.pop(_BEGIN)
+            keep = rows < cut
+            groups = self._group_matrices(rows[keep], v[keep], depth)
+            bad = np.flatnonzero(groups[-1])
+            if len(bad):
+                cut = min(cut, int(rows[keep][bad[0]]))
         if cut == 0:
             return False
         pos, codes = pos[:cut], codes[:cut]
-        is_prim = (codes != _MATERIAL) & (codes != _CODE["line"])
+        is_prim = (codes != _MATERIAL) & (codes != _CODE["line"]) & (codes != _BEGIN) & (codes != _END)
         count = int(is_prim.sum())
         self.b.count_primitives(self, pos[is_prim], count)
         ids = self.b.count + np.cumsum(is_prim) - 1  # the id of each primitive command
         if _MATERIAL in kinds:
             rows, v = kinds.pop(_MATERIAL)
             self._materials_block(v[rows < cut])
+        # the groups: each row's (0 the one open before the block, j + 1 the block's j-th begin)
+        top = self.b.group()
+        top_material = self.b.group_material()
+        if groups is not None:
+            rows_b, lv, parent, M, inv, gm, _ = groups
+            keep = rows_b < cut
+            rows_b, lv, parent, M, inv, gm = rows_b[keep], lv[keep], parent[keep], M[keep], inv[keep], gm[keep]
+            material_b = np.empty(len(rows_b), np.int64)
+            for level in range(int(lv.max()) + 1 if len(lv) else 0):  # a group's -1: its parent's
+                sel = np.flatnonzero(lv == level)
+                up = top_material if level == 0 else material_b[parent[sel]]
+                material_b[sel] = np.where(gm[sel] == -1, up, self._map[np.maximum(gm[sel], 0)])
+            row_group = self._enclosing(rows_b, lv, depth[:cut], cut)
+            matrices = np.concatenate([(top.matrix if top is not None else _EYE)[None], M])
+            inverses = np.concatenate([(top.inverse if top is not None else _EYE[:3, :3])[None], inv])
+            materials = np.concatenate([[top_material], material_b])
+            # the groups still open where the block ends go on the stack
+            for j in self._open(rows_b, lv, depth, cut):
+                self.b.stack.append(_Group(M[j], inv[j], int(material_b[j])))
+                self.begins.append(int(pos[rows_b[j]]))
+        else:
+            row_group = None
+            matrices = (top.matrix if top is not None else _EYE)[None]
+            inverses = (top.inverse if top is not None else _EYE[:3, :3])[None]
+            materials = np.array([top_material])
+        # (a file that closes a group of its includer's is left to the one-by-one reader)
         for c, (rows, v) in kinds.items():
             keep = rows < cut
             if not keep.all():
                 rows, v = rows[keep], v[keep]
-            if len(rows):
-                self._emit(_KIND[c], pos[rows], v, ids[rows])
+            if not len(rows):
+                continue
+            g = np.zeros(len(rows), np.int64) if row_group is None else row_group[rows] + 1
+            m = v[:, 0].astype(np.int64)
+            material = np.where(m == -1, materials[g], self._map[np.maximum(m, 0)])
+            self._emit(_KIND[c], pos[rows], v[:, 1:], ids[rows], material, matrices, g, inverses,
+                       top is None and groups is None)
         self.b.count += count
         self.i = int(pos[-1]) + int(_ARITY[codes[-1]]) + 1
         return True
+
+    def _group_matrices(self, rows: np.ndarray, v: np.ndarray, depth: np.ndarray) -> tuple:
+        """The block's begins at rows ``rows`` with numbers ``v`` (k, 17): (rows, their
+        level among the block's groups, the index of each one's parent among them (−1:
+        the group open before the block), their world matrices (k, 4, 4), the inverses
+        of their linear parts (k, 3, 3), their material indices, whether each breaks a
+        rule of ``cmd_begin``), level by level as ``cmd_begin`` composes them."""
+        k = len(rows)
+        lv = depth[rows] - 1
+        parent = np.full(k, -1, np.int64)
+        local = np.ascontiguousarray(v[:, 1:17]).reshape(k, 4, 4)
+        M = np.empty((k, 4, 4))
+        inv = np.empty((k, 3, 3))
+        bad = np.zeros(k, bool)
+        top = self.b.group()
+        top_m = top.matrix if top is not None else _EYE
+        top_inv = top.inverse if top is not None else _EYE[:3, :3]
+        limit = L.MAX_GROUP_SCALE
+        for level in range(int(lv.max()) + 1 if k else 0):
+            sel = np.flatnonzero(lv == level)
+            if level:
+                above = np.flatnonzero(lv == level - 1)
+                parent[sel] = above[np.searchsorted(rows[above], rows[sel]) - 1]
+                P, P_inv = M[parent[sel]], inv[parent[sel]]
+            else:
+                P, P_inv = np.broadcast_to(top_m, (len(sel), 4, 4)), np.broadcast_to(top_inv, (len(sel), 3, 3))
+            Ms = np.matmul(P, local[sel])
+            M[sel] = Ms
+            # the matrix of the group around it (an identity group): checked already
+            same = (Ms.reshape(-1, 16).view(np.uint64) == np.ascontiguousarray(P).reshape(-1, 16).view(np.uint64)
+                    ).all(axis=1)
+            A3 = Ms[:, :3, :3]
+            with np.errstate(all="ignore"):
+                try:
+                    inv_s = np.linalg.inv(A3)
+                except np.linalg.LinAlgError:  # one singular: the others one by one
+                    inv_s = np.full((len(sel), 3, 3), np.nan)
+                    for j in range(len(sel)):
+                        try:
+                            inv_s[j] = np.linalg.inv(A3[j])
+                        except np.linalg.LinAlgError:
+                            pass
+                wrong = (~np.isfinite(inv_s).all(axis=(1, 2)) | (np.abs(A3).max(axis=(1, 2)) > limit)
+                         | (np.abs(inv_s).max(axis=(1, 2)) > limit)
+                         | (np.abs(Ms[:, :3, 3]).max(axis=1) > L.MAX_COORDINATE))
+            inv_s[same] = P_inv[same]
+            inv[sel] = inv_s
+            bad[sel] = wrong & ~same
+        return rows, lv, parent, M, inv, v[:, 0].astype(np.int64), bad
+
+    @staticmethod
+    def _enclosing(rows_b: np.ndarray, lv: np.ndarray, depth: np.ndarray, cut: int) -> np.ndarray:
+        """For each of the block's first ``cut`` rows, the index among the begins
+        ``rows_b`` of the innermost of the block's groups it lies in (−1: none), a begin
+        and an end in the group around them."""
+        out = np.full(cut, -1, np.int64)
+        inside = depth[:cut].copy()
+        inside[rows_b] -= 1  # a begin lies in its parent
+        for level in range(int(lv.max()) + 1 if len(lv) else 0):
+            sel = np.flatnonzero(inside == level + 1)
+            at = np.flatnonzero(lv == level)
+            out[sel] = at[np.searchsorted(rows_b[at], sel, side="right") - 1]
+        return out
+
+    @staticmethod
+    def _open(rows_b: np.ndarray, lv: np.ndarray, depth: np.ndarray, cut: int) -> list[int]:
+        """The indices among the begins ``rows_b`` of the block's groups still open after
+        its first ``cut`` rows, outermost first."""
+        d = int(depth[cut - 1])
+        out = []
+        for level in range(d):
+            at = np.flatnonzero((lv == level) & (rows_b < cut))
+            out.append(int(at[-1]))
+        return out
 
     def _numbers_of(self, pos: np.ndarray, arity: int, contiguous: bool) -> np.ndarray:
         """(k, arity) the numbers after the commands at tokens ``pos`` (a view where the
@@ -338,37 +468,52 @@ class _Reader:
         is_prim = kind.make is not None
         if is_prim:
             self.b.count_primitives(self, np.array([cmd]), 1)
-        row = np.concatenate([[m], v])[None]
-        self._emit(kind, np.array([cmd]), row, np.array([self.b.count]), resolved=True)
+        top = self.b.group()
+        matrices = (top.matrix if top is not None else _EYE)[None]
+        inverses = (top.inverse if top is not None else _EYE[:3, :3])[None]
+        self._emit(kind, np.array([cmd]), v[None], np.array([self.b.count]), np.array([m]), matrices,
+                   np.zeros(1, np.int64), inverses, top is None)
         self.b.count += is_prim
 
-    def _emit(self, kind: _Kind, pos: np.ndarray, v: np.ndarray, ids: np.ndarray, resolved: bool = False) -> None:
-        """The run of ``kind`` the commands at tokens ``pos`` make: (k, 1 + arity)
-        numbers, their material index first (this file's, or the scene's where
-        ``resolved``), primitive ids ``ids``; its rules checked, the first broken named
-        by its command's line."""
-        group = self.b.group()
-        m = v[:, 0].astype(np.int64)
-        if resolved:
-            material = m
+    def _emit(self, kind: _Kind, pos: np.ndarray, v: np.ndarray, ids: np.ndarray, material: np.ndarray,
+              matrices: np.ndarray, group: np.ndarray, inverses: np.ndarray, plain: bool) -> None:
+        """The run of ``kind`` the commands at tokens ``pos`` make: their (k, arity)
+        numbers, primitive ids ``ids``, material rows ``material``; each command in
+        the object space of ``matrices[group]`` (inverses of the linear parts
+        ``inverses``; none at all where ``plain``, a group's identity matrix is none);
+        its rules checked, the first broken named by its command's line."""
+        n = len(pos)
+        if plain:
+            group = np.full(n, -1, np.int64)
         else:
-            material = np.where(m == -1, self.b.group_material(), self._map[np.maximum(m, 0)])
-        w = v[:, 1:]
-        matrix = None if group is None else group.matrix
+            identity = (matrices == _EYE).all(axis=(1, 2))  # as shapes.transformed: the identity is no transform
+            group = np.where(identity[group], -1, group)
+        used = np.unique(group[group >= 0])
+        if len(used) < len(matrices):  # the run keeps the matrices its commands use
+            matrices, inverses = matrices[used], inverses[used]
+            group = np.where(group >= 0, np.searchsorted(used, group), -1)
         if kind.points:
-            if matrix is None:
-                w = w + 0.0  # as the identity map in the group's arithmetic below: -0 becomes +0
-            else:
-                w = w.reshape(-1, 3) @ matrix[:3, :3].T
-                w += matrix[:3, 3]
-                w = w.reshape(len(pos), -1)
-            matrix = None
+            w = v + 0.0  # as the identity map: -0 becomes +0
+            moved = np.flatnonzero(group >= 0)
+            if len(moved):
+                p = v[moved].reshape(len(moved), -1, 3)
+                linear_t = np.ascontiguousarray(matrices[:, :3, :3].transpose(0, 2, 1))
+                if len(used) == 1:
+                    q = p.reshape(-1, 3) @ linear_t[0]
+                    q += matrices[0, :3, 3]
+                else:
+                    q = np.matmul(p, linear_t[group[moved]])
+                    q += matrices[group[moved], None, :3, 3]
+                w[moved] = q.reshape(len(moved), -1)
             if kind.make is None:
-                self.b.lines.extend(w.reshape(len(pos), -1, 3))
+                self.b.lines.extend(w.reshape(n, -1, 3))
                 return
-        run = kind.make(w, material, matrix)
-        if run.matrix is not None:
-            run._inv = group.inverse
+            run = kind.make(w, material, None, None)
+        elif len(used):
+            run = kind.make(v, material, matrices, group)
+            run._inv = inverses
+        else:
+            run = kind.make(v, material, None, None)
         try:
             run.check()
         except A.ShapeError as exc:
@@ -689,6 +834,8 @@ def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike |
     b = _Builder(path, folders(allow))
     _regular_file(path)
     _Reader(b, path, b.tokens(os.path.realpath(path))).run()
+    for toks in b._tokens.values():  # what the scene needs of them is read
+        toks.drop_numbers()
     b.primitives = A.merged(b.primitives)
     try:
         scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,

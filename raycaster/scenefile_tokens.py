@@ -115,8 +115,14 @@ class Tokens:
         at = np.searchsorted(ws, starts)
         return np.where(at < len(ws), ws[np.minimum(at, len(ws) - 1)], len(a))
 
+    def drop_numbers(self) -> None:
+        """Free ``nums`` and ``code`` once the file is read: the lines and text of its
+        tokens (what messages need) come from ``data`` and the odd tokens alone."""
+        self._count = len(self.nums)
+        self.nums = self.code = None
+
     def __len__(self) -> int:
-        return len(self.nums)
+        return len(self.nums) if self.nums is not None else self._count
 
     def offset(self, i: int) -> int:
         """The byte offset of token ``i``: listed where it is odd, else found by
@@ -135,7 +141,7 @@ class Tokens:
 
     def line(self, i: int) -> int:
         """The line (from 1) of token ``i`` (the last token's past the end)."""
-        if not len(self.nums):
+        if not len(self):
             return 1
         if self._breaks is None:
             a = np.frombuffer(self.data, np.uint8)
@@ -143,7 +149,7 @@ class Tokens:
             lf = a == 10
             cr[:-1] &= ~lf[1:]  # the \r of \r\n is not a break of its own
             self._breaks = np.flatnonzero(lf | cr)
-        s = self.offset(min(i, len(self.nums) - 1))
+        s = self.offset(min(i, len(self) - 1))
         return int(np.searchsorted(self._breaks, s, side="right")) + 1
 
     def raw(self, i: int) -> bytes:

@@ -106,7 +106,12 @@ def _first(bad: np.ndarray) -> int | None:
 
 
 class ShapeRun:
-    """n shapes of one kind (subclasses: one a kind)."""
+    """n shapes of one kind (subclasses: one a kind).
+
+    A run's shapes are in world coordinates, or in the object space of a ``begin``
+    group's matrix: ``matrix`` one 4x4 matrix for every shape, or (G, 4, 4) matrices
+    with ``group`` (n,) the row of each shape's (−1: none, world coordinates).
+    ``matrices`` is then (G, 4, 4) (None where no shape has one) and ``group`` (n,)."""
 
     kind = "shape"
     code = -1
@@ -116,19 +121,33 @@ class ShapeRun:
     #: consecutive primitives (None: ``Scene`` numbers them in turn)
     ids = None
 
-    def __init__(self, material, matrix=None):
+    def __init__(self, material, matrix=None, group=None):
         self.material = np.ascontiguousarray(material, dtype=np.int64).reshape(-1)
+        n = len(self.material)
+        self.matrices = None
+        self.group = None
         if matrix is not None:
-            M = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
-            if np.array_equal(M, np.eye(4)):  # as shapes.transformed: the identity is no transform
-                M = None
-        else:
-            M = None
-        self.matrix = M
+            M = np.asarray(matrix, dtype=np.float64)
+            if group is None:
+                M = M.reshape(4, 4)
+                if not np.array_equal(M, np.eye(4)):  # as shapes.transformed: the identity is no transform
+                    self.matrices, self.group = M[None], np.zeros(n, np.int64)
+            else:
+                self.matrices = np.ascontiguousarray(M).reshape(-1, 4, 4)
+                self.group = np.ascontiguousarray(group, dtype=np.int64).reshape(n)
+                if not (self.group >= 0).any():
+                    self.matrices = self.group = None
         self._inv = None
 
     def __len__(self) -> int:
         return len(self.material)
+
+    @property
+    def matrix(self) -> np.ndarray | None:
+        """The one matrix of every shape (None where none has one, or they differ)."""
+        if self.matrices is None or len(self.matrices) != 1 or not (self.group == 0).all():
+            return None
+        return self.matrices[0]
 
     # -- to be given by a kind
     def _base_bounds(self, shift):
@@ -148,37 +167,51 @@ class ShapeRun:
     # -- the transform
     @property
     def inverse(self) -> np.ndarray:
-        """The inverse of the group's linear part (``Transformed.inv``)."""
+        """(G, 3, 3): the inverses of the matrices' linear parts (``Transformed.inv``)."""
         if self._inv is None:
-            self._inv = np.linalg.inv(self.matrix[:3, :3])
+            self._inv = np.linalg.inv(self.matrices[:, :3, :3])
         return self._inv
 
     def _offset(self, shift) -> np.ndarray:
-        """The translation of the (moved) transform, as ``Transformed.shifted`` makes it."""
-        t = self.matrix[:3, 3].copy()
+        """(G, 3): the translations of the (moved) transforms, as ``Transformed.shifted`` makes them."""
+        t = self.matrices[:, :3, 3].copy()
         if shift is not None:
             t += shift
         return t
 
     def check(self) -> None:
-        """ShapeError (its ``index`` the row) if a shape breaks its kind's rules."""
+        """ShapeError (its ``index`` the row) if a shape breaks its kind's rules or its
+        matrix is one ``shapes.Transformed`` refuses."""
         self._base_check()
-        if self.matrix is not None and len(self):
-            try:
-                S.Transformed(self._base_shape(0, None), self.matrix)
-            except ValueError as exc:
-                raise ShapeError(str(exc), 0) from None
+        if self.matrices is not None and len(self):
+            M = self.matrices
+            with np.errstate(all="ignore"):
+                bad = ~np.isfinite(M).all(axis=(1, 2)) | ~(np.abs(np.linalg.det(M[:, :3, :3])) >= 1e-300)
+            rows = np.flatnonzero((self.group >= 0) & bad[np.maximum(self.group, 0)])
+            if len(rows):
+                k = int(rows[0])
+                raise ShapeError(_message(lambda: S.Transformed(self._base_shape(k, None), M[self.group[k]])), k)
 
     # -- what Scene asks
     def bounds(self, shift=None) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi), each (n, 3): ``Shape.bounds()`` of every shape moved by ``shift``."""
-        if self.matrix is None:
+        if self.matrices is None:
             return self._base_bounds(shift)
         lo, hi = self._base_bounds(None)
-        n = len(lo)
         corners = np.where(_CORNERS, hi[:, None, :], lo[:, None, :])  # corner c takes hi on axis k where bit k of c
-        w = (corners.reshape(-1, 3) @ self.matrix[:3, :3].T).reshape(n, 8, 3) + self._offset(shift)
-        return w.min(axis=1), w.max(axis=1)
+        g = np.maximum(self.group, 0)
+        if len(self.matrices) == 1:
+            n = len(lo)
+            w = (corners.reshape(-1, 3) @ self.matrices[0, :3, :3].T).reshape(n, 8, 3) + self._offset(shift)[0]
+        else:
+            linear_t = np.ascontiguousarray(self.matrices[:, :3, :3].transpose(0, 2, 1))
+            w = np.matmul(corners, linear_t[g]) + self._offset(shift)[g][:, None, :]
+        wlo, whi = w.min(axis=1), w.max(axis=1)
+        plain = self.group < 0
+        if plain.any():
+            plo, phi = self._base_bounds(shift)
+            wlo[plain], whi[plain] = plo[plain], phi[plain]
+        return wlo, whi
 
     def table(self, shift) -> dict:
         """The run's part of a ``kernels.shapes.ShapeTable``, moved by ``shift``:
@@ -186,25 +219,33 @@ class ShapeRun:
         vcount and verts (no polygon here), convex."""
         n = len(self)
         params = np.zeros((n, K.PARAMS))
-        rows = self._base_rows(shift if self.matrix is None else None)
-        params[:, :rows.shape[1]] = rows
-        if self.matrix is None:
+        if self.matrices is None:
+            rows = self._base_rows(shift)
             xform = np.full(n, -1, np.int32)
             transforms = np.empty((0, 3, 4))
         else:
-            xform = np.zeros(n, np.int32)
-            transforms = np.concatenate([self.inverse, self._offset(shift)[:, None]], axis=1)[None]
+            rows = self._base_rows(None)
+            plain = self.group < 0
+            if plain.any():
+                rows[plain] = self._base_rows(shift)[plain]
+            xform = self.group.astype(np.int32)
+            transforms = np.concatenate([self.inverse, self._offset(shift)[:, :, None]], axis=2)
+        params[:, :rows.shape[1]] = rows
         return dict(kind=np.full(n, self.code, np.int8), params=params, xform=xform, transforms=transforms,
                     vcount=np.zeros(n, np.int64), verts=np.empty((0, 2)), convex=np.full(n, self.convex))
 
     def shape(self, k: int, shift=None) -> S.Shape:
         """Shape k moved by ``shift`` as its ``raycaster.shapes`` object."""
-        if self.matrix is None:
+        if self.matrices is None or self.group[k] < 0:
             return self._base_shape(k, shift)
-        M = self.matrix.copy()
+        M = self.matrices[self.group[k]].copy()
         if shift is not None:
             M[:3, 3] += shift
         return S.Transformed(self._base_shape(k, None), M)
+
+    def _plain(self, k) -> bool:
+        """Whether shapes ``k`` are all without a matrix."""
+        return self.matrices is None or bool((self.group[k] < 0).all())
 
     def kinds(self) -> list[str]:
         return [self.kind] * len(self)
@@ -217,9 +258,14 @@ class ShapeRun:
 
 
 def _join(run: ShapeRun, runs) -> ShapeRun:
-    """``run`` (made of ``runs``' arrays) with their ids and the inverse of their matrix."""
+    """``run`` (made of ``runs``' arrays) with their ids, matrices and inverses."""
     run.ids = np.concatenate([r.ids for r in runs])
-    run._inv = runs[0]._inv
+    if runs[0].matrices is not None:
+        base = np.cumsum([0] + [len(r.matrices) for r in runs[:-1]])
+        run.matrices = np.concatenate([r.matrices for r in runs])
+        run.group = np.concatenate([np.where(r.group >= 0, r.group + b, -1) for r, b in zip(runs, base, strict=True)])
+        if all(r._inv is not None for r in runs):
+            run._inv = np.concatenate([r._inv for r in runs])
     return run
 
 
@@ -233,15 +279,15 @@ class Spheres(ShapeRun):
     kind = "sphere"
     code = K.SPHERE
 
-    def __init__(self, center, radius, material, matrix=None):
-        super().__init__(material, matrix)
+    def __init__(self, center, radius, material, matrix=None, group=None):
+        super().__init__(material, matrix, group)
         self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
         self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
 
     @classmethod
     def joined(cls, runs):
         return _join(cls(np.concatenate([r.center for r in runs]), np.concatenate([r.radius for r in runs]),
-                         np.concatenate([r.material for r in runs]), runs[0].matrix), runs)
+                         np.concatenate([r.material for r in runs])), runs)
 
     def _base_check(self):
         bad = _first(~(np.isfinite(self.center).all(axis=1) & np.isfinite(self.radius) & (self.radius > 0)))
@@ -260,7 +306,7 @@ class Spheres(ShapeRun):
         return S.Sphere(_moved(self.center[k], shift), self.radius[k], self.material[k])
 
     def normals(self, k, p, shift):
-        if self.matrix is not None:
+        if not self._plain(k):
             return None
         return S.normalize(p - _moved(self.center[k], shift))
 
@@ -271,8 +317,8 @@ class Boxes(ShapeRun):
     kind = "box"
     code = K.BOX
 
-    def __init__(self, a, b, material, matrix=None):
-        super().__init__(material, matrix)
+    def __init__(self, a, b, material, matrix=None, group=None):
+        super().__init__(material, matrix, group)
         a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3)
         b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 3)
         self._corners = (a, b)
@@ -282,7 +328,7 @@ class Boxes(ShapeRun):
     @classmethod
     def joined(cls, runs):
         return _join(cls(np.concatenate([r._corners[0] for r in runs]), np.concatenate([r._corners[1] for r in runs]),
-                         np.concatenate([r.material for r in runs]), runs[0].matrix), runs)
+                         np.concatenate([r.material for r in runs])), runs)
 
     def _base_check(self):
         a, b = self._corners
@@ -293,10 +339,10 @@ class Boxes(ShapeRun):
 
     def check_moved(self, shift) -> None:
         """ShapeError for the first box whose extent the move rounds away."""
-        if self.matrix is not None or shift is None:
+        if shift is None:
             return
         lo, hi = self.lo + shift, self.hi + shift
-        bad = _first(~(hi > lo).all(axis=1))
+        bad = _first(~(hi > lo).all(axis=1) & (self.group < 0 if self.matrices is not None else True))
         if bad is not None:
             raise ShapeError(_message(lambda: S.Box(lo[bad], hi[bad])), bad)
 
@@ -311,7 +357,7 @@ class Boxes(ShapeRun):
         return S.Box(_moved(self.lo[k], shift), _moved(self.hi[k], shift), self.material[k])
 
     def normals(self, k, p, shift):
-        if self.matrix is not None:
+        if not self._plain(k):
             return None
         lo, hi = _moved(self.lo[k], shift), _moved(self.hi[k], shift)
         return S.box_normal(p, 0.5 * (lo + hi), 0.5 * (hi - lo))
@@ -322,8 +368,8 @@ class _Upright(ShapeRun):
 
     cls = S.Shape
 
-    def __init__(self, center, radius, height, material, matrix=None):
-        super().__init__(material, matrix)
+    def __init__(self, center, radius, height, material, matrix=None, group=None):
+        super().__init__(material, matrix, group)
         self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
         self.radius = np.ascontiguousarray(radius, dtype=np.float64).reshape(-1)
         self.height = np.ascontiguousarray(height, dtype=np.float64).reshape(-1)
@@ -332,7 +378,7 @@ class _Upright(ShapeRun):
     def joined(cls, runs):
         return _join(cls(np.concatenate([r.center for r in runs]), np.concatenate([r.radius for r in runs]),
                          np.concatenate([r.height for r in runs]), np.concatenate([r.material for r in runs]),
-                         runs[0].matrix), runs)
+                         ), runs)
 
     def _base_check(self):
         ok = np.isfinite(self.center).all(axis=1)
@@ -380,15 +426,15 @@ class Ellipsoids(ShapeRun):
     kind = "ellipsoid"
     code = K.ELLIPSOID
 
-    def __init__(self, center, radii, material, matrix=None):
-        super().__init__(material, matrix)
+    def __init__(self, center, radii, material, matrix=None, group=None):
+        super().__init__(material, matrix, group)
         self.center = np.ascontiguousarray(center, dtype=np.float64).reshape(-1, 3)
         self.radii = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1, 3)
 
     @classmethod
     def joined(cls, runs):
         return _join(cls(np.concatenate([r.center for r in runs]), np.concatenate([r.radii for r in runs]),
-                         np.concatenate([r.material for r in runs]), runs[0].matrix), runs)
+                         np.concatenate([r.material for r in runs])), runs)
 
     def _base_check(self):
         ok = np.isfinite(self.center).all(axis=1) & np.isfinite(self.radii).all(axis=1) & (self.radii > 0).all(axis=1)
@@ -526,9 +572,7 @@ def merged(items: list) -> list:
 def _joins(a: ShapeRun, b) -> bool:
     if type(b) is not type(a) or isinstance(a, Objects) or not len(a) or not len(b):
         return False
-    if (a.matrix is None) != (b.matrix is None):
-        return False
-    if a.matrix is not None and a.matrix.tobytes() != b.matrix.tobytes():
+    if (a.matrices is None) != (b.matrices is None):
         return False
     return a.ids is not None and b.ids is not None and b.ids[0] > a.ids[-1]
 

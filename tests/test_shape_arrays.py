@@ -23,8 +23,10 @@ def _matrix():
     return M
 
 
-def _runs(matrix=None):
-    """(run, the same shapes as objects in world coordinates) for every kind."""
+def _runs(matrix=None, group=None):
+    """(run, the same shapes as objects in world coordinates) for every kind: with
+    ``matrix`` (4, 4) in its object space, or with ``matrix`` (G, 4, 4) and ``group``
+    each shape in the object space of its row (−1: none)."""
     c = RNG.normal(size=(N, 3)) * 100 - 0.0
     c[0] = (-0.0, 0.0, -0.0)
     r = RNG.uniform(0.1, 3, N)
@@ -33,15 +35,20 @@ def _runs(matrix=None):
     m = RNG.integers(-1, 3, N)
     radii = RNG.uniform(0.1, 3, (N, 3))
 
-    def world(shape):
-        return shape if matrix is None else S.Transformed(shape, matrix)
+    def world(shape, k):
+        if matrix is None:
+            return shape
+        if group is None:
+            return S.Transformed(shape, matrix)
+        return shape if group[k] < 0 else S.Transformed(shape, matrix[group[k]])
 
+    g = {} if group is None else {"group": group}
     out = [
-        (A.Spheres(c, r, m, matrix), [world(S.Sphere(c[k], r[k], m[k])) for k in range(N)]),
-        (A.Boxes(a, b, m, matrix), [world(S.Box(a[k], b[k], m[k])) for k in range(N)]),
-        (A.Cylinders(c, r, h, m, matrix), [world(S.Cylinder(c[k], r[k], h[k], m[k])) for k in range(N)]),
-        (A.Cones(c, r, h, m, matrix), [world(S.Cone(c[k], r[k], h[k], m[k])) for k in range(N)]),
-        (A.Ellipsoids(c, radii, m, matrix), [world(S.Ellipsoid(c[k], radii[k], m[k])) for k in range(N)]),
+        (A.Spheres(c, r, m, matrix, **g), [world(S.Sphere(c[k], r[k], m[k]), k) for k in range(N)]),
+        (A.Boxes(a, b, m, matrix, **g), [world(S.Box(a[k], b[k], m[k]), k) for k in range(N)]),
+        (A.Cylinders(c, r, h, m, matrix, **g), [world(S.Cylinder(c[k], r[k], h[k], m[k]), k) for k in range(N)]),
+        (A.Cones(c, r, h, m, matrix, **g), [world(S.Cone(c[k], r[k], h[k], m[k]), k) for k in range(N)]),
+        (A.Ellipsoids(c, radii, m, matrix, **g), [world(S.Ellipsoid(c[k], radii[k], m[k]), k) for k in range(N)]),
     ]
     if matrix is None:
         v = RNG.normal(size=(N, 3, 3)) * 50
@@ -56,12 +63,17 @@ def _same(a, b):
     assert np.array_equal(np.signbit(a), np.signbit(b))
 
 
-@pytest.mark.parametrize("transformed", [False, True], ids=["plain", "in a group"])
+@pytest.mark.parametrize("transformed", ["plain", "in a group", "a group each"])
 @pytest.mark.parametrize("shift", [None, "zero", "far"])
 def test_a_run_is_its_shapes_bit_for_bit(transformed, shift):
-    matrix = _matrix() if transformed else None
+    matrix = group = None
+    if transformed == "in a group":
+        matrix = _matrix()
+    elif transformed == "a group each":
+        matrix = np.array([_matrix() for _ in range(7)])
+        group = RNG.integers(-1, 7, N)  # some in none
     offset = {None: None, "zero": np.zeros(3), "far": np.array([-1234.5678, 0.1, 98765.4321])}[shift]
-    for run, objects in _runs(matrix):
+    for run, objects in _runs(matrix, group):
         run.check()
         moved = objects if offset is None else [o.shifted(offset) for o in objects]
         lo, hi = run.bounds(offset)
