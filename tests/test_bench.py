@@ -79,7 +79,9 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
         assert lines[pov_at + 1].startswith("POV-Ray and raycast on N spheres")
         with open(out / "povray.csv") as fh:
             pov_rows = list(csv.DictReader(fh))
-        assert [int(r["spheres"]) for r in pov_rows] == [1, 100]
+        assert [(int(r["spheres"]), r["materials"]) for r in pov_rows] == [(1, "shared"), (100, "shared"), (1, "own"),
+                                                                           (100, "own")]
+        assert all(float(r["our load"]) > 0 for r in pov_rows)
         assert all(float(r["POV trace"]) > 0 and float(r["our render"]) > 0 for r in pov_rows)
         for target in ("x POV-Ray's trace time, 100 spheres", "x POV-Ray's, 100 spheres"):
             line = next(ln for ln in lines if ln.startswith("target:") and target in ln)
@@ -207,6 +209,33 @@ def test_spheres_scene_in_both_formats(tmp_path):
     assert [int(k) for _, _, k in spheres] == desc.colours.tolist()
     assert len(re.findall(r"^plane \{ y, 0 ", text, re.M)) == 1 and text.count("light_source {") == 1
     assert "angle 60 " in text and "right x*320/180 up y" in text
+
+
+def test_spheres_scene_with_a_material_for_every_sphere_in_both_formats(tmp_path):
+    from raycaster.scenefile import load_scene
+    from raycaster.tools.bench import povray
+
+    scn, pov = povray.write_scenes(23, str(tmp_path), 320, 180, own=True)
+    assert scn.endswith("spheres_23_own.scn") and pov.endswith("spheres_23_own.pov")
+    scene = load_scene(scn)
+    desc = povray.spheres_scene(23, own=True)
+    assert desc.own.shape == (23, 3) and len(np.unique(desc.own, axis=0)) == 23
+    # the ground's material, then one a sphere: sphere k has material k + 1, its colour's
+    assert scene.scene_material_count == 24 and scene.prim_kind.count("sphere") == 23
+    spheres = [k for k, kind in enumerate(scene.prim_kind) if kind == "sphere"]
+    np.testing.assert_array_equal(scene.prim_material[spheres], np.arange(1, 24))
+    np.testing.assert_allclose(scene.mat_kd[1:24], povray.DIFFUSE * desc.own, atol=1e-6)
+    np.testing.assert_allclose(scene.mat_ka[1:24], povray.AMBIENT * desc.own, atol=1e-6)
+    # the same spheres, each with a pigment of its own, in POV-Ray's language
+    text = open(pov).read()
+    found = re.findall(r"^sphere \{ <([^>]*)>, ([^ ]*) texture \{ pigment \{ rgb <([^>]*)> \} finish", text, re.M)
+    assert len(found) == 23 and "#declare" not in text
+    np.testing.assert_allclose([[float(x) for x in rgb.split(",")] for _, _, rgb in found], desc.own, atol=1e-6)
+    c = np.array([[float(x) for x in p.split(",")] for p, _, _ in found])
+    assert np.allclose(c * [1, 1, -1], desc.centres, atol=1e-6)
+    # the same spheres as the shared scene's
+    shared = povray.spheres_scene(23)
+    np.testing.assert_array_equal(shared.centres, desc.centres)
 
 
 def test_povray_statistics_are_read():

@@ -1,10 +1,12 @@
 """POV-Ray as a peer, where ``povray`` is installed: the spheres scene (N spheres of
 random radius resting on a ground plane, scattered in a square whose side grows with
 √N, one point light above casting shadows, Phong, a camera looking down on them)
-written from one description both as our ``.scn`` and as POV-Ray's ``.pov``; for each N
-POV-Ray's own parse, bounding and trace times (its ``+GS`` statistics) beside our load
-(reading + building the structure) and render times, both whole processes from scene
-file to PNG and their peak resident memory, and the speed targets against it."""
+written from one description both as our ``.scn`` and as POV-Ray's ``.pov``, with the
+spheres sharing a palette of materials and with a material of its own for every
+sphere; for each N POV-Ray's own parse, bounding and trace times (its ``+GS``
+statistics) beside our load (reading + building the structure, in a new process) and
+render times, both whole processes from scene file to PNG and their peak resident
+memory, and the speed targets against it."""
 from __future__ import annotations
 
 import math
@@ -70,7 +72,10 @@ class SpheresScene:
     """One description of the spheres scene, written by ``scn`` and ``pov``: centres
     (n, 3) and radii (n,) of the spheres (each resting on the ground y = 0, centre
     y = radius), each sphere's palette index, the camera (eye, towards, up, horizontal
-    half-angle in radians) and the point light's position (white, no attenuation)."""
+    half-angle in radians) and the point light's position (white, no attenuation);
+    ``own`` (n, 3) the linear RGB of each sphere's material of its own (its palette
+    colour, darkened by a factor of its own in [0.75, 1]), or None where the spheres
+    share the palette's materials."""
 
     centres: np.ndarray
     radii: np.ndarray
@@ -80,18 +85,20 @@ class SpheresScene:
     up: np.ndarray
     half_angle: float
     light: np.ndarray
+    own: np.ndarray | None = None
 
     @property
     def count(self) -> int:
         return len(self.radii)
 
 
-def spheres_scene(count: int, seed: int = 0) -> SpheresScene:
+def spheres_scene(count: int, seed: int = 0, own: bool = False) -> SpheresScene:
     """``count`` spheres of radius uniform in [0.3, 1) resting on the ground plane y = 0,
     centres uniform in the square |x|, |z| <= side/2 with side = 4·√count (constant
     density: about one sphere in 16 square units); the camera looks down on the square's
     centre from ELEVATION above the ground, far enough back for the whole square to show
-    in a 16:9 image (every primary ray meets the ground); the light stands above the square, off its centre."""
+    in a 16:9 image (every primary ray meets the ground); the light stands above the square, off its centre;
+    with ``own`` a material for every sphere."""
     rng = np.random.default_rng(seed)
     side = 4.0 * math.sqrt(count)
     radii = rng.uniform(0.3, 1.0, count)
@@ -101,31 +108,42 @@ def spheres_scene(count: int, seed: int = 0) -> SpheresScene:
     dist = 0.95 * side / math.tan(HALF_ANGLE) + 4.0
     eye = np.array([0.0, dist * math.sin(ELEVATION), dist * math.cos(ELEVATION)])
     light = np.array([0.3 * side, 0.8 * side + 6.0, 0.2 * side])
+    rgb = np.array(PALETTE)[colours] * rng.uniform(0.75, 1.0, (count, 1)) if own else None
     return SpheresScene(centres, radii, colours, eye, -eye / np.linalg.norm(eye), np.array([0.0, 1.0, 0.0]),
-                        HALF_ANGLE, light)
+                        HALF_ANGLE, light, rgb)
 
 
 def _n(x: float) -> str:
     return f"{x:.6f}".rstrip("0").rstrip(".") if x != 0 else "0"
 
 
+def _scn_material(c, ks: float) -> str:
+    v = " ".join
+    return (f"material {v(_n(AMBIENT * x) for x in c)}  {v(_n(DIFFUSE * x) for x in c)}  {_n(ks)} {_n(ks)} {_n(ks)}  "
+            f"0 0 0  0 0 0  {PHONG_SIZE} 1 0")
+
+
 def scn_text(s: SpheresScene) -> str:
     """The scene in our ``.scn`` format: a material per palette colour and one for the
     ground (ka = AMBIENT·colour under ambient 1, kd = DIFFUSE·colour, ks = PHONG,
-    n = PHONG_SIZE), the point light without attenuation, the plane, then the spheres."""
+    n = PHONG_SIZE), the point light without attenuation, the plane, then the spheres;
+    with materials of their own, the ground's first and each sphere's before it."""
     v = " ".join
     lines = ["# the spheres scene of raycast bench (its POV-Ray twin is the .pov beside it)",
              f"camera {v(map(_n, s.eye))}  {v(map(_n, s.towards))}  {v(map(_n, s.up))}  {_n(s.half_angle)}  0.01 "
              f"{_n(10 * np.linalg.norm(s.eye))}",
              "background 0 0 0", "ambient 1 1 1"]
-    for c, ks in [(c, PHONG) for c in PALETTE] + [(GROUND, 0.0)]:
-        ka = v(_n(AMBIENT * x) for x in c)
-        kd = v(_n(DIFFUSE * x) for x in c)
-        lines.append(f"material {ka}  {kd}  {_n(ks)} {_n(ks)} {_n(ks)}  0 0 0  0 0 0  {PHONG_SIZE} 1 0")
-    lines.append(f"point_light 1 1 1  {v(map(_n, s.light))}  1 0 0")
-    lines.append(f"plane {len(PALETTE)}  0 0 0  0 1 0")
-    lines += [f"sphere {k} {_n(c[0])} {_n(c[1])} {_n(c[2])} {_n(r)}"
-              for c, r, k in zip(s.centres.tolist(), s.radii.tolist(), s.colours.tolist(), strict=True)]
+    spheres = zip(s.centres.tolist(), s.radii.tolist(), s.colours.tolist(), strict=True)
+    if s.own is None:
+        lines += [_scn_material(c, ks) for c, ks in [(c, PHONG) for c in PALETTE] + [(GROUND, 0.0)]]
+        lines.append(f"point_light 1 1 1  {v(map(_n, s.light))}  1 0 0")
+        lines.append(f"plane {len(PALETTE)}  0 0 0  0 1 0")
+        lines += [f"sphere {k} {_n(c[0])} {_n(c[1])} {_n(c[2])} {_n(r)}" for c, r, k in spheres]
+    else:
+        lines += [_scn_material(GROUND, 0.0), f"point_light 1 1 1  {v(map(_n, s.light))}  1 0 0",
+                  "plane 0  0 0 0  0 1 0"]
+        for j, ((c, r, _), rgb) in enumerate(zip(spheres, s.own.tolist(), strict=True)):
+            lines += [_scn_material(rgb, PHONG), f"sphere {j + 1} {_n(c[0])} {_n(c[1])} {_n(c[2])} {_n(r)}"]
     return "\n".join(lines) + "\n"
 
 
@@ -147,22 +165,30 @@ def pov_text(s: SpheresScene, width: int, height: int) -> str:
              f"camera {{ perspective location {p(s.eye)} sky {p(s.up)} right x*{width}/{height} up y "
              f"angle {_n(2 * math.degrees(s.half_angle))} look_at {p(look)} }}",
              f"light_source {{ {p(s.light)} color rgb 1 }}"]
-    for k, c in enumerate(PALETTE):
-        lines.append(f"#declare T{k} = texture {{ pigment {{ rgb <{', '.join(map(_n, c))}> }} "
-                     f"finish {{ ambient {_n(AMBIENT)} diffuse {_n(DIFFUSE)} phong {_n(PHONG)} "
-                     f"phong_size {PHONG_SIZE} }} }}")
+    finish = (f"finish {{ ambient {_n(AMBIENT)} diffuse {_n(DIFFUSE)} phong {_n(PHONG)} "
+              f"phong_size {PHONG_SIZE} }}")
+    if s.own is None:
+        for k, c in enumerate(PALETTE):
+            lines.append(f"#declare T{k} = texture {{ pigment {{ rgb <{', '.join(map(_n, c))}> }} {finish} }}")
     lines.append(f"plane {{ y, 0 texture {{ pigment {{ rgb <{', '.join(map(_n, GROUND))}> }} "
                  f"finish {{ ambient {_n(AMBIENT)} diffuse {_n(DIFFUSE)} }} }} }}")
-    lines += [f"sphere {{ <{_n(c[0])}, {_n(c[1])}, {_n(-c[2])}>, {_n(r)} texture {{ T{k} }} }}"
-              for c, r, k in zip(s.centres.tolist(), s.radii.tolist(), s.colours.tolist(), strict=True)]
+    spheres = zip(s.centres.tolist(), s.radii.tolist(), s.colours.tolist(), strict=True)
+    if s.own is None:
+        lines += [f"sphere {{ <{_n(c[0])}, {_n(c[1])}, {_n(-c[2])}>, {_n(r)} texture {{ T{k} }} }}"
+                  for c, r, k in spheres]
+    else:  # a texture of its own in every sphere
+        lines += [f"sphere {{ <{_n(c[0])}, {_n(c[1])}, {_n(-c[2])}>, {_n(r)} texture {{ pigment {{ rgb "
+                  f"<{', '.join(map(_n, rgb))}> }} {finish} }} }}"
+                  for (c, r, _), rgb in zip(spheres, s.own.tolist(), strict=True)]
     return "\n".join(lines) + "\n"
 
 
-def write_scenes(count: int, folder: str, width: int, height: int) -> tuple[str, str]:
+def write_scenes(count: int, folder: str, width: int, height: int, own: bool = False) -> tuple[str, str]:
     """The spheres scene of ``count`` written into ``folder`` as ``spheres_<count>.scn``
-    and ``spheres_<count>.pov``; their paths."""
-    s = spheres_scene(count)
-    base = os.path.join(folder, f"spheres_{count}")
+    and ``spheres_<count>.pov`` (``spheres_<count>_own.*`` with a material for every
+    sphere); their paths."""
+    s = spheres_scene(count, own=own)
+    base = os.path.join(folder, f"spheres_{count}" + ("_own" if own else ""))
     with open(base + ".scn", "w") as fh:
         fh.write(scn_text(s))
     with open(base + ".pov", "w") as fh:
@@ -230,8 +256,37 @@ def _raycast() -> list[str]:
     return [script] if os.access(script, os.X_OK) else [sys.executable, "-m", "raycaster"]
 
 
+#: our load in a new process: the scene read and its structure built, timed from the
+#: call of load_scene; numba's own start in a process (its compiler's registries, which
+#: the first compiled function of any process pays, as POV-Ray's start is outside its
+#: parse time) is paid first, by a function of its own, and reported beside
+_LOAD = """\
+import sys, time
+import raycaster.scenefile
+from numba import njit
+t0 = time.perf_counter()
+njit(lambda x: x + 1)(1)
+t1 = time.perf_counter()
+scene = raycaster.scenefile.load_scene(sys.argv[1])
+scene.compiled_walk("auto")
+print(time.perf_counter() - t1, t1 - t0)
+"""
+
+
+def _load_process(scn: str, folder: str) -> tuple[float, float]:
+    """(our load in a new process, numba's start there) in seconds."""
+    proc = subprocess.run([sys.executable, "-c", _LOAD, os.path.basename(scn)], cwd=folder, capture_output=True,
+                          text=True, stdin=subprocess.DEVNULL)
+    try:
+        load, start = map(float, proc.stdout.split())
+    except ValueError:
+        raise RuntimeError(f"could not load {os.path.basename(scn)}: {proc.stderr.strip()[-300:]}") from None
+    return load, start
+
+
 def _round(scn: str, pov: str, folder: str, width: int, height: int) -> dict[str, float]:
-    """One round on one scene: POV-Ray's process, ours, then ours in this process."""
+    """One round on one scene: POV-Ray's process, ours, our load in a new process, then
+    our render in this process."""
     from raycaster.render import render
     from raycaster.scenefile import load_scene
 
@@ -247,13 +302,12 @@ def _round(scn: str, pov: str, folder: str, width: int, height: int) -> dict[str
     wall, rss, _ = _process(_raycast() + ["render", os.path.basename(scn), "-o", f"{name}_raycast.png",
                                           "--width", str(width), "--height", str(height)], folder)
     r["our process"], r["our MB"] = wall, rss
-    t0 = time.perf_counter()
+    r["our load"], r["numba start"] = _load_process(scn, folder)
     scene = load_scene(scn)
     scene.compiled_walk("auto")  # the structure and shape table render() would build on first use
     t1 = time.perf_counter()
     render(scene, scene.camera, width, height)
-    t2 = time.perf_counter()
-    r["our load"], r["our render"] = t1 - t0, t2 - t1
+    r["our render"] = time.perf_counter() - t1
     return r
 
 
@@ -302,52 +356,58 @@ def _tables(counts, W: int, H: int, repeats: int, folder: str, kept: bool, quick
     warm = write_scenes(min(100, max(counts)), folder, W, H)
     _round(*warm, folder, W, H)  # untimed: the page cache, our compiled kernels and structure build
     tab = Table("povray", f"POV-Ray and raycast on N spheres on a ground plane, one point light with shadows, "
-                f"Phong ({W}x{H}, one ray per pixel); seconds, medians of {repeats} round{'s' * (repeats > 1)}, "
-                "ratios per round",
-                ["spheres", "POV parse", "POV bounding", "POV trace", "POV process", "our load", "our render",
-                 "our process", "render/trace", "process/process", "load/(parse+bounding)", "POV MB", "our MB",
-                 "image RMSE"])
+                f"Phong ({W}x{H}, one ray per pixel), the spheres sharing 8 materials or each with its own; seconds, "
+                f"medians of {repeats} round{'s' * (repeats > 1)}, ratios per round",
+                ["spheres", "materials", "POV parse", "POV bounding", "POV trace", "POV process", "our load",
+                 "our render", "our process", "render/trace", "process/process", "load/(parse+bounding)", "POV MB",
+                 "our MB", "image RMSE"])
     ratios = {}
-    for n in counts:
-        scn, pov = write_scenes(n, folder, W, H)
-        runs = [_round(scn, pov, folder, W, H) for _ in range(repeats)]
-        med = {k: _median(r[k] for r in runs) for k in runs[0]}
-        q_render = _median(_ratio(r["our render"], r["pov trace"]) for r in runs)
-        q_process = _median(_ratio(r["our process"], r["pov process"]) for r in runs)
-        q_load = (_median(_ratio(r["our load"], r["pov parse"] + r["pov bounding"]) for r in runs)
-                  if n >= TARGET_LOAD_FROM else None)
-        base = os.path.join(folder, f"spheres_{n}")
-        ours = np.asarray(Image.open(base + "_raycast.png").convert("RGB"))
-        theirs = np.asarray(Image.open(base + "_povray.png").convert("RGB"))
-        rmse = image_error(ours, theirs)[0] if ours.shape == theirs.shape else None
-        tab.add(n, med["pov parse"], med["pov bounding"], med["pov trace"], med["pov process"], med["our load"],
-                med["our render"], med["our process"], q_render, q_process, q_load, med["pov MB"], med["our MB"],
-                rmse)
-        ratios[n] = (q_render, q_process, q_load, med["our MB"])
+    starts = []
+    for own in (False, True):
+        for n in counts:
+            scn, pov = write_scenes(n, folder, W, H, own)
+            runs = [_round(scn, pov, folder, W, H) for _ in range(repeats)]
+            starts += [r["numba start"] for r in runs]
+            med = {k: _median(r[k] for r in runs) for k in runs[0]}
+            q_render = _median(_ratio(r["our render"], r["pov trace"]) for r in runs)
+            q_process = _median(_ratio(r["our process"], r["pov process"]) for r in runs)
+            q_load = (_median(_ratio(r["our load"], r["pov parse"] + r["pov bounding"]) for r in runs)
+                      if n >= TARGET_LOAD_FROM else None)
+            base = scn[:-4]
+            ours = np.asarray(Image.open(base + "_raycast.png").convert("RGB"))
+            theirs = np.asarray(Image.open(base + "_povray.png").convert("RGB"))
+            rmse = image_error(ours, theirs)[0] if ours.shape == theirs.shape else None
+            what = "own" if own else "shared"
+            tab.add(n, what, med["pov parse"], med["pov bounding"], med["pov trace"], med["pov process"],
+                    med["our load"], med["our render"], med["our process"], q_render, q_process, q_load, med["pov MB"],
+                    med["our MB"], rmse)
+            ratios[n, what] = (q_render, q_process, q_load, med["our MB"])
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     tab.notes.append(f"{version}, {' '.join(POVRAY_FLAGS)}: parse, bounding and trace as its statistics report them; "
                      "process: the wall time of `povray` and of `raycast render` from scene file to PNG")
-    tab.notes.append("our load: load_scene and building the acceleration structure render() uses; our render: "
-                     "render() on the loaded scene; MB: peak resident memory of each process; image RMSE: our "
-                     "PNG against POV-Ray's, in 8-bit levels")
+    tab.notes.append("our load: load_scene and building the acceleration structure render() uses, in a new process "
+                     f"(after numba's own start there, {fmt(_median(starts))} s, which the process figures include); "
+                     "our render: render() on the loaded scene; MB: peak resident memory of each process; image RMSE: "
+                     "our PNG against POV-Ray's, in 8-bit levels")
     if load0 is not None:
         tab.notes.append(f"load average (1 min) {load0:.2f} before, {load1:.2f} after: on a shared machine the "
                          "ratios per round are what counts")
     if kept:
         tab.notes.append(f"scenes and images: {folder}")
-    for n, (q_render, q_process, q_load, _) in ratios.items():
+    for (n, what), (q_render, q_process, q_load, _) in ratios.items():
         if n < TARGET_FROM:
             continue
-        tab.notes.append(_target(f"our render <= {TARGET_RENDER} x POV-Ray's trace time, {n:,} spheres", q_render,
+        label = f"{n:,} spheres, {what} materials"
+        tab.notes.append(_target(f"our render <= {TARGET_RENDER} x POV-Ray's trace time, {label}", q_render,
                                  TARGET_RENDER))
-        tab.notes.append(_target(f"our whole process <= {TARGET_PROCESS} x POV-Ray's, {n:,} spheres", q_process,
+        tab.notes.append(_target(f"our whole process <= {TARGET_PROCESS} x POV-Ray's, {label}", q_process,
                                  TARGET_PROCESS))
         if n >= TARGET_LOAD_FROM:
-            tab.notes.append(_target(f"our load <= {TARGET_LOAD} x POV-Ray's parse + bounding, {n:,} spheres",
+            tab.notes.append(_target(f"our load <= {TARGET_LOAD} x POV-Ray's parse + bounding, {label}",
                                      q_load, TARGET_LOAD))
     line = f"target: raycast render of {TARGET_MEMORY_N:,} spheres peaks <= {TARGET_MEMORY_MB:.0f} MB resident"
-    if TARGET_MEMORY_N in ratios:
-        mb = ratios[TARGET_MEMORY_N][3]
+    if (TARGET_MEMORY_N, "shared") in ratios:
+        mb = ratios[TARGET_MEMORY_N, "shared"][3]
         tab.notes.append(f"{line}: {fmt(mb)} MB -> {verdict(mb <= TARGET_MEMORY_MB)}")
     else:
         tab.notes.append(f"{line}: not measured ({'--quick runs' if quick else 'this run has'} "
