@@ -1,15 +1,19 @@
 """Reading `.scn` scene files (the format of docs/scene-format.md) and mesh files into a Scene.
 
-The reader works on a whole file at once (``scenefile_tokens.Tokens``: the tokens,
-their numbers converted in bulk, their command names looked up in bulk). Consecutive
-commands of the simple kinds (``sphere``, ``box``, ``cylinder``, ``cone``,
-``ellipsoid``, ``tri``, ``line``, and ``material`` without a texture), in any mix, are
-read as one block: kind by kind, their numbers become arrays and each kind one run of
-arrays (``raycaster.shapearrays``) carrying its primitive ids, never an object per
-primitive; the other commands are read one by one. A block is read in bulk up to its
+The reader works on a whole file at once (``scenefile_tokens.Tokens``: the tokens'
+values and codes from one compiled pass over the bytes, no object per token).
+Consecutive commands of the primitive kinds of ``KINDS`` (``sphere``, ``box``,
+``cylinder``, ``cone``, ``ellipsoid``, ``tri``, ``line``), ``material`` without a
+texture and groups (``begin``/``end``), in any mix, are read as one block: kind by
+kind, their numbers become arrays, the groups' matrices are composed level by level,
+and each kind makes one run of arrays (``raycaster.shapearrays``) carrying its
+primitive ids and each shape's group, never an object per primitive. A command on its
+own goes through the same table and the same run. A block is read in bulk up to its
 first command that breaks a rule, which the one-by-one reader then reports, so every
-message is the same whichever way a command is read. Nothing is built into a Scene until the whole
-file (and what it includes) has been read: a file with an error loads nothing.
+message is the same whichever way a command is read; the other commands (cameras,
+lights, planes, polygons, meshes, includes, textured materials) are read one by one.
+Nothing is built into a Scene until the whole file (and what it includes) has been
+read: a file with an error loads nothing.
 
 Hostile input meets a limit, each a constant of ``raycaster.limits`` named in its
 message: the depth of nested ``begin`` groups and of includes, the number of files
