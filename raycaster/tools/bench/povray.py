@@ -257,15 +257,17 @@ def _raycast() -> list[str]:
 
 
 #: our load in a new process: the scene read and its structure built, timed from the
-#: call of load_scene; numba's own start in a process (its compiler's registries, which
-#: the first compiled function of any process pays, as POV-Ray's start is outside its
-#: parse time) is paid first, by a function of its own, and reported beside
+#: call of load_scene (the modules imported before, the compiled code of ours loaded
+#: within); numba's own start in a process (its compiler's registries and its typing of
+#: arrays, which the first compiled function of any process pays, as POV-Ray's start is
+#: outside its parse time) is paid first, by a function of its own, and reported beside
 _LOAD = """\
 import sys, time
-import raycaster.scenefile
+import numpy as np
+import raycaster.accel, raycaster.render, raycaster.scenefile
 from numba import njit
 t0 = time.perf_counter()
-njit(lambda x: x + 1)(1)
+njit(lambda a: a[0] + 1)(np.zeros(1))
 t1 = time.perf_counter()
 scene = raycaster.scenefile.load_scene(sys.argv[1])
 scene.compiled_walk("auto")
