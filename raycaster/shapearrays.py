@@ -3,8 +3,10 @@ primitives of one kind in a row, and what ``Scene`` stores instead of one Python
 object per shape.
 
 A run is n shapes of one kind, in world coordinates, with one material index each
-(the scene's material rows, −1 for the default) and, for the shapes of a ``begin``
-group, the group's 4×4 matrix (object -> world), shared by the whole run. Every array
+(the scene's material rows, −1 for the default) and, for the shapes of ``begin``
+groups, their groups' 4×4 matrices (object -> world): one shared by the whole run, or
+one a shape (``ShapeRun.matrices`` and each shape's row of them, ``group``), so that a
+group around every shape is still one run. Every array
 operation here is the float64 operation of the matching ``raycaster.shapes`` class,
 element for element, so that
 
