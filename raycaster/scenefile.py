@@ -272,6 +272,9 @@ class _Reader:
         ci = int(np.searchsorted(self.cmd_pos, i))
         e = int(np.searchsorted(self.block_ends, ci))
         last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
+        if last == ci:  # a command on its own
+            kind = _KIND[self.t.code[i]]
+            return False if kind is None else self._single(i, kind)  # a material or group: one by one
         pos = self.cmd_pos[ci:last + 1]
         codes = self.t.code[pos].astype(np.int64)
         if pos[-1] + _ARITY[codes[-1]] >= len(self.t):  # the last command runs out of tokens
@@ -464,20 +467,43 @@ class _Reader:
             return nums[start:start + len(pos) * (arity + 1)].reshape(-1, arity + 1)[:, 1:]
         return np.lib.stride_tricks.sliding_window_view(nums, arity)[pos + 1]
 
-    def command(self, cmd: int, kind: _Kind) -> None:
-        """A command of ``KINDS`` read on its own, its tokens checked one by one (the
-        block refused it: this says why), through the same run as a block's."""
-        m = self.material(cmd)
-        v = self.numbers(cmd, kind.arity)
+    def _single(self, i: int, kind: _Kind) -> bool:
+        """``block`` for a block of one command of ``kind`` (a shape between commands
+        read one by one, say): the same rules on its numbers and the same run, without
+        the gathering of many; False where a rule is broken (``command`` says which)."""
+        n = 1 + kind.arity
+        if i + n >= len(self.t):
+            return False
+        v = self.t.nums[i + 1:i + 1 + n]
+        if not _in_range(v).all():
+            return False
+        m = float(v[0])
+        if m != int(m) or not -1 <= m < len(self.materials):
+            return False
+        if kind.ok is not None and not kind.ok(v[None, 1:])[0]:
+            return False
+        self.i = i + n + 1
+        self._emit_one(i, kind, self.b.group_material() if m == -1 else self.materials[int(m)], v[1:])
+        return True
+
+    def _emit_one(self, cmd: int, kind: _Kind, material: int, v: np.ndarray) -> None:
+        """The run of one command of ``kind`` at token ``cmd``: material row ``material``,
+        numbers ``v``, in the current group."""
         is_prim = kind.make is not None
         if is_prim:
             self.b.count_primitives(self, np.array([cmd]), 1)
         top = self.b.group()
         matrices = (top.matrix if top is not None else _EYE)[None]
         inverses = (top.inverse if top is not None else _EYE[:3, :3])[None]
-        self._emit(kind, np.array([cmd]), v[None], np.array([self.b.count]), np.array([m]), matrices,
+        self._emit(kind, np.array([cmd]), v[None], np.array([self.b.count]), np.array([material]), matrices,
                    np.zeros(1, np.int64), inverses, top is None)
         self.b.count += is_prim
+
+    def command(self, cmd: int, kind: _Kind) -> None:
+        """A command of ``KINDS`` read on its own, its tokens checked one by one (the
+        block refused it: this says why), through the same run as a block's."""
+        m = self.material(cmd)
+        self._emit_one(cmd, kind, m, self.numbers(cmd, kind.arity))
 
     def _emit(self, kind: _Kind, pos: np.ndarray, v: np.ndarray, ids: np.ndarray, material: np.ndarray,
               matrices: np.ndarray, group: np.ndarray, inverses: np.ndarray, plain: bool) -> None:
@@ -487,18 +513,17 @@ class _Reader:
         ``inverses``; none at all where ``plain``, a group's identity matrix is none);
         its rules checked, the first broken named by its command's line."""
         n = len(pos)
-        if plain:
-            group = np.full(n, -1, np.int64)
-        else:
+        used = ()
+        if not plain:
             identity = (matrices == _EYE).all(axis=(1, 2))  # as shapes.transformed: the identity is no transform
             group = np.where(identity[group], -1, group)
-        used = np.unique(group[group >= 0])
-        if len(used) < len(matrices):  # the run keeps the matrices its commands use
-            matrices, inverses = matrices[used], inverses[used]
-            group = np.where(group >= 0, np.searchsorted(used, group), -1)
+            used = np.unique(group[group >= 0])
+            if len(used) < len(matrices):  # the run keeps the matrices its commands use
+                matrices, inverses = matrices[used], inverses[used]
+                group = np.where(group >= 0, np.searchsorted(used, group), -1)
         if kind.points:
             w = v + 0.0  # as the identity map: -0 becomes +0
-            moved = np.flatnonzero(group >= 0)
+            moved = np.flatnonzero(group >= 0) if len(used) else ()
             if len(moved):
                 p = v[moved].reshape(len(moved), -1, 3)
                 linear_t = np.ascontiguousarray(matrices[:, :3, :3].transpose(0, 2, 1))
