@@ -1,15 +1,19 @@
 """Reading `.scn` scene files (the format of docs/scene-format.md) and mesh files into a Scene.
 
-The reader works on a whole file at once (``scenefile_tokens.Tokens``: the tokens,
-their numbers converted in bulk, their command names looked up in bulk). Consecutive
-commands of the simple kinds (``sphere``, ``box``, ``cylinder``, ``cone``,
-``ellipsoid``, ``tri``, ``line``, and ``material`` without a texture), in any mix, are
-read as one block: kind by kind, their numbers become arrays and each kind one run of
-arrays (``raycaster.shapearrays``) carrying its primitive ids, never an object per
-primitive; the other commands are read one by one. A block is read in bulk up to its
+The reader works on a whole file at once (``scenefile_tokens.Tokens``: the tokens'
+values and codes from one compiled pass over the bytes, no object per token).
+Consecutive commands of the primitive kinds of ``KINDS`` (``sphere``, ``box``,
+``cylinder``, ``cone``, ``ellipsoid``, ``tri``, ``line``), ``material`` without a
+texture and groups (``begin``/``end``), in any mix, are read as one block: kind by
+kind, their numbers become arrays, the groups' matrices are composed level by level,
+and each kind makes one run of arrays (``raycaster.shapearrays``) carrying its
+primitive ids and each shape's group, never an object per primitive. A command on its
+own goes through the same table and the same run. A block is read in bulk up to its
 first command that breaks a rule, which the one-by-one reader then reports, so every
-message is the same whichever way a command is read. Nothing is built into a Scene until the whole
-file (and what it includes) has been read: a file with an error loads nothing.
+message is the same whichever way a command is read; the other commands (cameras,
+lights, planes, polygons, meshes, includes, textured materials) are read one by one.
+Nothing is built into a Scene until the whole file (and what it includes) has been
+read: a file with an error loads nothing.
 
 Hostile input meets a limit, each a constant of ``raycaster.limits`` named in its
 message: the depth of nested ``begin`` groups and of includes, the number of files
@@ -32,7 +36,7 @@ from .camera import Camera
 from .confine import PathRefused, confine, escaped, folders, shown
 from .meshes import Mesh, MeshError, range_problem
 from .meshfiles import load_mesh
-from .scene import BARE_MESH_AMBIENT, BARE_MESH_MATERIAL, Light, Material, Scene, headlight
+from .scene import BARE_MESH_AMBIENT, BARE_MESH_MATERIAL, Light, Material, MaterialTable, Scene, headlight
 from .scenefile_tokens import Tokens
 
 MESH_SUFFIXES = (".obj", ".off", ".ply", ".stl", ".glb", ".gltf", ".dae", ".3mf", ".xaml", ".3dxml")
@@ -82,12 +86,51 @@ NAMES = ("camera", "background", "ambient", "material", "dir_light", "point_ligh
          "mesh", "begin", "end", "include")
 COMMANDS = frozenset(NAMES)
 _CODE = {name: k for k, name in enumerate(NAMES)}
-#: the commands read in blocks: the tokens that follow one (a material index and numbers)
-_BLOCK = {"sphere": 5, "box": 7, "cylinder": 6, "cone": 6, "ellipsoid": 7, "tri": 10, "line": 7, "material": 18}
-_MATERIAL, _LINE = _CODE["material"], _CODE["line"]
+class _Kind:
+    """A primitive command read as arrays, one command or a million alike: the numbers
+    after its material index (``arity``), the rule they must meet beyond the range
+    every number meets (``ok``: (k, arity) numbers -> (k,) bool, None for none), and
+    the run they make (``make``: (k, arity) numbers, (k,) material rows, the groups'
+    (G, 4, 4) matrices or None and the row of each command's (−1: none) -> a
+    ``shapearrays`` run; None for a line, which is kept, not a primitive). A kind
+    whose numbers are ``points`` (a triangle, a line) has them moved into world
+    coordinates as they are read: an affine map keeps a triangle a triangle. The
+    messages for a command that breaks a rule are its run's (``ShapeRun.check``), or
+    the number's."""
+
+    __slots__ = ("name", "arity", "ok", "make", "points")
+
+    def __init__(self, name, arity, ok=None, make=None, points=False):
+        self.name, self.arity, self.ok, self.make, self.points = name, arity, ok, make, points
+
+
+def _positive(*cols):
+    return lambda v: (v[:, cols] > 0).all(axis=1)
+
+
+KINDS = {k.name: k for k in (
+    _Kind("sphere", 4, _positive(3), lambda v, m, M, g: A.Spheres(v[:, 0:3], v[:, 3], m, M, g)),
+    _Kind("box", 6, lambda v: (v[:, 0:3] != v[:, 3:6]).all(axis=1),
+          lambda v, m, M, g: A.Boxes(v[:, 0:3], v[:, 3:6], m, M, g)),
+    _Kind("cylinder", 5, _positive(3, 4), lambda v, m, M, g: A.Cylinders(v[:, 0:3], v[:, 3], v[:, 4], m, M, g)),
+    _Kind("cone", 5, _positive(3, 4), lambda v, m, M, g: A.Cones(v[:, 0:3], v[:, 3], v[:, 4], m, M, g)),
+    _Kind("ellipsoid", 6, _positive(3, 4, 5), lambda v, m, M, g: A.Ellipsoids(v[:, 0:3], v[:, 3:6], m, M, g)),
+    _Kind("tri", 9, make=lambda v, m, M, g: A.Triangles(v.reshape(-1, 3, 3), m), points=True),
+    _Kind("line", 6, points=True),
+)}
+#: a material without texture is read in blocks too: its 17 numbers and the texture
+#: '0'; so are groups: a begin's material index and matrix, an end
+MATERIAL_ARITY = 18
+_MATERIAL, _BEGIN, _END = _CODE["material"], _CODE["begin"], _CODE["end"]
+#: the tokens that follow a command read in blocks (−1: a command read on its own)
 _ARITY = np.full(len(NAMES), -1, np.int64)
-for _name, _n in _BLOCK.items():
-    _ARITY[_CODE[_name]] = _n
+_ARITY[_MATERIAL] = MATERIAL_ARITY
+_ARITY[_BEGIN] = 17
+_ARITY[_END] = 0
+_KIND: list[_Kind | None] = [None] * len(NAMES)
+for _k in KINDS.values():
+    _ARITY[_CODE[_k.name]] = 1 + _k.arity
+    _KIND[_CODE[_k.name]] = _k
 
 
 _EYE = np.eye(4)
@@ -125,7 +168,7 @@ class _Reader:
         self._map = np.zeros(16, np.int64)  # the same as an array (its first len(materials) entries)
         self.begins: list[int] = []  # tokens of this file's open 'begin's
         code = toks.code
-        self.cmd_pos = np.flatnonzero(code >= 0)
+        self.cmd_pos = toks.odd[code[toks.odd] >= 0]
         # where a block ends: after command c unless c and the next may both be read in
         # blocks and the next comes exactly c's numbers later
         if len(self.cmd_pos):
@@ -213,170 +256,306 @@ class _Reader:
             if _ARITY[c] >= 0 and self.block(i):
                 continue
             self.i += 1
-            getattr(self, "cmd_" + NAMES[c])(i)
+            kind = _KIND[c]
+            if kind is not None:
+                self.command(i, kind)
+            else:
+                getattr(self, "cmd_" + NAMES[c])(i)
         if self.begins:
             raise self.error(self.begins[-1], "'begin' without a matching 'end' before the end of the file")
 
     def block(self, i: int) -> bool:
-        """Read the commands from token ``i`` on as one block (consecutive commands of the
-        kinds of ``_BLOCK``, each followed by exactly its numbers), kind by kind as
-        arrays, up to the first command that breaks a rule, which is left to the
-        one-by-one reader; False if that is the first."""
+        """Read the commands from token ``i`` on as one block (consecutive commands of
+        ``KINDS``, materials without texture and groups, each followed by exactly its
+        numbers), kind by kind as arrays, up to the first command that breaks a rule,
+        which is left to the one-by-one reader; False if that is the first."""
         ci = int(np.searchsorted(self.cmd_pos, i))
         e = int(np.searchsorted(self.block_ends, ci))
         last = int(self.block_ends[e]) if e < len(self.block_ends) else len(self.cmd_pos) - 1
-        if last == ci:
-            return self._single(i)
+        if last == ci:  # a command on its own
+            kind = _KIND[self.t.code[i]]
+            return False if kind is None else self._single(i, kind)  # a material or group: one by one
         pos = self.cmd_pos[ci:last + 1]
         codes = self.t.code[pos].astype(np.int64)
         if pos[-1] + _ARITY[codes[-1]] >= len(self.t):  # the last command runs out of tokens
             pos, codes = pos[:-1], codes[:-1]
         if not len(pos):
             return False
+        # every number in range: the block's odd tokens (``Tokens.odd``) are its command names alone
+        stop = int(pos[-1] + _ARITY[codes[-1]]) + 1
+        odd = self.t.odd
+        a, b = np.searchsorted(odd, [pos[0], stop])
+        cut = len(pos)
+        if b - a != len(pos):
+            seg = odd[a:b]  # the names and the tokens that are not numbers in range
+            differ = seg[:len(pos)] != pos
+            k = int(differ.argmax()) if differ.any() else len(pos)
+            cut = int(np.searchsorted(pos, seg[k], side="right")) - 1
+        # groups: an 'end' of a group opened before the block, or one too deep, is left to
+        # the one-by-one reader; depth[r]: the block's groups open at row r (after it)
+        grouped = bool((codes[:cut] == _BEGIN).any() or (codes[:cut] == _END).any())
+        if grouped:
+            depth = np.cumsum((codes == _BEGIN).astype(np.int64) - (codes == _END))
+            over = (depth < 0) | ((codes == _BEGIN) & (depth + len(self.b.stack) > L.MAX_GROUP_DEPTH))
+            k = int(over[:cut].argmax())
+            if over[k]:
+                cut = min(cut, k)
+        if cut == 0:
+            return False
         # the materials each command may name: this file's so far, and those of the block before it
         is_mat = codes == _MATERIAL
         known = len(self.materials) + np.cumsum(is_mat) - is_mat
-        cut = len(pos)
         kinds = {}
-        for c in np.unique(codes):
-            rows = np.flatnonzero(codes == c)
-            name = NAMES[c]
-            v = self.t.nums[pos[rows, None] + np.arange(1, _ARITY[c] + 1)]
-            ok = np.isfinite(v).all(axis=1) & _in_range(v).all(axis=1)
-            if name == "material":
-                tex = pos[rows] + _ARITY[c]
-                ok &= (v[:, -1] == 0) & self.t.is_zero(tex)  # no texture: '0' itself
+        head = codes[:cut]
+        for c in np.unique(head) if not (head == head[0]).all() else head[:1]:
+            if c == _END:
+                continue
+            rows = np.flatnonzero(head == c)
+            v = self._numbers_of(pos[rows], int(_ARITY[c]), rows[-1] - rows[0] == len(rows) - 1)
+            if c == _MATERIAL:
+                ok = (v[:, -1] == 0) & self.t.is_zero(pos[rows] + MATERIAL_ARITY)  # no texture: '0' itself
             else:
                 m = v[:, 0]
-                ok &= (m == np.trunc(m)) & (m >= -1) & (m < known[rows])
-                if name == "sphere":
-                    ok &= v[:, 4] > 0
-                elif name == "box":
-                    ok &= (v[:, 1:4] != v[:, 4:7]).all(axis=1)
-                elif name in ("cylinder", "cone"):
-                    ok &= (v[:, 4] > 0) & (v[:, 5] > 0)
-                elif name == "ellipsoid":
-                    ok &= (v[:, 4:7] > 0).all(axis=1)
+                ok = (m == np.trunc(m)) & (m >= -1) & (m < known[rows])
+                if c == _BEGIN:
+                    ok &= (v[:, 13:16] == 0).all(axis=1) & (v[:, 16] == 1)  # an affine matrix
+                elif _KIND[c].ok is not None:
+                    ok &= _KIND[c].ok(v[:, 1:])
             bad = np.flatnonzero(~ok)
             if len(bad):
                 cut = min(cut, int(rows[bad[0]]))
-            kinds[name] = (rows, v)
+            kinds[int(c)] = (rows, v)
+        groups = None
+        if grouped and _BEGIN in kinds:
+            rows, v = kinds.pop(_BEGIN)
+            keep = rows < cut
+            groups = self._group_matrices(rows[keep], v[keep], depth)
+            bad = np.flatnonzero(groups[-1])
+            if len(bad):
+                cut = min(cut, int(rows[keep][bad[0]]))
         if cut == 0:
             return False
         pos, codes = pos[:cut], codes[:cut]
-        is_prim = (codes != _MATERIAL) & (codes != _LINE)
-        self.b.count_primitives(self, pos[is_prim], int(is_prim.sum()))
+        is_prim = (codes != _MATERIAL) & (codes != _CODE["line"]) & (codes != _BEGIN) & (codes != _END)
+        count = int(is_prim.sum())
+        self.b.count_primitives(self, pos[is_prim], count)
         ids = self.b.count + np.cumsum(is_prim) - 1  # the id of each primitive command
-        group = self.b.group()
-        matrix = None if group is None else group.matrix
-        group_material = self.b.group_material()
-        if "material" in kinds:
-            rows, v = kinds.pop("material")
+        if _MATERIAL in kinds:
+            rows, v = kinds.pop(_MATERIAL)
+            self._materials_block(v[rows < cut])
+        # the groups: each row's (0 the one open before the block, j + 1 the block's j-th begin)
+        top = self.b.group()
+        top_material = self.b.group_material()
+        if groups is not None:
+            rows_b, lv, parent, M, inv, gm, _ = groups
+            keep = rows_b < cut
+            rows_b, lv, parent, M, inv, gm = rows_b[keep], lv[keep], parent[keep], M[keep], inv[keep], gm[keep]
+            material_b = np.empty(len(rows_b), np.int64)
+            for level in range(int(lv.max()) + 1 if len(lv) else 0):  # a group's -1: its parent's
+                sel = np.flatnonzero(lv == level)
+                up = top_material if level == 0 else material_b[parent[sel]]
+                material_b[sel] = np.where(gm[sel] == -1, up, self._map[np.maximum(gm[sel], 0)])
+            row_group = self._enclosing(rows_b, lv, depth[:cut], cut)
+            matrices = np.concatenate([(top.matrix if top is not None else _EYE)[None], M])
+            inverses = np.concatenate([(top.inverse if top is not None else _EYE[:3, :3])[None], inv])
+            materials = np.concatenate([[top_material], material_b])
+            # the groups still open where the block ends go on the stack
+            for j in self._open(rows_b, lv, depth, cut):
+                self.b.stack.append(_Group(M[j], inv[j], int(material_b[j])))
+                self.begins.append(int(pos[rows_b[j]]))
+        else:
+            row_group = None
+            matrices = (top.matrix if top is not None else _EYE)[None]
+            inverses = (top.inverse if top is not None else _EYE[:3, :3])[None]
+            materials = np.array([top_material])
+        # (a file that closes a group of its includer's is left to the one-by-one reader)
+        for c, (rows, v) in kinds.items():
             keep = rows < cut
-            self._materials_block(v[keep])
-        fm = self._map
-        for name, (rows, v) in kinds.items():
-            keep = rows < cut
-            rows, v = rows[keep], v[keep]
+            if not keep.all():
+                rows, v = rows[keep], v[keep]
             if not len(rows):
                 continue
+            g = np.zeros(len(rows), np.int64) if row_group is None else row_group[rows] + 1
             m = v[:, 0].astype(np.int64)
-            material = np.where(m == -1, group_material, fm[np.maximum(m, 0)])
-            if name in ("tri", "line"):
-                M = np.eye(4) if matrix is None else matrix
-                w = v[:, 1:].reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-                if name == "line":
-                    self.b.lines.extend(w.reshape(len(rows), 2, 3))
-                    continue
-                run = A.Triangles(w.reshape(len(rows), 3, 3), material)
-            elif name == "sphere":
-                run = A.Spheres(v[:, 1:4], v[:, 4], material, matrix)
-            elif name == "box":
-                run = A.Boxes(v[:, 1:4], v[:, 4:7], material, matrix)
-            elif name == "cylinder":
-                run = A.Cylinders(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
-            elif name == "cone":
-                run = A.Cones(v[:, 1:4], v[:, 4], v[:, 5], material, matrix)
-            else:
-                run = A.Ellipsoids(v[:, 1:4], v[:, 4:7], material, matrix)
-            if run.matrix is not None:
-                run._inv = group.inverse
-            try:
-                run.check()
-            except A.ShapeError as exc:
-                raise SceneError(f"{self.at(int(pos[rows[exc.index]]))}: '{name}': {exc}") from None
-            run.ids = ids[rows]
-            self.b.add(run, self, pos[rows], run.ids)
-        self.b.count += int(is_prim.sum())
+            material = np.where(m == -1, materials[g], self._map[np.maximum(m, 0)])
+            self._emit(_KIND[c], pos[rows], v[:, 1:], ids[rows], material, matrices, g, inverses,
+                       top is None and groups is None)
+        self.b.count += count
         self.i = int(pos[-1]) + int(_ARITY[codes[-1]]) + 1
         return True
 
-    def _single(self, i: int) -> bool:
-        """``block`` for a block of one primitive command (a shape in a group of its
-        own, say): the same rules, checked on the numbers one by one; False where one
-        is broken (the one-by-one reader then says which)."""
-        c = int(self.t.code[i])
-        name = NAMES[c]
-        arity = int(_ARITY[c])
-        if name == "material" or i + arity >= len(self.t):
+    def _group_matrices(self, rows: np.ndarray, v: np.ndarray, depth: np.ndarray) -> tuple:
+        """The block's begins at rows ``rows`` with numbers ``v`` (k, 17): (rows, their
+        level among the block's groups, the index of each one's parent among them (−1:
+        the group open before the block), their world matrices (k, 4, 4), the inverses
+        of their linear parts (k, 3, 3), their material indices, whether each breaks a
+        rule of ``cmd_begin``), level by level as ``cmd_begin`` composes them."""
+        k = len(rows)
+        lv = depth[rows] - 1
+        parent = np.full(k, -1, np.int64)
+        local = np.ascontiguousarray(v[:, 1:17]).reshape(k, 4, 4)
+        M = np.empty((k, 4, 4))
+        inv = np.empty((k, 3, 3))
+        bad = np.zeros(k, bool)
+        top = self.b.group()
+        top_m = top.matrix if top is not None else _EYE
+        top_inv = top.inverse if top is not None else _EYE[:3, :3]
+        limit = L.MAX_GROUP_SCALE
+        for level in range(int(lv.max()) + 1 if k else 0):
+            sel = np.flatnonzero(lv == level)
+            if level:
+                above = np.flatnonzero(lv == level - 1)
+                parent[sel] = above[np.searchsorted(rows[above], rows[sel]) - 1]
+                P, P_inv = M[parent[sel]], inv[parent[sel]]
+            else:
+                P, P_inv = np.broadcast_to(top_m, (len(sel), 4, 4)), np.broadcast_to(top_inv, (len(sel), 3, 3))
+            Ms = np.matmul(P, local[sel])
+            M[sel] = Ms
+            # the matrix of the group around it (an identity group): checked already
+            same = (Ms.reshape(-1, 16).view(np.uint64) == np.ascontiguousarray(P).reshape(-1, 16).view(np.uint64)
+                    ).all(axis=1)
+            A3 = Ms[:, :3, :3]
+            with np.errstate(all="ignore"):
+                try:
+                    inv_s = np.linalg.inv(A3)
+                except np.linalg.LinAlgError:  # one singular: the others one by one
+                    inv_s = np.full((len(sel), 3, 3), np.nan)
+                    for j in range(len(sel)):
+                        try:
+                            inv_s[j] = np.linalg.inv(A3[j])
+                        except np.linalg.LinAlgError:
+                            pass
+                wrong = (~np.isfinite(inv_s).all(axis=(1, 2)) | (np.abs(A3).max(axis=(1, 2)) > limit)
+                         | (np.abs(inv_s).max(axis=(1, 2)) > limit)
+                         | (np.abs(Ms[:, :3, 3]).max(axis=1) > L.MAX_COORDINATE))
+            inv_s[same] = P_inv[same]
+            inv[sel] = inv_s
+            bad[sel] = wrong & ~same
+        return rows, lv, parent, M, inv, v[:, 0].astype(np.int64), bad
+
+    @staticmethod
+    def _enclosing(rows_b: np.ndarray, lv: np.ndarray, depth: np.ndarray, cut: int) -> np.ndarray:
+        """For each of the block's first ``cut`` rows, the index among the begins
+        ``rows_b`` of the innermost of the block's groups it lies in (−1: none), a begin
+        and an end in the group around them."""
+        out = np.full(cut, -1, np.int64)
+        inside = depth[:cut].copy()
+        inside[rows_b] -= 1  # a begin lies in its parent
+        for level in range(int(lv.max()) + 1 if len(lv) else 0):
+            sel = np.flatnonzero(inside == level + 1)
+            at = np.flatnonzero(lv == level)
+            out[sel] = at[np.searchsorted(rows_b[at], sel, side="right") - 1]
+        return out
+
+    @staticmethod
+    def _open(rows_b: np.ndarray, lv: np.ndarray, depth: np.ndarray, cut: int) -> list[int]:
+        """The indices among the begins ``rows_b`` of the block's groups still open after
+        its first ``cut`` rows, outermost first."""
+        d = int(depth[cut - 1])
+        out = []
+        for level in range(d):
+            at = np.flatnonzero((lv == level) & (rows_b < cut))
+            out.append(int(at[-1]))
+        return out
+
+    def _numbers_of(self, pos: np.ndarray, arity: int, contiguous: bool) -> np.ndarray:
+        """(k, arity) the numbers after the commands at tokens ``pos`` (a view where the
+        commands are ``contiguous``: one after another)."""
+        nums = self.t.nums
+        if contiguous:
+            start = int(pos[0])
+            return nums[start:start + len(pos) * (arity + 1)].reshape(-1, arity + 1)[:, 1:]
+        return np.lib.stride_tricks.sliding_window_view(nums, arity)[pos + 1]
+
+    def _single(self, i: int, kind: _Kind) -> bool:
+        """``block`` for a block of one command of ``kind`` (a shape between commands
+        read one by one, say): the same rules on its numbers and the same run, without
+        the gathering of many; False where a rule is broken (``command`` says which)."""
+        n = 1 + kind.arity
+        if i + n >= len(self.t):
             return False
-        v = self.t.nums[i + 1:i + 1 + arity]
-        if not np.all(_in_range(v) & np.isfinite(v)):
+        v = self.t.nums[i + 1:i + 1 + n]
+        if not _in_range(v).all():
             return False
         m = float(v[0])
         if m != int(m) or not -1 <= m < len(self.materials):
             return False
-        if name == "sphere":
-            ok = v[4] > 0
-        elif name == "box":
-            ok = bool(np.all(v[1:4] != v[4:7]))
-        elif name in ("cylinder", "cone"):
-            ok = v[4] > 0 and v[5] > 0
-        elif name == "ellipsoid":
-            ok = bool(np.all(v[4:7] > 0))
-        else:
-            ok = True
-        if not ok:
+        if kind.ok is not None and not kind.ok(v[None, 1:])[0]:
             return False
-        m = int(m)
-        material = np.array([self.b.group_material() if m == -1 else self.materials[m]], np.int64)
-        group = self.b.group()
-        matrix = None if group is None else group.matrix
-        pos = np.array([i])
-        w = v[1:]
-        if name in ("tri", "line"):
-            M = _EYE if matrix is None else matrix
-            w = w.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-            if name == "line":
-                self.b.lines.append(w)
-                self.i = i + arity + 1
-                return True
-            run = A.Triangles(w[None], material)
-        elif name == "sphere":
-            run = A.Spheres(w[None, 0:3], w[3:4], material, matrix)
-        elif name == "box":
-            run = A.Boxes(w[None, 0:3], w[None, 3:6], material, matrix)
-        elif name == "cylinder":
-            run = A.Cylinders(w[None, 0:3], w[3:4], w[4:5], material, matrix)
-        elif name == "cone":
-            run = A.Cones(w[None, 0:3], w[3:4], w[4:5], material, matrix)
-        else:
-            run = A.Ellipsoids(w[None, 0:3], w[None, 3:6], material, matrix)
-        if run.matrix is not None:
-            run._inv = group.inverse
-        self.b.count_primitives(self, pos, 1)
-        run.ids = np.array([self.b.count])
-        self.b.add(run, self, pos, run.ids)
-        self.b.count += 1
-        self.i = i + arity + 1
+        self.i = i + n + 1
+        self._emit_one(i, kind, self.b.group_material() if m == -1 else self.materials[int(m)], v[1:])
         return True
+
+    def _emit_one(self, cmd: int, kind: _Kind, material: int, v: np.ndarray) -> None:
+        """The run of one command of ``kind`` at token ``cmd``: material row ``material``,
+        numbers ``v``, in the current group."""
+        is_prim = kind.make is not None
+        if is_prim:
+            self.b.count_primitives(self, np.array([cmd]), 1)
+        top = self.b.group()
+        matrices = (top.matrix if top is not None else _EYE)[None]
+        inverses = (top.inverse if top is not None else _EYE[:3, :3])[None]
+        self._emit(kind, np.array([cmd]), v[None], np.array([self.b.count]), np.array([material]), matrices,
+                   np.zeros(1, np.int64), inverses, top is None)
+        self.b.count += is_prim
+
+    def command(self, cmd: int, kind: _Kind) -> None:
+        """A command of ``KINDS`` read on its own, its tokens checked one by one (the
+        block refused it: this says why), through the same run as a block's."""
+        m = self.material(cmd)
+        self._emit_one(cmd, kind, m, self.numbers(cmd, kind.arity))
+
+    def _emit(self, kind: _Kind, pos: np.ndarray, v: np.ndarray, ids: np.ndarray, material: np.ndarray,
+              matrices: np.ndarray, group: np.ndarray, inverses: np.ndarray, plain: bool) -> None:
+        """The run of ``kind`` the commands at tokens ``pos`` make: their (k, arity)
+        numbers, primitive ids ``ids``, material rows ``material``; each command in
+        the object space of ``matrices[group]`` (inverses of the linear parts
+        ``inverses``; none at all where ``plain``, a group's identity matrix is none);
+        its rules checked, the first broken named by its command's line."""
+        n = len(pos)
+        used = ()
+        if not plain:
+            identity = (matrices == _EYE).all(axis=(1, 2))  # as shapes.transformed: the identity is no transform
+            group = np.where(identity[group], -1, group)
+            used = np.unique(group[group >= 0])
+            if len(used) < len(matrices):  # the run keeps the matrices its commands use
+                matrices, inverses = matrices[used], inverses[used]
+                group = np.where(group >= 0, np.searchsorted(used, group), -1)
+        if kind.points:
+            w = v + 0.0  # as the identity map: -0 becomes +0
+            moved = np.flatnonzero(group >= 0) if len(used) else ()
+            if len(moved):
+                p = v[moved].reshape(len(moved), -1, 3)
+                linear_t = np.ascontiguousarray(matrices[:, :3, :3].transpose(0, 2, 1))
+                if len(used) == 1:
+                    q = p.reshape(-1, 3) @ linear_t[0]
+                    q += matrices[0, :3, 3]
+                else:
+                    q = np.matmul(p, linear_t[group[moved]])
+                    q += matrices[group[moved], None, :3, 3]
+                w[moved] = q.reshape(len(moved), -1)
+            if kind.make is None:
+                self.b.lines.extend(w.reshape(n, -1, 3))
+                return
+            run = kind.make(w, material, None, None)
+        elif len(used):
+            run = kind.make(v, material, matrices, group)
+            run._inv = inverses
+        else:
+            run = kind.make(v, material, None, None)
+        try:
+            run.check()
+        except A.ShapeError as exc:
+            raise SceneError(f"{self.at(int(pos[exc.index]))}: '{kind.name}': {exc}") from None
+        run.ids = ids
+        self.b.add(run, self, pos, ids)
 
     def _materials_block(self, v: np.ndarray) -> None:
         """The materials of a block: (n, 18) numbers, the texture 0 (none)."""
         if np.any(v[:, 9:12] != 0) or np.any(v[:, 16] != 1.0):
             self.b.note("transmission (kt) and refraction (ir) are read but not rendered")
         first = len(self.b.materials)
-        self.b.materials.extend(Material.of_rows(v[:, :17]))
+        self.b.materials.append_rows(v[:, :17])
         self._mapped(range(first, len(self.b.materials)))
 
     def _mapped(self, scene_indices) -> None:
@@ -408,7 +587,7 @@ class _Reader:
     def cmd_material(self, cmd):
         v = self.numbers(cmd, 17)
         tex = self.word(cmd, "a texture name (or 0)")
-        texture, ref = (None, None) if self.t.toks[tex] == b"0" else self.texture(tex)
+        texture, ref = (None, None) if self.t.raw(tex) == b"0" else self.texture(tex)
         mat = Material(ka=v[0:3], kd=v[3:6], ks=v[6:9], kt=v[9:12], e=v[12:15], n=v[15], ir=v[16],
                        texture=texture, base_tex=ref)
         if np.any(mat.kt != 0) or mat.ir != 1.0:
@@ -471,53 +650,21 @@ class _Reader:
         try:
             shape = make()
             group = self.b.group()
-            if group is not None and not isinstance(shape, (S.Triangle, S.Polygon)):
+            if group is not None and not isinstance(shape, S.Polygon):
                 shape = S.transformed(shape, group.matrix)
         except ValueError as exc:
             raise SceneError(f"{self.at(cmd)}: '{self.cmd(cmd)}': {exc}") from None
         self.b.add(shape, self, np.array([cmd]))
-
-    def cmd_sphere(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 4)
-        self._add(cmd, lambda: S.Sphere(v[0:3], v[3], m))
 
     def cmd_plane(self, cmd):
         m = self.material(cmd)
         v = self.numbers(cmd, 6)
         self._add(cmd, lambda: S.Plane(v[0:3], v[3:6], m))
 
-    def cmd_box(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 6)
-        self._add(cmd, lambda: S.Box(v[0:3], v[3:6], m))
-
-    def cmd_cylinder(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 5)
-        self._add(cmd, lambda: S.Cylinder(v[0:3], v[3], v[4], m))
-
-    def cmd_cone(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 5)
-        self._add(cmd, lambda: S.Cone(v[0:3], v[3], v[4], m))
-
-    def cmd_ellipsoid(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 6)
-        self._add(cmd, lambda: S.Ellipsoid(v[0:3], v[3:6], m))
-
     def _world_points(self, v: np.ndarray) -> np.ndarray:
         """(k, 3) points of the current group's object space in world coordinates."""
         M = self.b.matrix()
         return v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
-
-    def cmd_tri(self, cmd):
-        m = self.material(cmd)
-        v = self.numbers(cmd, 9)
-        # A triangle maps to a triangle under an affine map: transform its vertices.
-        w = self._world_points(v)
-        self._add(cmd, lambda: S.Triangle(w[0], w[1], w[2], m))
 
     def cmd_polygon(self, cmd):
         m = self.material(cmd)
@@ -530,11 +677,6 @@ class _Reader:
         # Like a triangle, a planar polygon stays one under an affine map.
         w = self._world_points(v)
         self._add(cmd, lambda: S.Polygon(w, m))
-
-    def cmd_line(self, cmd):
-        self.material(cmd)
-        v = self.numbers(cmd, 6)
-        self.b.lines.append(self._world_points(v))
 
     def cmd_mesh(self, cmd):
         m = self.material(cmd)
@@ -648,7 +790,7 @@ class _Builder:
         self.primitives: list = []
         self.sources: list[tuple[int, _Reader, np.ndarray]] = []  # (first id, reader, command tokens)
         self.count = 0
-        self.materials: list[Material] = []
+        self.materials = MaterialTable()
         self.lights: list[Light] = []
         self.lines: list = []
         self.camera: Camera | None = None
@@ -721,6 +863,8 @@ def read_scn(path: str, allow: Iterable[str | os.PathLike] | str | os.PathLike |
     b = _Builder(path, folders(allow))
     _regular_file(path)
     _Reader(b, path, b.tokens(os.path.realpath(path))).run()
+    for toks in b._tokens.values():  # what the scene needs of them is read
+        toks.drop_numbers()
     b.primitives = A.merged(b.primitives)
     try:
         scene = Scene(b.primitives, b.materials, b.lights, b.camera, b.background, b.ambient, path=path,

@@ -161,7 +161,7 @@ def run_normals(run: A.ShapeRun, k: np.ndarray, p: np.ndarray, shift) -> np.ndar
     """The outward unit normals of a run's shapes ``k`` (its rows) at points ``p`` (one
     row each), as ``numpy_shapes.normal`` gives them on the shapes' objects; None where
     the kind has no vectorised form here (the objects are asked one by one)."""
-    if run.matrix is not None:
+    if not run._plain(k):  # shapes under a matrix: asked one by one
         return None
     if isinstance(run, A.Spheres):
         c = run.center[k] if shift is None else run.center[k] + shift
