@@ -30,6 +30,10 @@ _TOKEN = re.compile(rb"[^\t\n\x0b\x0c\r ]+")
 _WIDE = 64
 
 
+#: files of fewer bytes are scanned by ``scan``'s Python code (a few milliseconds)
+INTERPRETED_BYTES = 16 * 1024
+
+
 class Tokens:
     """The tokens of one file.
 
@@ -60,9 +64,13 @@ class Tokens:
         slow, odd, odd_at = np.empty(1024, np.int64), np.empty(cap // 8 + 1024, np.int64), np.empty(cap // 8 + 1024,
                                                                                                       np.int64)
         nt = ns = no = 0
+        # a small file by the scanner's own Python code, over the bytes as Python ints:
+        # the same steps and values, in milliseconds, where compiling the scanner on a
+        # first run takes a second or more
+        fn, src = (scan.py_func, data) if n < INTERPRETED_BYTES else (scan, a)
         while True:
-            i, nt, ns, no = scan(a, i, nt, ns, no, table, lengths, POWERS, L.MIN_MAGNITUDE, L.MAX_COORDINATE,
-                                 nums, code, slow, odd, odd_at)
+            i, nt, ns, no = fn(src, i, nt, ns, no, table, lengths, POWERS, L.MIN_MAGNITUDE, L.MAX_COORDINATE,
+                               nums, code, slow, odd, odd_at)
             if i >= n:
                 break
             if nt == len(nums):

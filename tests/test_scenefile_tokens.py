@@ -6,6 +6,7 @@ import re
 import numpy as np
 import pytest
 
+import raycaster.scenefile_tokens as T
 from raycaster.scenefile import NAMES
 from raycaster.scenefile_tokens import Tokens
 
@@ -44,7 +45,9 @@ def test_numbers_are_those_float_reads_bit_for_bit(seed):
     assert np.array_equal(t.nums.view(np.uint64), want.view(np.uint64))
 
 
-def test_the_scanners_exact_cases_and_its_edges():
+@pytest.mark.parametrize("interpreted", [False, True])
+def test_the_scanners_exact_cases_and_its_edges(interpreted, monkeypatch):
+    monkeypatch.setattr(T, "INTERPRETED_BYTES", 10**9 if interpreted else 0)
     toks = [b"9007199254740992", b"9007199254740993", b"9007199254740993e-5", b"1e22", b"1e23", b"123456789e-22",
             b"1e-23", b"0.1", b"-0", b"-0.0e5", b"0e999", b"1e999", b"-1e999", b"1e-999", b"4.9e-324", b"2.5e-324",
             b"1.7976931348623157e308", b"1234567890123456789", b"12345678901234567890", b"1." + b"0" * 40,
@@ -91,3 +94,24 @@ def test_names_lines_and_text_come_from_the_offsets():
                                NAMES.index("end")]
     assert t.is_zero(np.array([1])).tolist() == [False]
     assert Tokens(b"0 00 0", NAMES).is_zero(np.arange(3)).tolist() == [True, False, True]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_small_file_scanned_by_the_scanners_python_code_gives_what_the_compiled_scan_gives(seed, monkeypatch):
+    """Files under ``INTERPRETED_BYTES`` are scanned by the scanner's own Python code (no
+    compiling on a first run): the same values bit for bit, codes and listed tokens."""
+    rng = np.random.default_rng(seed)
+    junk = [bytes(rng.choice(list(b"0123456789+-.eEx_#\x00\xd9"), int(rng.integers(1, 8)))) for _ in range(200)]
+    words = [w.encode() for w in rng.choice(NAMES, 200)] + [x.encode() for x in _numbers(rng, 600)] + junk
+    words = [words[i] for i in rng.permutation(len(words))]
+    seps = [bytes(rng.choice(list(b" \t\n\r\x0b\x0c"), int(rng.integers(1, 3)))) for _ in words]
+    data = b"".join(w + s for w, s in zip(words, seps))
+    got = []
+    for limit in (0, 10**9):
+        monkeypatch.setattr(T, "INTERPRETED_BYTES", limit)
+        got.append(Tokens(data, NAMES))
+    a, b = got
+    assert len(a) == len(b) > 500
+    assert np.array_equal(a.nums.view(np.uint64), b.nums.view(np.uint64))
+    for f in ("code", "odd", "odd_at"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
