@@ -105,7 +105,7 @@ def test_a_small_file_scanned_by_the_scanners_python_code_gives_what_the_compile
     words = [w.encode() for w in rng.choice(NAMES, 200)] + [x.encode() for x in _numbers(rng, 600)] + junk
     words = [words[i] for i in rng.permutation(len(words))]
     seps = [bytes(rng.choice(list(b" \t\n\r\x0b\x0c"), int(rng.integers(1, 3)))) for _ in words]
-    data = b"".join(w + s for w, s in zip(words, seps))
+    data = b"".join(w + s for w, s in zip(words, seps, strict=True))
     got = []
     for limit in (0, 10**9):
         monkeypatch.setattr(T, "INTERPRETED_BYTES", limit)
