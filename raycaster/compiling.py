@@ -31,9 +31,10 @@ if TYPE_CHECKING:
     from .scene import Scene
 
 #: seconds of a cold first render (an empty cache, the whole process's compiling), by
-#: the kind of scene, on a 2-core machine: a scene of shapes and meshes 8.5-16 s (the
-#: showcase without and with its textured mesh), the torus knot mesh 5.7-6.5 s
-TYPICAL_SECONDS = {"shapes": 10.0, "meshes": 6.0, "both": 12.0}
+#: the kind of scene, on a 2-core machine: a scene of shapes and meshes 5.4-7.6 s
+#: without textures, 9.2-12.1 s with them (the built-in showcase), the torus knot mesh
+#: 3.3-5.1 s
+TYPICAL_SECONDS = {"shapes": 6.0, "meshes": 4.0, "both": 9.0}
 
 _lock = threading.Lock()
 _depth = 0
