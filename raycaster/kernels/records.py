@@ -99,8 +99,10 @@ def lattices(rows, dst=None, stride=None, regions=None) -> Lattices:
     if regions is None:
         regions = np.stack([x0, y0, x0 + (nx - 1) * dx + 1, y0 + (ny - 1) * dy + 1], axis=1)
     regions = np.asarray(regions, dtype=np.int64).reshape(-1, 4)
-    c = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.int64), x0.shape))  # noqa: E731
-    return Lattices(x0, y0, dx, dy, nx, ny, c(dst), c(stride), *(c(regions[:, k]) for k in range(4)))
+    # every field a fresh writable C array: a read-only view (broadcast_to's, where no
+    # broadcasting was needed) is another type to numba, and another variant of the driver
+    c = lambda a: np.array(np.broadcast_to(np.asarray(a, dtype=np.int64), x0.shape))  # noqa: E731
+    return Lattices(*(c(a) for a in (x0, y0, dx, dy, nx, ny, dst, stride)), *(c(regions[:, k]) for k in range(4)))
 
 
 def lattice_count(lat: Lattices) -> int:
