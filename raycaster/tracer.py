@@ -186,11 +186,11 @@ def start_compiling() -> bool:
     meshes with their own appearance (the built-in showcase's); the first view's tracer
     hands over the list its scene needs. Whether anything was started."""
     from .kernels import precompile
-    from .kernels.tile import WEIGHTS, ahead_of_scene, calls
+    from .kernels.tile import ahead_of_scene, calls
 
     table, app, tables, out, pk = example_records()
     found = calls(_example_walker(), table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk)
-    return precompile.start(ahead_of_scene(found), WEIGHTS)
+    return precompile.start(ahead_of_scene(found))
 
 
 class Tracer:

@@ -100,23 +100,17 @@ def _message(jobs, final: bool) -> bytes:
     return len(data).to_bytes(8, "little") + data
 
 
-def _start_child(jobs, final: bool):
-    """The second process, given its first list of ``jobs`` ((function, signature)
-    pairs), and its folder; the process is None where none could be started."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="raycast-compile-"))
+def _start_child():
+    """The second process and its own cache folder; the process is None where none
+    could be started."""
+    folder = tempfile.mkdtemp(prefix="raycast-compile-")
     try:
         child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                 env=dict(os.environ, NUMBA_CACHE_DIR=folder))
     except OSError:
-        return None, env["NUMBA_CACHE_DIR"]
-    try:
-        child.stdin.write(_message(jobs, final))
-        child.stdin.flush()
-    except OSError:
-        child.kill()
-        child.wait()
-        return None, env["NUMBA_CACHE_DIR"]
-    return child, env["NUMBA_CACHE_DIR"]
+        return None, folder
+    return child, folder
 
 
 def _result(folder, job):
@@ -180,23 +174,29 @@ def _cacheable(jobs) -> bool:
 
 
 class _Second:
-    """A second process compiling jobs, from a first list (``jobs``); ``collect`` gives it
+    """A second process compiling the jobs it is sent (``send``); ``collect`` sends it
     the list that is needed and installs its results here."""
 
-    def __init__(self, jobs, final: bool):
-        self.jobs = jobs
-        self.child, self.folder = _start_child(jobs, final)
+    def __init__(self):
+        self.child, self.folder = _start_child()
+
+    def send(self, jobs, final: bool) -> None:
+        """``jobs`` as the second process's list from its next job on (``final``: the
+        last list it is sent)."""
+        if self.child is None:
+            return
+        try:
+            self.child.stdin.write(_message(jobs, final))
+            self.child.stdin.flush()
+        except OSError:  # it has ended: what it did not compile is compiled here
+            self.child.kill()
+            self.child.wait()
 
     def collect(self, jobs) -> None:
         """Compile ``jobs`` (the heaviest first) together with the second process (which
-        drops those of its first list that are not among them), its results installed."""
+        drops those of an earlier list that are not among them), its results installed."""
         try:
-            if self.child is not None:
-                try:
-                    self.child.stdin.write(_message(jobs, True))
-                    self.child.stdin.flush()
-                except OSError:  # it has ended: compiled here
-                    pass
+            self.send(jobs, True)
             _collect(self.child, self.folder, jobs)
         finally:
             self.close()
@@ -219,7 +219,7 @@ def _end_early() -> None:
         _early.close()
 
 
-def start(calls, weights) -> bool:
+def start(calls) -> bool:
     """Start compiling ``calls`` ((callee, example arguments), in that order) in a second
     process now, where the disk cache lacks them and this machine has a second core:
     ahead of the scene (whose load and structure this process does meanwhile).
@@ -232,8 +232,8 @@ def start(calls, weights) -> bool:
         jobs = _signatures(calls)
         if not jobs or not _cacheable(jobs) or _in_cache(*jobs[0]):  # warm: the shared callees compile together
             return False
-        jobs = [(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)]
-        _early = _Second(jobs, final=False)
+        _early = _Second()
+        _early.send([(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)], False)
         return True
 
 
@@ -254,7 +254,7 @@ def compile_variant(entry, args, calls, weights) -> bool:
                 jobs = _by_weight([j for j in _signatures(calls) if not load_cached(*j)], weights)
                 second = early
                 if second is None and _cacheable(jobs) and len(jobs) > 1 and (os.cpu_count() or 1) > 1:
-                    second = _Second(jobs, final=True)
+                    second = _Second()
                 if second is not None:
                     early = None
                     second.collect(jobs)
