@@ -89,8 +89,7 @@ def lattices(rows, dst=None, stride=None, regions=None) -> Lattices:
     the lattices one after another, each row-major (dst the running count, stride nx),
     and each lattice's region its own bounding rectangle."""
     rows = np.asarray(rows, dtype=np.int64).reshape(-1, 6)
-    col = [np.ascontiguousarray(rows[:, c]) for c in range(6)]
-    x0, y0, dx, dy, nx, ny = col
+    x0, y0, dx, dy, nx, ny = (rows[:, c] for c in range(6))
     if dst is None:
         counts = nx * ny
         dst = np.cumsum(counts) - counts
