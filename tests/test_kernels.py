@@ -520,3 +520,17 @@ def test_the_example_records_have_the_types_of_a_real_view():
     assert typeof(tables) == typeof(tr.tables) and typeof(table) == typeof(tr.table)
     assert typeof(pk) == typeof(tr._buffers()[0])
     assert typeof(out) == typeof(tr._out(*tr._outputs(4)))
+
+
+def test_lattices_have_one_type_however_they_are_made():
+    """Every way the renderers make lattices (a rectangle with a scalar dst and stride, a
+    progressive pass's strided lattices with their regions, none) gives the same numba
+    type: a read-only field would be another type, and another variant of the driver to
+    compile (the viewer compiled it twice)."""
+    from raycaster.kernels.records import NO_LATTICES, lattices
+
+    made = [lattices([[0, 0, 1, 1, 16, 16]], dst=3 * 640, stride=640),
+            lattices([[0, 0, 4, 4, 4, 4], [2, 2, 4, 4, 3, 3]], regions=[[0, 0, 16, 16], [2, 2, 14, 14]]),
+            lattices([[0, 0, 1, 1, 16, 16]]), NO_LATTICES]
+    assert len({typeof(lat) for lat in made}) == 1
+    assert all(f.flags.writeable and f.flags.c_contiguous for lat in made for f in lat)
