@@ -65,31 +65,28 @@ def scan(a, i, nt, ns, no, names, lengths, powers, lo, hi, nums, code, slow, odd
         exact = True
         scale = 0  # the power of ten of mant's last digit
         digits = 0
-        while j < n and 48 <= a[j] <= 57:
+        point = False  # past the decimal point
+        while j < n:
+            if a[j] == 46 and not point:
+                point = True
+                j += 1
+                continue
+            if not 48 <= a[j] <= 57:
+                break
             d = a[j] - 48
             digits += 1
             if sig < 19:
                 if sig > 0 or d != 0:
                     mant = mant * np.uint64(10) + np.uint64(d)
                     sig += 1
+                if point:
+                    scale -= 1
             else:
-                scale += 1
+                if not point:
+                    scale += 1
                 if d != 0:
                     exact = False
             j += 1
-        if j < n and a[j] == 46:
-            j += 1
-            while j < n and 48 <= a[j] <= 57:
-                d = a[j] - 48
-                digits += 1
-                if sig < 19:
-                    if sig > 0 or d != 0:
-                        mant = mant * np.uint64(10) + np.uint64(d)
-                        sig += 1
-                    scale -= 1
-                elif d != 0:
-                    exact = False
-                j += 1
         ok = digits > 0
         if ok and j < n and (a[j] == 101 or a[j] == 69):
             j += 1
