@@ -410,21 +410,25 @@ def test_the_kernels_cache_is_keyed_by_the_whole_package(tmp_path):
     assert stamp() != before
 
 
-_TWO_CORES = """
+#: the start of a script that lists in ``here`` the functions numba compiles in its process
+_COMPILES = """
+from numba.core import event
+here = []
+class Compiles(event.Listener):
+    def on_start(self, e): here.append(e.data["dispatcher"].py_func.__name__)
+    def on_end(self, e): pass
+event.register("numba:compile", Compiles())
+"""
+
+_TWO_CORES = _COMPILES + """
 import json, numpy as np, trimesh
 from numba import typeof
-from numba.core import event
 from raycaster import Camera, Mesh, Scene, View, render
 from raycaster.kernels import tile
 from raycaster.kernels.records import NO_LATTICES, NO_SAMPLES
 from raycaster.scene import Light
 from raycaster.shapes import Plane, Sphere
 
-here = []
-class Compiles(event.Listener):
-    def on_start(self, e): here.append(e.data["dispatcher"].py_func.__name__)
-    def on_end(self, e): pass
-event.register("numba:compile", Compiles())
 ico = trimesh.creation.icosphere(1)
 scene = Scene([Sphere((0, 0, 0), 1.0), Plane((0, -1, 0), (0, 1, 0)), Mesh(ico.vertices + (2.5, 0, 0), ico.faces)],
               [], [Light("point", (1, 1, 1), position=(0, 5, 5))])
@@ -462,19 +466,13 @@ def test_a_cold_variant_compiles_its_callees_on_two_processes_and_a_warm_one_not
     assert b["rgb"] == a["rgb"]
 
 
-_LEAN = """
+_LEAN = _COMPILES + """
 import json, sys, numpy as np, trimesh
-from numba.core import event
 from raycaster import Camera, Mesh, Scene, render
 from raycaster.kernels import jit, surface, tile
 from raycaster.scene import Light
 from raycaster.shapes import Box, Sphere
 
-here = []
-class Compiles(event.Listener):
-    def on_start(self, e): here.append(e.data["dispatcher"].py_func.__name__)
-    def on_end(self, e): pass
-event.register("numba:compile", Compiles())
 shapes = [Sphere((x, 0, 0), 0.4) for x in range(-2, 3)] + [Box((-3, -1.5, -1), (3, -1, 1))]
 ico = trimesh.creation.icosphere(1)
 extra = [Mesh(ico.vertices * 0.5 + (0, 1.2, 0), ico.faces)] if sys.argv[1] == "mesh" else []
