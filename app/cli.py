@@ -148,6 +148,9 @@ def _run(argv: list[str]) -> int:
         from raycaster.cli import run as core_run
 
         return core_run(where.argv)
+    from raycaster.userio import start_compiling_early
+
+    start_compiling_early()  # the viewer's imports take a second: a first run compiles meanwhile
     from .viewer import main as view_main
 
     return view_main(where.argv)

@@ -9,7 +9,7 @@ import argparse
 
 from raycaster import cli as core_cli
 from raycaster import userio
-from raycaster.shading import MODES
+from raycaster.choices import MODES
 from raycaster.userio import image_side
 
 #: the window's size in screen coordinates when no --width / --height is given

@@ -10,8 +10,7 @@ import argparse
 import os
 import sys
 
-from .accel import CHOICES as ACCEL_CHOICES
-from .shading import MODES
+from .choices import ACCEL_CHOICES, MODES
 from .userio import (
     CliError,
     Parser,
@@ -27,6 +26,7 @@ from .userio import (
     plain_text,
     positive_int,
     print_error,
+    start_compiling_early,
 )
 
 __all__ = ["build_parser", "main", "run"]
@@ -122,10 +122,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_render(args) -> int:
-    from . import compiling
-    from .images import camera_text, save_npy, save_png
-    from .render import render
-
     out = args.output
     ext = os.path.splitext(out)[1].lower()
     if ext not in (".png", ".npy"):
@@ -134,6 +130,10 @@ def cmd_render(args) -> int:
     if not os.path.isdir(outdir):
         raise CliError(f"{out}: folder {outdir} does not exist")
     check_image(args.width, args.height)
+    start_compiling_early()  # before numba is imported here
+    from . import compiling
+    from .images import camera_text, save_npy, save_png
+    from .render import render
     from .tracer import start_compiling
 
     start_compiling()  # a first run: the shared kernels compile on the other core while the scene loads

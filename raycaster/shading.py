@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .choices import MODES
 from .kernels.colour import srgb_encode, to_u8  # noqa: F401 (the kernels' tables are made of them)
 from .kernels.records import MESH_OFFSET, SHAPE_OFFSET  # noqa: F401 (the shadow-ray offsets)
-
-MODES = ("shaded", "flat", "normals", "depth", "ids", "uv")
 
 
 def check_mode(mode: str) -> str:

@@ -172,25 +172,36 @@ def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, np.ndarr
 
 def _example_walker():
     """A walker of the type a scene of many shapes has (the structure ``auto`` picks
-    for them), over two boxes."""
-    from .accel import AUTO_KIND, build_boxes
-
-    record = build_boxes(np.zeros((2, 3)), np.ones((2, 3)), AUTO_KIND).walk_record()
+    for them, a tree: every tree's record has the same types), holding none."""
+    record = walk.record(walk.TREE, np.zeros(0, np.int64))
     return record, walk.workspace(record)
+
+
+def ahead_calls() -> list:
+    """The kernel's callees (callee, example arguments) in the order to compile them
+    before the scene is known (``tile.ahead_of_scene``): first those every scene's
+    kernel calls with the same types, then those of a scene of shapes and meshes with
+    their own appearance (the built-in showcase's)."""
+    from .kernels.tile import ahead_of_scene, calls
+
+    table, app, tables, out, pk = example_records()
+    return ahead_of_scene(calls(_example_walker(), table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk))
 
 
 def start_compiling() -> bool:
     """Where the kernel's callees are not in the disk cache yet, start compiling them on
-    a second core now, while the scene loads (``kernels.precompile``): first those every
-    scene's kernel calls with the same types, then those of a scene of shapes and
-    meshes with their own appearance (the built-in showcase's); the first view's tracer
-    hands over the list its scene needs. Whether anything was started."""
-    from .kernels import precompile
-    from .kernels.tile import ahead_of_scene, calls
+    a second core now, while the scene loads (``kernels.precompile``), in the order of
+    ``ahead_calls``, or take over the process an entry point started on that list
+    (``kernels.ahead``); the first view's tracer hands over the list its scene needs.
+    Whether anything is compiling."""
+    from .kernels import ahead, precompile
 
-    table, app, tables, out, pk = example_records()
-    found = calls(_example_walker(), table, app, NO_SAMPLES, NO_LATTICES, tables, out, pk)
-    return precompile.start(ahead_of_scene(found))
+    if ahead.marked():  # warm
+        spawned = ahead.take()
+        if spawned is not None:
+            ahead.stop(spawned)
+        return False
+    return precompile.start(ahead_calls())
 
 
 class Tracer:

@@ -240,3 +240,13 @@ def load(path: str | None, allow=()):
     for n in scene.notices:
         print(f"raycast: notice: {n}", file=sys.stderr)
     return scene
+
+
+def start_compiling_early() -> bool:
+    """On a first run (an empty kernel cache, a second core), start compiling the
+    kernel's callees that every scene shares on the other core now, before numba is
+    loaded here (``raycaster.kernels.ahead``); the first view's tracer takes it over.
+    Whether a process was started."""
+    from .kernels import ahead
+
+    return ahead.start("raycaster.tracer:ahead_calls")

@@ -44,10 +44,76 @@ def test_a_cold_cache_prints_the_notice_once_and_a_warm_one_nothing(tmp_path):
     assert cold.returncode == 0, cold.stderr
     assert cold.stderr.splitlines() == [f"raycast: notice: {compiling.notice('shapes')}"], cold.stderr
     assert "compiling the kernels for this scene, first run only (about " in cold.stderr
+    assert len(list((tmp_path / "cache").glob("raycast-compiled-*"))) == 1  # the shared callees are cached
     warm = _render(src / "raycaster", env, tmp_path / "warm.png")
     assert warm.returncode == 0, warm.stderr
     assert warm.stderr == ""
     assert (tmp_path / "warm.png").read_bytes() == (tmp_path / "cold.png").read_bytes()
+
+
+def test_the_command_line_is_read_and_the_second_process_started_before_numba_loads():
+    """The entry point decides where a command goes and starts a first run's second
+    compiling process (``kernels.ahead``) before numba is imported: reading the command
+    line needs neither numba nor the kernels, nor does the module that starts it."""
+    code = ("import sys, app.cli\n"
+            "r = app.cli.route(['render', 'x.scn', '-o', 'x.png', '--accel', 'bvh', '--mode', 'depth'])\n"
+            "assert r.to == 'core', r\n"
+            "import raycaster.kernels.ahead\n"
+            "print(sorted(m for m in ('numba', 'llvmlite', 'raycaster.kernels.jit') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["[]"]
+
+
+def test_the_marker_decides_whether_a_second_process_starts(tmp_path, monkeypatch):
+    """``ahead.start`` starts a process where the marker of this package's cached kernels
+    is absent (a cold cache) and none where it is present; the process is ended and its
+    folder removed when it is taken over and stopped."""
+    from raycaster.kernels import ahead
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    assert not ahead.marked()
+    assert ahead.start("raycaster.tracer:ahead_calls")
+    assert not ahead.start("raycaster.tracer:ahead_calls")  # one at a time
+    spawned = ahead.take()
+    assert ahead.take() is None
+    child, folder = spawned
+    assert child.poll() is None and os.path.isdir(folder)
+    ahead.stop(spawned)
+    assert child.poll() is not None and not os.path.exists(folder)
+    ahead.mark()
+    assert ahead.marked() and len(list(tmp_path.glob("raycast-compiled-*"))) == 1
+    assert not ahead.start("raycaster.tracer:ahead_calls") and ahead.take() is None
+
+
+def first_list():
+    """A short list for the second process (``--first``): one small kernel."""
+    from raycaster.kernels import colour
+
+    return [(colour.u8, (0.5,))]
+
+
+def test_the_second_process_compiles_its_first_list_and_ends_when_its_parent_is_gone(tmp_path):
+    """Started with ``--first``, the second process compiles that list before it is
+    sent any (its result in its folder under the job's key); its stdin closing before a
+    final list means nobody waits for it: it ends and removes its folder."""
+    from raycaster.kernels import colour, precompile
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests")]))
+    folder = tmp_path / "second"
+    folder.mkdir()
+    env["NUMBA_CACHE_DIR"] = str(folder)
+    child = subprocess.Popen([sys.executable, "-m", "raycaster.kernels.precompile", "--first",
+                              "test_compiling:first_list"], stdin=subprocess.PIPE, env=env, cwd=ROOT)
+    result = folder / (precompile._RESULT % precompile._key((colour.u8, precompile._signatures(first_list())[0][1])))
+    deadline = time.monotonic() + 300
+    while not result.exists() and child.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert result.exists() and child.poll() is None  # compiled, and waiting for a list
+    child.stdin.close()
+    assert child.wait(timeout=60) == 0
+    assert not folder.exists()
 
 
 def test_the_notice_names_the_kind_of_scene():

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..choices import ACCEL_CHOICES, ACCEL_KINDS
 from .base import REL_SLACK, Accel, check_boxes
 from .bsp import BSP
 from .bvh import BVH
@@ -35,9 +36,8 @@ __all__ = [
     "Octree", "build", "build_boxes", "check_kind", "resolve_kind", "shape_boxes",
 ]
 
-#: the structures, in the order the CLI and the panel list them
-KINDS = ("none", "bvh", "grid", "octree", "bsp")
-CHOICES = ("auto",) + KINDS
+#: the structures, in the order the CLI and the panel list them, and ``auto``
+KINDS, CHOICES = ACCEL_KINDS, ACCEL_CHOICES
 #: ``auto`` tests every shape below this many bounded shapes, where a structure only adds
 #: bookkeeping. Measured with shadows from two lights at 320×240 (best of 3, one run):
 #: k spheres + a plane, none/bvh seconds: 2: 0.060/0.069, 4: 0.066/0.073, 8: 0.087/0.069,

@@ -15,8 +15,6 @@ change to them, a new version or an edit, compiles the kernels afresh.
 from __future__ import annotations
 
 import ctypes
-import functools
-import hashlib
 import os
 import threading
 
@@ -25,25 +23,7 @@ from numba import njit
 from numba.core import caching, cgutils, types
 from numba.extending import intrinsic
 
-#: the package whose compiled functions are cached against all of its sources
-PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-@functools.cache
-def package_stamp() -> bytes:
-    """sha256 over the path and bytes of every module of the package (outside
-    ``tools/`` and ``batch/``, which hold no kernel): the stamp every cached kernel is checked
-    against, read once per process (a few milliseconds)."""
-    h = hashlib.sha256()
-    for folder, dirs, files in os.walk(PACKAGE):
-        dirs[:] = sorted(d for d in dirs if d not in ("tools", "batch", "__pycache__"))
-        for name in sorted(files):
-            if name.endswith(".py"):
-                path = os.path.join(folder, name)
-                h.update(os.path.relpath(path, PACKAGE).encode())
-                with open(path, "rb") as f:
-                    h.update(f.read())
-    return h.digest()
+from .ahead import PACKAGE, package_stamp
 
 
 class _PackageStamp:

@@ -24,15 +24,15 @@ import os
 import pickle
 import queue
 import shutil
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 from importlib import import_module
 
 from numba import typeof
 from numba.core import compiler, event
+
+from . import ahead
 
 _LOCK = threading.Lock()
 #: the files (in the second process's own cache folder) of a job: its claim, its result
@@ -100,19 +100,6 @@ def _message(jobs, final: bool) -> bytes:
     return len(data).to_bytes(8, "little") + data
 
 
-def _start_child():
-    """The second process and its own cache folder; the process is None where none
-    could be started."""
-    folder = tempfile.mkdtemp(prefix="raycast-compile-")
-    try:
-        child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                 env=dict(os.environ, NUMBA_CACHE_DIR=folder))
-    except OSError:
-        return None, folder
-    return child, folder
-
-
 def _result(folder, job):
     """``job``'s result as the second process wrote it, or None (not written, failed, or
     unreadable)."""
@@ -177,8 +164,9 @@ class _Second:
     """A second process compiling the jobs it is sent (``send``); ``collect`` sends it
     the list that is needed and installs its results here."""
 
-    def __init__(self):
-        self.child, self.folder = _start_child()
+    def __init__(self, spawned=None):
+        """``spawned``: a process ``ahead.spawn`` started (default: one started now)."""
+        self.child, self.folder = spawned or ahead.spawn()
 
     def send(self, jobs, final: bool) -> None:
         """``jobs`` as the second process's list from its next job on (``final``: the
@@ -202,10 +190,7 @@ class _Second:
             self.close()
 
     def close(self) -> None:
-        if self.child is not None and self.child.poll() is None:
-            self.child.kill()
-            self.child.wait()
-        shutil.rmtree(self.folder, ignore_errors=True)
+        ahead.stop((self.child, self.folder))
 
 
 #: a second process started ahead of the variant that needs its work (``start``)
@@ -224,16 +209,22 @@ def start(calls) -> bool:
     process now, where the disk cache lacks them and this machine has a second core:
     ahead of the scene (whose load and structure this process does meanwhile).
     ``compile_variant`` then gives it the variant's own list, which it takes over from
-    its next job on. Whether a process was started."""
+    its next job on. A process an entry point started (``ahead.start``, on the same
+    list) is taken over, or ended where the cache is warm. Whether one is compiling."""
     global _early
     with _LOCK:
-        if _early is not None or (os.cpu_count() or 1) < 2:
-            return False
+        spawned = ahead.take()
         jobs = _signatures(calls)
-        if not jobs or not _cacheable(jobs) or _in_cache(*jobs[0]):  # warm: the shared callees compile together
+        warm = bool(jobs) and _cacheable(jobs) and _in_cache(*jobs[0])  # the shared callees compile together
+        if warm:
+            ahead.mark()
+        if _early is not None or (os.cpu_count() or 1) < 2 or not jobs or not _cacheable(jobs) or warm:
+            if spawned is not None:
+                ahead.stop(spawned)
             return False
-        _early = _Second()
-        _early.send([(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)], False)
+        _early = _Second(spawned)
+        if spawned is None:
+            _early.send([(fn, s) for fn, s in jobs if s not in fn.overloads and not _in_cache(fn, s)], False)
         return True
 
 
@@ -248,6 +239,7 @@ def compile_variant(entry, args, calls, weights) -> bool:
         early, _early = _early, None
         try:
             if load_cached(entry, sig):
+                ahead.mark()
                 return False
             # one compile as numba's listeners see it, the wait for the second process included
             with event.trigger_event("numba:compile", data={"dispatcher": entry, "args": sig, "return_type": None}):
@@ -262,6 +254,8 @@ def compile_variant(entry, args, calls, weights) -> bool:
                     for fn, s in jobs:
                         fn.compile(s)
                 entry.compile(sig)
+            if hasattr(entry._cache, "_impl"):
+                ahead.mark()  # the shared callees are in the cache now
             return True
         finally:
             if early is not None:
@@ -278,22 +272,37 @@ def _read(stream, inbox: queue.Queue) -> None:
     inbox.put(None)
 
 
-def _child() -> int:
+def _named(first: str) -> list:
+    """The jobs of the (callee, example arguments) list that the function ``first``
+    ("module:function") returns."""
+    module, name = first.split(":")
+    return [(fn.py_func.__module__, fn.py_func.__qualname__, sig)
+            for fn, sig in _signatures(getattr(import_module(module), name)())]
+
+
+def _child(argv: list[str]) -> int:
     """The second process: compile jobs in the order of the latest list read from stdin
-    (the last one marked final), skipping those the first process has claimed, each
-    result into a file of its own in its cache folder (its own: a cache that one
-    process writes at a time) as soon as it is compiled."""
+    (the last one marked final; before any, the list of ``--first module:function``),
+    skipping those the first process has claimed, each result into a file of its own in
+    its cache folder (its own: a cache that one process writes at a time) as soon as it
+    is compiled. Its stdin ending before a final list means the first process has
+    gone: it ends too, its folder removed."""
     folder = os.environ["NUMBA_CACHE_DIR"]
     inbox: queue.Queue = queue.Queue()
     threading.Thread(target=_read, args=(sys.stdin.buffer, inbox), daemon=True).start()
     jobs, final, done = [], False, set()
+    if argv[:1] == ["--first"]:
+        jobs = _named(argv[1])
     while True:
         try:
             got = inbox.get_nowait() if jobs or final else inbox.get()
         except queue.Empty:
             got = ()
         if got is None:
-            final = True  # no further list: the one there is is the last
+            if not final:  # no list to finish: nobody waits for this one's results
+                shutil.rmtree(folder, ignore_errors=True)
+                return 0
+            final = True
         elif got:
             jobs, final = got
         todo = [j for j in jobs if j not in done]
@@ -321,4 +330,4 @@ def _child() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_child())
+    sys.exit(_child(sys.argv[1:]))
