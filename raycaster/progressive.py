@@ -234,9 +234,10 @@ def _scatter(lats, step, src_t, src_ids, src_n, src_rgb, t, ids, normals, rgb): 
     column also takes the pixels up to the region's edge)."""
     half = step // 2
     k = 0
-    for r in range(lats.x0.shape[0]):
-        x0, y0, dx, dy, nx, ny = lats.x0[r], lats.y0[r], lats.dx[r], lats.dy[r], lats.nx[r], lats.ny[r]
-        rx0, ry0, rx1, ry1 = lats.rx0[r], lats.ry0[r], lats.rx1[r], lats.ry1[r]
+    for r in range(lats.shape[0]):
+        lat = lats[r]
+        x0, y0, dx, dy, nx, ny = lat.x0, lat.y0, lat.dx, lat.dy, lat.nx, lat.ny
+        rx0, ry0, rx1, ry1 = lat.rx0, lat.ry0, lat.rx1, lat.ry1
         for j in range(ny):
             py = y0 + j * dy
             ya = max(py - half, ry0)
@@ -623,7 +624,7 @@ class ProgressiveRenderer:
         out = []
         for r in _centre_order(tasks, W, H):
             lats = _lattices(_regions(g.empty, r, W, H), h, p == 0)
-            if len(lats.x0):
+            if len(lats):
                 out.append(_Task(g, p, rect=r, lats=lats))
         return out, empty_rects
 

@@ -68,15 +68,16 @@ def _f64(a, shape=None):
 
 
 def _materials(scene) -> Materials:
-    mat = np.arange(len(scene.materials))
-    return Materials(np.ascontiguousarray(scene.prim_material, dtype=np.int64),
-                     scene.mat_e[mat] + scene.mat_ka[mat] * scene.ambient,
-                     _f64(scene.mat_kd), _f64(scene.mat_ks), _f64(scene.mat_n), np.any(scene.mat_ks > 0, axis=1),
-                     _f64(scene.mat_ka), _f64(scene.mat_e), np.ascontiguousarray(scene.mat_unlit, dtype=np.bool_),
-                     np.ascontiguousarray(scene.mat_base_tex, dtype=np.int32),
-                     np.ascontiguousarray(scene.mat_emissive_tex, dtype=np.int32), _f64(scene.mat_alpha),
-                     np.ascontiguousarray(scene.mat_alpha_mode == MASK, dtype=np.bool_), _f64(scene.mat_cutoff),
-                     np.ascontiguousarray(scene.mat_normal_tex, dtype=np.int32), _f64(scene.mat_normal_scale))
+    rows = np.zeros(len(scene.materials), records.MATERIAL)
+    rows["base"] = scene.mat_e + scene.mat_ka * scene.ambient
+    for name, column in (("kd", scene.mat_kd), ("ks", scene.mat_ks), ("ka", scene.mat_ka), ("e", scene.mat_e),
+                         ("shiny", scene.mat_n), ("alpha", scene.mat_alpha), ("cutoff", scene.mat_cutoff),
+                         ("normal_scale", scene.mat_normal_scale), ("base_tex", scene.mat_base_tex),
+                         ("emissive_tex", scene.mat_emissive_tex), ("normal_tex", scene.mat_normal_tex),
+                         ("specular", np.any(scene.mat_ks > 0, axis=1)), ("unlit", scene.mat_unlit),
+                         ("cut_out", scene.mat_alpha_mode == MASK)):
+        rows[name] = column
+    return Materials(np.ascontiguousarray(scene.prim_material, dtype=np.int64), rows)
 
 
 def _appearance(app, ambient, centre) -> Appearance:
@@ -134,15 +135,15 @@ def light_tables(view) -> tuple[Lights, bool]:
 
 
 def _lights(lights, shadows: bool) -> tuple[Lights, bool]:
-    vec = lambda name: np.array([np.zeros(3) if getattr(lt, name) is None else getattr(lt, name)  # noqa: E731
-                                 for lt in lights], dtype=np.float64).reshape(-1, 3)
-    casts = np.array([bool(lt.casts) and shadows for lt in lights], dtype=np.bool_)
-    table = Lights(np.array([records.LIGHT_CODES[lt.kind] for lt in lights], dtype=np.int64),
-                   vec("color"), vec("position"), vec("direction"),
-                   np.array([lt.attenuation for lt in lights], dtype=np.float64).reshape(-1, 3),
-                   np.array([lt.cos_cut for lt in lights], dtype=np.float64),
-                   np.array([lt.dropoff for lt in lights], dtype=np.float64), casts)
-    return table, bool(casts.any())
+    table = np.zeros(len(lights), records.LIGHT)
+    for j, lt in enumerate(lights):
+        table[j] = (records.LIGHT_CODES[lt.kind], lt.color, _vec(lt.position), _vec(lt.direction), lt.attenuation,
+                    lt.cos_cut, lt.dropoff, bool(lt.casts) and shadows)
+    return table, bool(table["casts"].any())
+
+
+def _vec(v):
+    return np.zeros(3) if v is None else v
 
 
 def _options(mode, smooth, cut_outs, off_min, eye_max, background, miss_rgb) -> Options:
@@ -160,9 +161,7 @@ def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, np.ndarr
     """Records of the types a view of shapes and meshes with their own appearance (the
     built-in showcase) passes: empty tables, no light. The kernel's callees compile from
     their types alone."""
-    z3, i32, no = np.zeros((1, 3)), np.zeros(1, np.int32), np.zeros(1, np.bool_)
-    no_mats = Materials(np.zeros(1, np.int64), z3, z3, z3, np.zeros(1), no, z3, z3, no, i32, i32, np.zeros(1), no,
-                        np.zeros(1), i32, np.zeros(1))
+    no_mats = Materials(np.zeros(1, np.int64), np.zeros(1, records.MATERIAL))
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _mesh_tables(None, None), no_mats,
                     _lights([], False)[0],
                     _options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
@@ -219,7 +218,7 @@ class Tracer:
         self.mode = records.MODE_CODES[view.mode]
         mesh, mats, drawn = scene_tables(scene)
         appearance = bool(view.appearance) and drawn is not None
-        cut_outs = appearance and emb is not None and bool(mats.cut_out.any())
+        cut_outs = appearance and emb is not None and bool(mats.rows["cut_out"].any())
         lights, shadow_rays = light_tables(view)
         self.structure = self.table = None
         if scene.shapes:

@@ -531,4 +531,4 @@ def test_lattices_have_one_type_however_they_are_made():
             lattices([[0, 0, 4, 4, 4, 4], [2, 2, 4, 4, 3, 3]], regions=[[0, 0, 16, 16], [2, 2, 14, 14]]),
             lattices([[0, 0, 1, 1, 16, 16]]), NO_LATTICES]
     assert len({typeof(lat) for lat in made}) == 1
-    assert all(f.flags.writeable and f.flags.c_contiguous for lat in made for f in lat)
+    assert all(lat.flags.writeable and lat.flags.c_contiguous and lat.dtype == made[0].dtype for lat in made)

@@ -28,7 +28,7 @@ def lattice_positions(lats: Lattices) -> tuple[np.ndarray, np.ndarray]:
     """The image positions (pixel centres) of the lattices ``lats``, one after another,
     each row-major."""
     xs, ys = [], []
-    for x0, y0, dx, dy, nx, ny in zip(*(a.tolist() for a in lats[:6]), strict=True):
+    for x0, y0, dx, dy, nx, ny in zip(*(lats[f].tolist() for f in ("x0", "y0", "dx", "dy", "nx", "ny")), strict=True):
         xs.append(np.tile(x0 + dx * np.arange(nx) + 0.5, ny))
         ys.append(np.repeat(y0 + dy * np.arange(ny) + 0.5, nx))
     return np.concatenate(xs), np.concatenate(ys)

@@ -59,33 +59,33 @@ def shadow_ray(k, pk, mesh, L0, L1, L2, dist):  # pragma: no cover - compiled
 def light_lanes(j, pk, lights, mesh):  # pragma: no cover - compiled
     """Light j at each lit lane: ``pk.live``, ``pk.ldir``, ``pk.nl``, ``pk.scale``, and
     the lane's shadow ray where the light casts one."""
-    kind = lights.kind[j]
+    kind = lights[j].kind
     for k in range(PW):
         pk.live[k] = pk.hit[k] and not pk.unlit[k]
         pk.svalid[k] = 0
         if not pk.live[k]:
             continue
         if kind == DIRECTIONAL:
-            L0 = -lights.direction[j, 0]
-            L1 = -lights.direction[j, 1]
-            L2 = -lights.direction[j, 2]
+            L0 = -lights[j].direction[0]
+            L1 = -lights[j].direction[1]
+            L2 = -lights[j].direction[2]
             dist = INF
             scale = 1.0
         else:
-            v0 = lights.position[j, 0] - pk.p[0, k]
-            v1 = lights.position[j, 1] - pk.p[1, k]
-            v2 = lights.position[j, 2] - pk.p[2, k]
+            v0 = lights[j].position[0] - pk.p[0, k]
+            v1 = lights[j].position[1] - pk.p[1, k]
+            v2 = lights[j].position[2] - pk.p[2, k]
             dist = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
             L0 = v0 / dist
             L1 = v1 / dist
             L2 = v2 / dist
-            att = lights.attenuation[j, 0] + lights.attenuation[j, 1] * dist + lights.attenuation[j, 2] * dist * dist
+            att = lights[j].attenuation[0] + lights[j].attenuation[1] * dist + lights[j].attenuation[2] * dist * dist
             scale = 1.0 / att if att != 0 else 1.0
             if kind == SPOT:
-                cosa = -(L0 * lights.direction[j, 0] + L1 * lights.direction[j, 1] + L2 * lights.direction[j, 2])
+                cosa = -(L0 * lights[j].direction[0] + L1 * lights[j].direction[1] + L2 * lights[j].direction[2])
                 spot = 0.0
-                if cosa >= lights.cos_cut[j]:
-                    spot = raise_to(min(max(cosa, 0.0), 1.0), lights.dropoff[j])
+                if cosa >= lights[j].cos_cut:
+                    spot = raise_to(min(max(cosa, 0.0), 1.0), lights[j].dropoff)
                 scale = scale * spot
         nl = pk.normal[0, k] * L0 + pk.normal[1, k] * L1 + pk.normal[2, k] * L2
         if not nl > 0:
@@ -99,7 +99,7 @@ def light_lanes(j, pk, lights, mesh):  # pragma: no cover - compiled
         pk.ldir[2, k] = L2
         pk.nl[k] = nl
         pk.scale[k] = scale
-        if lights.casts[j]:
+        if lights[j].casts:
             shadow_ray(k, pk, mesh, L0, L1, L2, dist)
 
 
@@ -146,23 +146,23 @@ def phong(j, pk, mats, lights):  # pragma: no cover - compiled
         e0 = pk.kd[0, k] * nl
         e1 = pk.kd[1, k] * nl
         e2 = pk.kd[2, k] * nl
-        if mats.specular[m]:
+        if mats.rows[m].specular:
             # R = 2(N·L)N − L, V = −d
             q0 = 2.0 * nl * pk.normal[0, k] - pk.ldir[0, k]
             q1 = 2.0 * nl * pk.normal[1, k] - pk.ldir[1, k]
             q2 = 2.0 * nl * pk.normal[2, k] - pk.ldir[2, k]
             vr = max(-pk.d[0, k] * q0 + -pk.d[1, k] * q1 + -pk.d[2, k] * q2, 0.0)
-            pw = raise_to(vr, mats.shiny[m])
-            e0 = e0 + mats.ks[m, 0] * pw
-            e1 = e1 + mats.ks[m, 1] * pw
-            e2 = e2 + mats.ks[m, 2] * pw
-        col = lights.colour
-        if lights.kind[j] == DIRECTIONAL:
-            pk.colour[0, k] = pk.colour[0, k] + col[j, 0] * e0
-            pk.colour[1, k] = pk.colour[1, k] + col[j, 1] * e1
-            pk.colour[2, k] = pk.colour[2, k] + col[j, 2] * e2
+            pw = raise_to(vr, mats.rows[m].shiny)
+            e0 = e0 + mats.rows[m].ks[0] * pw
+            e1 = e1 + mats.rows[m].ks[1] * pw
+            e2 = e2 + mats.rows[m].ks[2] * pw
+        col = lights[j].colour
+        if lights[j].kind == DIRECTIONAL:
+            pk.colour[0, k] = pk.colour[0, k] + col[0] * e0
+            pk.colour[1, k] = pk.colour[1, k] + col[1] * e1
+            pk.colour[2, k] = pk.colour[2, k] + col[2] * e2
         else:
             sc = pk.scale[k]
-            pk.colour[0, k] = pk.colour[0, k] + (col[j, 0] * sc) * e0
-            pk.colour[1, k] = pk.colour[1, k] + (col[j, 1] * sc) * e1
-            pk.colour[2, k] = pk.colour[2, k] + (col[j, 2] * sc) * e2
+            pk.colour[0, k] = pk.colour[0, k] + (col[0] * sc) * e0
+            pk.colour[1, k] = pk.colour[1, k] + (col[1] * sc) * e1
+            pk.colour[2, k] = pk.colour[2, k] + (col[2] * sc) * e2

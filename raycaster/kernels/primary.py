@@ -20,25 +20,25 @@ INF = np.inf
 @helper
 def lattice_packets(lat, r):  # pragma: no cover - compiled
     """The packets of lattice r: its points in blocks of BLOCK_W × BLOCK_H."""
-    nbx = (lat.nx[r] + BLOCK_W - 1) // BLOCK_W
-    return nbx * ((lat.ny[r] + BLOCK_H - 1) // BLOCK_H)
+    nbx = (lat[r].nx + BLOCK_W - 1) // BLOCK_W
+    return nbx * ((lat[r].ny + BLOCK_H - 1) // BLOCK_H)
 
 
 @helper
 def lattice_packet(lat, r, q, pk):  # pragma: no cover - compiled
     """Packet q of lattice r into the lanes' positions and output rows; returns its
     lanes (a block cut by the lattice's edge has fewer)."""
-    nbx = (lat.nx[r] + BLOCK_W - 1) // BLOCK_W
+    nbx = (lat[r].nx + BLOCK_W - 1) // BLOCK_W
     bx = (q % nbx) * BLOCK_W
     by = (q // nbx) * BLOCK_H
-    bw = min(BLOCK_W, lat.nx[r] - bx)
-    bh = min(BLOCK_H, lat.ny[r] - by)
+    bw = min(BLOCK_W, lat[r].nx - bx)
+    bh = min(BLOCK_H, lat[r].ny - by)
     k = 0
     for j in range(by, by + bh):
         for i in range(bx, bx + bw):
-            pk.x[k] = (lat.x0[r] + i * lat.dx[r]) + 0.5
-            pk.y[k] = (lat.y0[r] + j * lat.dy[r]) + 0.5
-            pk.dst[k] = lat.dst[r] + j * lat.stride[r] + i
+            pk.x[k] = (lat[r].x0 + i * lat[r].dx) + 0.5
+            pk.y[k] = (lat[r].y0 + j * lat[r].dy) + 0.5
+            pk.dst[k] = lat[r].dst + j * lat[r].stride + i
             k += 1
     return bw * bh
 

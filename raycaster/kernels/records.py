@@ -3,7 +3,10 @@ kernels share with the numpy code around them.
 
 A record is a ``NamedTuple`` of arrays and numbers, made by numpy before the kernel
 runs and read field by field in compiled code (``pk.normal[0, k]``), so no stage
-depends on the position of a value in a tuple. The per-scene records (``MeshTables``,
+depends on the position of a value in a tuple. A table whose fields all have a row per
+item (the materials, the lights, the lattices) is one array of numpy records instead
+(``lights[j].colour``): compiled code passes an array as several values, so a table of
+one array rather than a dozen compiles faster into every function that takes it. The per-scene records (``MeshTables``,
 ``Materials``) are made once per scene, the per-view ones (``Rays``, ``Lights``,
 ``Options``) once per camera and options; ``Packet`` is one thread's workspace, reused
 for every packet of every call; ``Lattices`` is the one description of which pixels a
@@ -62,26 +65,16 @@ def has_rgb(mode):  # pragma: no cover - compiled
     return mode != DEPTH
 
 
-class Lattices(NamedTuple):
-    """Strided lattices of pixels, one after another (each field (R,) int64, C-contiguous):
-    lattice r is the pixels (x0 + i·dx, y0 + j·dy) for i < nx, j < ny, its pixel (i, j)
-    written to row dst + j·stride + i of the outputs. ``rx0, ry0, rx1, ry1``: the region
-    of the image a coarse sample stands for (read by the progressive renderer's scatter,
-    not by the kernel). A rectangle of a W-wide image into row-major framebuffers is the
-    lattice (x0, y0, 1, 1, w, h, y0·W + x0, W)."""
-
-    x0: np.ndarray
-    y0: np.ndarray
-    dx: np.ndarray
-    dy: np.ndarray
-    nx: np.ndarray
-    ny: np.ndarray
-    dst: np.ndarray
-    stride: np.ndarray
-    rx0: np.ndarray
-    ry0: np.ndarray
-    rx1: np.ndarray
-    ry1: np.ndarray
+#: one strided lattice of pixels (a row of ``Lattices``; every field int64): the pixels
+#: (x0 + i·dx, y0 + j·dy) for i < nx, j < ny, its pixel (i, j) written to row
+#: dst + j·stride + i of the outputs; ``rx0, ry0, rx1, ry1`` the region of the image a
+#: coarse sample stands for (read by the progressive renderer's scatter, not by the kernel)
+LATTICE = np.dtype([(name, np.int64) for name in ("x0", "y0", "dx", "dy", "nx", "ny", "dst", "stride",
+                                                  "rx0", "ry0", "rx1", "ry1")])
+#: lattices one after another: a (R,) C-contiguous array of ``LATTICE`` records (one
+#: argument to compiled code, read ``lat[r].nx``; from numpy ``lat["nx"]``). A rectangle of
+#: a W-wide image into row-major framebuffers is the lattice (x0, y0, 1, 1, w, h, y0·W + x0, W).
+Lattices = np.ndarray
 
 
 def lattices(rows, dst=None, stride=None, regions=None) -> Lattices:
@@ -98,15 +91,15 @@ def lattices(rows, dst=None, stride=None, regions=None) -> Lattices:
     if regions is None:
         regions = np.stack([x0, y0, x0 + (nx - 1) * dx + 1, y0 + (ny - 1) * dy + 1], axis=1)
     regions = np.asarray(regions, dtype=np.int64).reshape(-1, 4)
-    # every field a fresh writable C array: a read-only view (broadcast_to's, where no
-    # broadcasting was needed) is another type to numba, and another variant of the driver
-    c = lambda a: np.array(np.broadcast_to(np.asarray(a, dtype=np.int64), x0.shape))  # noqa: E731
-    return Lattices(*(c(a) for a in (x0, y0, dx, dy, nx, ny, dst, stride)), *(c(regions[:, k]) for k in range(4)))
+    lat = np.zeros(len(rows), LATTICE)
+    for name, column in zip(LATTICE.names, (x0, y0, dx, dy, nx, ny, dst, stride, *regions.T), strict=True):
+        lat[name] = column
+    return lat
 
 
 def lattice_count(lat: Lattices) -> int:
     """The samples of all the lattices."""
-    return int(np.sum(lat.nx * lat.ny))
+    return int(np.sum(lat["nx"] * lat["ny"]))
 
 
 #: no lattices (a call that traces samples)
@@ -138,31 +131,26 @@ class MeshTables(NamedTuple):
     face: np.ndarray
 
 
+#: one material as the kernel reads it (a row of ``Materials.rows``): ``base`` e +
+#: ka·ambient; ``kd``, ``ks``, ``ka``, ``e`` (3,) float64; ``shiny`` the Phong exponent;
+#: ``alpha`` the factor's alpha, below ``cutoff`` absent where ``cut_out`` (glTF
+#: ``MASK``); ``normal_scale`` the normal map's scale; ``base_tex``, ``emissive_tex``,
+#: ``normal_tex`` int32 texture slots (−1: none); flags (uint8, 0 or 1): ``specular``
+#: (ks is not black), ``unlit`` (B + e, no lighting), ``cut_out``
+MATERIAL = np.dtype([("base", np.float64, (3,)), ("kd", np.float64, (3,)), ("ks", np.float64, (3,)),
+                     ("ka", np.float64, (3,)), ("e", np.float64, (3,)), ("shiny", np.float64),
+                     ("alpha", np.float64), ("cutoff", np.float64), ("normal_scale", np.float64),
+                     ("base_tex", np.int32), ("emissive_tex", np.int32), ("normal_tex", np.int32),
+                     ("specular", np.uint8), ("unlit", np.uint8), ("cut_out", np.uint8)], align=True)
+
+
 class Materials(NamedTuple):
     """The materials as the kernel reads them: ``of_prim`` (P,) int64 each primitive's
-    material row; ``base`` (M, 3) float64 e + ka·ambient; ``kd``, ``ks``, ``ka``, ``e``
-    (M, 3); ``shiny`` (M,) the Phong exponent; ``specular`` (M,) bool: ks is not black;
-    ``unlit`` (M,) bool: B + e, no lighting; ``base_tex``, ``emissive_tex`` (M,) int32
-    the texture slots (−1: none); ``alpha`` (M,) the factor's alpha, ``cut_out`` (M,)
-    bool: alpha below ``cutoff`` (M,) is absent (glTF ``MASK``); ``normal_tex`` (M,)
-    int32 the normal map's slot, ``normal_scale`` (M,) its scale."""
+    material row; ``rows`` (M,) ``MATERIAL`` records (one array: compiled code passes
+    one argument, not one per field)."""
 
     of_prim: np.ndarray
-    base: np.ndarray
-    kd: np.ndarray
-    ks: np.ndarray
-    shiny: np.ndarray
-    specular: np.ndarray
-    ka: np.ndarray
-    e: np.ndarray
-    unlit: np.ndarray
-    base_tex: np.ndarray
-    emissive_tex: np.ndarray
-    alpha: np.ndarray
-    cut_out: np.ndarray
-    cutoff: np.ndarray
-    normal_tex: np.ndarray
-    normal_scale: np.ndarray
+    rows: np.ndarray
 
 
 class Appearance(NamedTuple):
@@ -193,21 +181,16 @@ class Appearance(NamedTuple):
     centre: np.ndarray
 
 
-class Lights(NamedTuple):
-    """The lights of a view, one row each (none where the mode has no lighting):
-    ``kind`` (L,) int64 (``DIRECTIONAL``, ``POINT``, ``SPOT``); ``colour``, ``position``,
-    ``direction`` (the way the light travels), ``attenuation`` (ca, la, qa) (L, 3)
-    float64; ``cos_cut`` (L,) a spot's cosine of the cutoff; ``dropoff`` (L,);
-    ``casts`` (L,) bool: it casts shadow rays."""
-
-    kind: np.ndarray
-    colour: np.ndarray
-    position: np.ndarray
-    direction: np.ndarray
-    attenuation: np.ndarray
-    cos_cut: np.ndarray
-    dropoff: np.ndarray
-    casts: np.ndarray
+#: one light as the kernel reads it (a row of ``Lights``): ``kind`` (``DIRECTIONAL``,
+#: ``POINT``, ``SPOT``); ``colour``, ``position``, ``direction`` (the way the light
+#: travels), ``attenuation`` (ca, la, qa) (3,) float64; ``cos_cut`` a spot's cosine of
+#: the cutoff; ``dropoff``; ``casts`` (uint8, 0 or 1): it casts shadow rays
+LIGHT = np.dtype([("kind", np.int64), ("colour", np.float64, (3,)), ("position", np.float64, (3,)),
+                  ("direction", np.float64, (3,)), ("attenuation", np.float64, (3,)), ("cos_cut", np.float64),
+                  ("dropoff", np.float64), ("casts", np.uint8)], align=True)
+#: the lights of a view: a (L,) array of ``LIGHT`` records (none where the mode has no
+#: lighting), read ``lights[j].colour`` in compiled code
+Lights = np.ndarray
 
 
 class Options(NamedTuple):

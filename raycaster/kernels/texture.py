@@ -114,9 +114,9 @@ def plain(k, m, mats, pk):  # pragma: no cover - compiled
     """Lane k's colours from material m alone (no texture, no vertex or face colour)."""
     pk.material[k] = m
     for c in range(3):
-        pk.kd[c, k] = mats.kd[m, c]
-        pk.flat[c, k] = mats.kd[m, c]
-        pk.colour[c, k] = mats.base[m, c]
+        pk.kd[c, k] = mats.rows[m].kd[c]
+        pk.flat[c, k] = mats.rows[m].kd[c]
+        pk.colour[c, k] = mats.rows[m].base[c]
     pk.unlit[k] = False
     pk.uv[0, k] = np.nan
     pk.uv[1, k] = np.nan
@@ -135,7 +135,7 @@ def mesh_appearance(k, f, m, bu, bv, app, mats, pk):  # pragma: no cover - compi
         u = _corner(app.corner_uv, f, np.int64(0), np.int64(2), b0, b1, b2)
         v = _corner(app.corner_uv, f, np.int64(1), np.int64(2), b0, b1, b2)
     colours(k, f, m, u, v, b0, b1, b2, app, mats, pk)
-    if mats.normal_tex[m] >= 0 and app.corner_tangent.shape[0] and u == u and v == v:
+    if mats.rows[m].normal_tex >= 0 and app.corner_tangent.shape[0] and u == u and v == v:
         normal_mapped(k, f, m, u, v, b0, b1, b2, app, mats, pk)
 
 
@@ -145,8 +145,8 @@ def normal_mapped(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover
     read as data (v/255·2 − 1), x and y times the map's scale, in the frame (T, B, N):
     T the interpolated tangent made orthogonal to N, B = w·(N × T), w the sign of the
     interpolated handedness (1 where it is 0); unchanged where T lies along N."""
-    x, y, z, _ = texel(app, mats.normal_tex[m], u, v, np.int64(DATA))
-    s = mats.normal_scale[m]
+    x, y, z, _ = texel(app, mats.rows[m].normal_tex, u, v, np.int64(DATA))
+    s = mats.rows[m].normal_scale
     x = (x * 2.0 - 1.0) * s
     y = (y * 2.0 - 1.0) * s
     z = z * 2.0 - 1.0
@@ -189,13 +189,13 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
     pk.uv[0, k] = u
     pk.uv[1, k] = v
     has_uv = u == u and v == v
-    slot = mats.base_tex[m]
+    slot = mats.rows[m].base_tex
     textured = slot >= 0 and has_uv
     t0 = t1 = t2 = 1.0
     if textured:
         t0, t1, t2, _ = texel(app, slot, u, v, np.int64(COLOUR))
-    eslot = mats.emissive_tex[m]
-    e0, e1, e2 = mats.e[m, 0], mats.e[m, 1], mats.e[m, 2]
+    eslot = mats.rows[m].emissive_tex
+    e0, e1, e2 = mats.rows[m].e[0], mats.rows[m].e[1], mats.rows[m].e[2]
     if eslot >= 0 and has_uv:
         x0, x1, x2, _ = texel(app, eslot, u, v, np.int64(COLOUR))
         e0, e1, e2 = e0 * x0, e1 * x1, e2 * x2
@@ -204,8 +204,8 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
     vertex = f >= 0 and app.corner_colour.shape[0] > 0
     face = f >= 0 and app.face_colour.shape[0] > 0
     for c in range(3):
-        col = mats.kd[m, c]
-        amb = mats.ka[m, c]
+        col = mats.rows[m].kd[c]
+        amb = mats.rows[m].ka[c]
         if vertex:
             vc = _corner(app.corner_colour, f, c, np.int64(4), b0, b1, b2)
             col = col * vc
@@ -220,14 +220,14 @@ def colours(k, f, m, u, v, b0, b1, b2, app, mats, pk):  # pragma: no cover - com
             amb = amb * texs[c]
         pk.kd[c, k] = col
         pk.flat[c, k] = flat
-        pk.colour[c, k] = col + es[c] if mats.unlit[m] else es[c] + amb * app.ambient[c]
-    pk.unlit[k] = mats.unlit[m]
+        pk.colour[c, k] = col + es[c] if mats.rows[m].unlit else es[c] + amb * app.ambient[c]
+    pk.unlit[k] = mats.rows[m].unlit
 
 
 @helper
 def textured(m, mats):  # pragma: no cover - compiled
     """Whether material m has a texture to draw on a shape."""
-    return mats.base_tex[m] >= 0 or mats.emissive_tex[m] >= 0
+    return mats.rows[m].base_tex >= 0 or mats.rows[m].emissive_tex >= 0
 
 
 @helper
@@ -236,20 +236,20 @@ def cut_out(f, pid, bu, bv, app, mats):  # pragma: no cover - compiled
     out: its material is a cut-out one and the alpha there (the factor's × the vertex
     colour's × the face colour's × the texel's) is below its cutoff."""
     m = material_of(f, pid, app, mats)
-    if not mats.cut_out[m]:
+    if not mats.rows[m].cut_out:
         return False
     b1 = np.float64(bu)
     b2 = np.float64(bv)
     b0 = 1.0 - b1 - b2
-    a = mats.alpha[m]
+    a = mats.rows[m].alpha
     if app.corner_colour.shape[0]:
         a = a * _corner(app.corner_colour, f, np.int64(3), np.int64(4), b0, b1, b2)
     if app.face_colour.shape[0]:
         a = a * app.face_colour[f, 3]
-    slot = mats.base_tex[m]
+    slot = mats.rows[m].base_tex
     if slot >= 0 and app.corner_uv.shape[0]:
         u = _corner(app.corner_uv, f, np.int64(0), np.int64(2), b0, b1, b2)
         v = _corner(app.corner_uv, f, np.int64(1), np.int64(2), b0, b1, b2)
         if u == u and v == v:
             a = a * texel(app, slot, u, v, np.int64(COLOUR))[3]
-    return a < mats.cutoff[m]
+    return a < mats.rows[m].cutoff

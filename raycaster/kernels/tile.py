@@ -69,7 +69,7 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
     pk = work[0]  # the record: passed on as a pointer
     rays, mesh, mats, lights, opts = tables
     count = sx.shape[0]
-    for r in range(1 if count else lat.x0.shape[0]):
+    for r in range(1 if count else lat.shape[0]):
         packets = (count + PW - 1) // PW if count else lattice_packets(lat, r)
         for q in range(packets):
             n = sample_packet(sx, sy, q, pk) if count else lattice_packet(lat, r, q, pk)
@@ -92,7 +92,7 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
             record(pk, n, out, opts)
             if opts.mode != SHADED:
                 continue
-            for j in range(lights.kind.shape[0]):
+            for j in range(lights.shape[0]):
                 light_lanes(j, pk, lights, mesh)
                 if walker is not None:
                     walk.walk_lanes(wk[0], tab, wk[1], pk, np.int64(PW))
