@@ -28,7 +28,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from importlib import metadata
+from importlib import util
 
 KERNELS = os.path.dirname(os.path.abspath(__file__))
 #: the package whose compiled functions are cached against all of its sources
@@ -56,9 +56,11 @@ def _marker() -> str:
     """The marker's path: in ``NUMBA_CACHE_DIR`` where it is set, else in the kernels'
     own ``__pycache__`` (where numba keeps their cache when it can write there)."""
     folder = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(KERNELS, "__pycache__")
-    try:
-        numba = metadata.version("numba")
-    except metadata.PackageNotFoundError:
+    try:  # numba's own file stands for its version (reading the version is 40 times slower)
+        spec = util.find_spec("numba")
+        st = os.stat(spec.origin)
+        numba = f"{spec.origin} {st.st_size} {st.st_mtime_ns}"
+    except (ImportError, AttributeError, TypeError, OSError):
         numba = "?"
     key = hashlib.sha1(package_stamp() + f"{sys.version_info[:2]} {numba}".encode()).hexdigest()[:16]
     return os.path.join(folder, f"raycast-compiled-{key}")
