@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import helper
+from .maths import greater, lesser
 
 
 def to_u8(c: np.ndarray) -> np.ndarray:
@@ -46,7 +47,7 @@ SRGB_GUESS = (np.searchsorted(SRGB_THRESHOLDS, np.arange(BINS + 1) / BINS, side=
 @helper
 def srgb_u8(c, thresholds, guess):  # pragma: no cover - compiled
     """``to_u8(srgb_encode(clip(c, 0, 1)))`` of a float64 linear colour, by table."""
-    c = min(max(c, 0.0), 1.0)
+    c = lesser(greater(c, 0.0), 1.0)
     if c != c:  # NaN: the formula gives 0 (rint(NaN) casts to 0); keeps the index in bounds
         c = 0.0
     k = np.int64(guess[np.int64(c * 4096.0)])
@@ -58,4 +59,4 @@ def srgb_u8(c, thresholds, guess):  # pragma: no cover - compiled
 @helper
 def u8(c):  # pragma: no cover - compiled
     """``to_u8(c)`` of one float64."""
-    return np.uint8(np.rint(255.0 * min(max(c, 0.0), 1.0)))
+    return np.uint8(np.rint(255.0 * lesser(greater(c, 0.0), 1.0)))

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import embree as E
 from .jit import helper
-from .maths import raise_to
+from .maths import greater, lesser, raise_to
 from .rays import set_ray
 from .records import DIRECTIONAL, PW, SHADOW_TFAR_MAX, SPOT
 from .walk import OFF
@@ -85,7 +85,7 @@ def light_lanes(j, pk, lights, mesh):  # pragma: no cover - compiled
                 cosa = -(L0 * lights[j].direction[0] + L1 * lights[j].direction[1] + L2 * lights[j].direction[2])
                 spot = 0.0
                 if cosa >= lights[j].cos_cut:
-                    spot = raise_to(min(max(cosa, 0.0), 1.0), lights[j].dropoff)
+                    spot = raise_to(lesser(greater(cosa, 0.0), 1.0), lights[j].dropoff)
                 scale = scale * spot
         nl = pk.normal[0, k] * L0 + pk.normal[1, k] * L1 + pk.normal[2, k] * L2
         if not nl > 0:
@@ -120,7 +120,7 @@ def shadow_rays(pk, shapes, meshes):  # pragma: no cover - compiled
         if meshes:
             set_ray(pk.shadow, pk.shadow32, PW, k, np.float32(pk.wo[0, k]), np.float32(pk.wo[1, k]),
                     np.float32(pk.wo[2, k]), np.float32(pk.wd[0, k]), np.float32(pk.wd[1, k]),
-                    np.float32(pk.wd[2, k]), np.float32(min(pk.wtmax[k], SHADOW_TFAR_MAX)))
+                    np.float32(pk.wd[2, k]), np.float32(lesser(pk.wtmax[k], SHADOW_TFAR_MAX)))
             pk.svalid[k] = -1
             count += 1
     return count
@@ -151,7 +151,7 @@ def phong(j, pk, mats, lights):  # pragma: no cover - compiled
             q0 = 2.0 * nl * pk.normal[0, k] - pk.ldir[0, k]
             q1 = 2.0 * nl * pk.normal[1, k] - pk.ldir[1, k]
             q2 = 2.0 * nl * pk.normal[2, k] - pk.ldir[2, k]
-            vr = max(-pk.d[0, k] * q0 + -pk.d[1, k] * q1 + -pk.d[2, k] * q2, 0.0)
+            vr = greater(-pk.d[0, k] * q0 + -pk.d[1, k] * q1 + -pk.d[2, k] * q2, 0.0)
             pw = raise_to(vr, mats.rows[m].shiny)
             e0 = e0 + mats.rows[m].ks[0] * pw
             e1 = e1 + mats.rows[m].ks[1] * pw

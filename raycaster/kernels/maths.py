@@ -14,6 +14,11 @@ multiplication rounds once, and squaring carries a factor's error into the power
 2·10⁻¹⁵ for 10, 10⁻¹³ for 1024, far below what a float32 or 8-bit image shows. The C
 library's ``pow`` (~12 ns a call by perf) was 4 % of a headlit frame of the
 1M-triangle bench mesh. Other exponents go to ``pow``.
+
+``lesser`` and ``greater`` are the kernels' ``min`` and ``max`` of two numbers: the same
+values as Python's and numba's (the second where it compares less, or greater, else the
+first: a NaN first stays), inlined where they are called, so no compile of numba's
+``min``/``max`` for each pair of argument types.
 """
 from __future__ import annotations
 
@@ -21,7 +26,20 @@ import math
 
 import numpy as np
 
-from .jit import helper, kernel
+from .jit import helper, jit, kernel
+
+
+@jit(inline="always")
+def lesser(a, b):  # pragma: no cover - compiled
+    """``min(a, b)``."""
+    return b if b < a else a
+
+
+@jit(inline="always")
+def greater(a, b):  # pragma: no cover - compiled
+    """``max(a, b)``."""
+    return b if b > a else a
+
 
 #: the largest whole exponent raised by squaring (at most 2·log2 of it multiplications)
 SQUARING_MAX = 1024.0

@@ -17,6 +17,7 @@ import numpy as np
 
 from .. import embree as E
 from .jit import helper, prefetch
+from .maths import lesser
 from .rays import set_ray
 from .records import PW, SHADOW_TFAR_MAX, TFAR
 from .texture import cut_out
@@ -51,7 +52,7 @@ def face_of_hit(geom, prim, face_offset, first_copy):  # pragma: no cover - comp
 def next_up(t):  # pragma: no cover - compiled
     """Embree's far bound for a ray whose nearest shape lies at t: t clamped to F32_MAX,
     rounded to float32, then the next float32 up (a mesh hit at exactly t still counts)."""
-    return np.nextafter(np.float32(min(t, SHADOW_TFAR_MAX)), np.float32(INF))
+    return np.nextafter(np.float32(lesser(t, SHADOW_TFAR_MAX)), np.float32(INF))
 
 
 @helper

@@ -11,6 +11,7 @@ import numpy as np
 
 from .camera import EYE, column_coordinate, direction, row_coordinate
 from .jit import helper
+from .maths import lesser
 from .records import BLOCK_H, BLOCK_W, PW
 from .walk import NEAREST
 
@@ -31,8 +32,8 @@ def lattice_packet(lat, r, q, pk):  # pragma: no cover - compiled
     nbx = (lat[r].nx + BLOCK_W - 1) // BLOCK_W
     bx = (q % nbx) * BLOCK_W
     by = (q // nbx) * BLOCK_H
-    bw = min(BLOCK_W, lat[r].nx - bx)
-    bh = min(BLOCK_H, lat[r].ny - by)
+    bw = lesser(BLOCK_W, lat[r].nx - bx)
+    bh = lesser(BLOCK_H, lat[r].ny - by)
     k = 0
     for j in range(by, by + bh):
         for i in range(bx, bx + bw):
@@ -48,7 +49,7 @@ def sample_packet(sx, sy, q, pk):  # pragma: no cover - compiled
     """Packet q of the samples (sx[i], sy[i]), sample i into output row i; returns its
     lanes."""
     start = q * PW
-    n = min(PW, sx.shape[0] - start)
+    n = lesser(PW, sx.shape[0] - start)
     for k in range(n):
         pk.x[k] = sx[start + k]
         pk.y[k] = sy[start + k]

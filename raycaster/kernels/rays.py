@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import embree as E
 from .jit import helper, jit, kernel, unmanaged
+from .maths import lesser
 
 #: the width of every packet of primary and shadow rays. Measured on this project's
 #: 2-core AVX-512 machine, one thread, the 1M-triangle bench mesh at 1280×720 (medians
@@ -57,7 +58,7 @@ def _fill(u, f, n, valid, start, o, d, tfar):  # pragma: no cover - compiled
 
 @helper
 def _read_hits(u, f, n, start, t, prim, geom, bu, bv):  # pragma: no cover - compiled
-    for k in range(min(n, t.shape[0] - start)):
+    for k in range(lesser(n, t.shape[0] - start)):
         i = start + k
         g = u[E.HIT_GEOM_ID * n + k]
         t[i] = f[E.RAY_TFAR * n + k]
@@ -106,7 +107,7 @@ def occluded_packets(fn, n, scene, packet, valid, o, d, tfar, blocked):  # pragm
     for start in range(0, d.shape[0], n):
         _fill(packet, f, n, valid, start, o, d, tfar)
         fn(valid.ctypes.data, scene, packet.ctypes.data, 0)
-        for k in range(min(n, d.shape[0] - start)):
+        for k in range(lesser(n, d.shape[0] - start)):
             blocked[start + k] = not f[E.RAY_TFAR * n + k] >= 0.0
 
 

@@ -46,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .jit import helper, jit
+from .maths import greater, lesser
 
 #: the decorator of the per-ray functions: IEEE division (x/0 is ±inf or NaN, as numpy
 #: computes it, not Python's ZeroDivisionError), and no reference counting. They
@@ -251,8 +252,8 @@ def box(lo, hi, o, d):  # pragma: no cover - compiled
             t2 = (hi[k] - ok) / dk
             lo_k = fmin(t1, t2)
             hi_k = fmax(t1, t2)
-        tnear = max(tnear, lo_k)
-        tfar = min(tfar, hi_k)
+        tnear = greater(tnear, lo_k)
+        tfar = lesser(tfar, hi_k)
     t = tnear if tnear > 0 else tfar
     return positive(t, tnear <= tfar)
 
@@ -272,16 +273,16 @@ def cylinder(c, r, height, o, d):  # pragma: no cover - compiled
     cc = fx * fx + fz * fz - r * r
     t0, t1 = quadratic_roots(a, b, cc, disc)
     side_ok = disc >= 0 and a > 0
-    fm = max(max(abs(fx), abs(fy)), abs(fz))
+    fm = greater(greater(abs(fx), abs(fy)), abs(fz))
     best = INF
-    best = min(best, positive(t0, side_ok and abs(fy + t0 * dy) <= h2 + rim_slack(fm, t0)))
-    best = min(best, positive(t1, side_ok and abs(fy + t1 * dy) <= h2 + rim_slack(fm, t1)))
+    best = lesser(best, positive(t0, side_ok and abs(fy + t0 * dy) <= h2 + rim_slack(fm, t0)))
+    best = lesser(best, positive(t1, side_ok and abs(fy + t1 * dy) <= h2 + rim_slack(fm, t1)))
     for y in (-h2, h2):
         t = (y - fy) / dy
         x = fx + t * dx
         z = fz + t * dz
         rim = r + rim_slack(fm, t)
-        best = min(best, positive(t, x * x + z * z <= rim * rim))
+        best = lesser(best, positive(t, x * x + z * z <= rim * rim))
     return best
 
 
@@ -301,16 +302,16 @@ def cone(apex, k, h, r, o, d):  # pragma: no cover - compiled
     zx = fz * dx - fx * dz
     disc = k2 * (xy * xy + yz * yz) - zx * zx
     t0, t1 = quadratic_roots(a, b, cc, disc)
-    fm = max(max(abs(fx), abs(fy)), abs(fz))
+    fm = greater(greater(abs(fx), abs(fy)), abs(fz))
     best = INF
     for t in (t0, t1):
         y = fy + t * dy
-        best = min(best, positive(t, disc >= 0 and y <= 0 and y >= -h - rim_slack(fm, t)))
+        best = lesser(best, positive(t, disc >= 0 and y <= 0 and y >= -h - rim_slack(fm, t)))
     t = (-h - fy) / dy
     x = fx + t * dx
     z = fz + t * dz
     rim = r + rim_slack(fm, t)
-    return min(best, positive(t, x * x + z * z <= rim * rim))
+    return lesser(best, positive(t, x * x + z * z <= rim * rim))
 
 
 @kernel
@@ -525,7 +526,7 @@ def normal(table, k, p):  # pragma: no cover - compiled
 def _sphere_uv(n0, n1, n2):  # pragma: no cover - compiled
     """(u, v) of the unit sphere's normal n: θ = acos(−n_y), φ = atan2(−n_z, n_x) + π,
     u = φ/2π, v = θ/π."""
-    theta = math.acos(min(max(-n1, -1.0), 1.0))
+    theta = math.acos(lesser(greater(-n1, -1.0), 1.0))
     phi = math.atan2(-n2, n0) + math.pi
     return phi / (2.0 * math.pi), theta / math.pi
 

@@ -24,6 +24,7 @@ import numpy as np
 from .. import embree as E
 from .camera import EYE
 from .jit import helper
+from .maths import greater
 from .records import MESH_OFFSET, PW, SHAPE_OFFSET
 from .shapes import normal as shape_normal
 from .shapes import uv as shape_uv
@@ -81,7 +82,7 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
         for c in range(3):
             p = cam[EYE + c] + t * pk.d[c, k]
             pk.p[c, k] = p
-            po = max(po, abs(p))
+            po = greater(po, abs(p))
         f = pk.face[k]
         if f >= 0:
             mesh_normal(k, f, pk.ray32[E.HIT_U * PW + k], pk.ray32[E.HIT_V * PW + k], opts.smooth, mesh, pk)
@@ -94,7 +95,7 @@ def surface(pk, n, rays, table, mesh, mats, app, opts):  # pragma: no cover - co
                     pk.normal[c, k] = nk[c]
                     pk.geometric[c, k] = nk[c]
         off = scale * (po + opts.eye_max + t)
-        pk.offset[k] = max(off, opts.off_min)
+        pk.offset[k] = greater(off, opts.off_min)
         if app is not None:
             drawn(k, f, pk.pid[k], table, mats, app, pk)
         else:

@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from .jit import helper
+from .maths import greater, lesser
 
 REPEAT, CLAMP, MIRROR = 0, 1, 2
 #: ``texel``'s ``decode``: a colour (through the sRGB table) or data; passed as np.int64
@@ -35,7 +36,7 @@ def wrap(i, n, mode):  # pragma: no cover - compiled
     if i >= 0 and i < n:  # inside the image: every mode leaves it (no division)
         return i
     if mode == CLAMP:
-        return min(max(i, 0), n - 1)
+        return lesser(greater(i, 0), n - 1)
     if mode == MIRROR:
         m = i % (2 * n)
         return m if m < n else 2 * n - 1 - m

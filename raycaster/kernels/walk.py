@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import overload
 
+from .maths import greater, lesser
 from .shapes import INF, array_kernel, hit, inline, kernel, llvm_inline, permuted
 
 #: ``Structure.kind``: every shape on every ray, a tree of boxes, a kd-tree, a grid
@@ -393,7 +394,7 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
     inv, onorm = _ray_constants(o, d)
     near = (0 if inv[0] >= 0 else 3, 0 if inv[1] >= 0 else 3, 0 if inv[2] >= 0 else 3)
     stack_n, stack_t, _ = ws
-    lim = slacked(min(best_t, tmax), onorm)
+    lim = slacked(lesser(best_t, tmax), onorm)
     f = s.tree_f
     refs = s.tree_i
     arity = s.tree_arity
@@ -421,7 +422,7 @@ def _tree(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
             if blocked:
                 return best_t, best_k, True
             if not anyhit:
-                lim = slacked(min(best_t, tmax), onorm)
+                lim = slacked(lesser(best_t, tmax), onorm)
         elif arity == 4:  # the four boxes first (independent: their arithmetic overlaps); empty ones are never entered
             r = node
             t0, f0 = _child_entry(f, r, np.int64(0), near, o, inv)
@@ -471,7 +472,7 @@ def _kd(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
         return best_t, best_k, True
     inv, onorm = _ray_constants(o, d)
     stack_n, stack_t0, stack_t1 = ws
-    lim = slacked(min(best_t, tmax), onorm)
+    lim = slacked(lesser(best_t, tmax), onorm)
     tn, tf = box_entry(s.node_lo, s.node_hi, 0, o, inv)
     if not (tn <= tf and tn <= lim):
         return best_t, best_k, False
@@ -495,7 +496,7 @@ def _kd(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
                 if blocked:
                     return best_t, best_k, True
                 if not anyhit:
-                    lim = slacked(min(best_t, tmax), onorm)
+                    lim = slacked(lesser(best_t, tmax), onorm)
                 break
             if children[node, 0] < 0:  # an empty leaf
                 break
@@ -528,7 +529,7 @@ def _kd(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
 @inline
 def _cell(x, lo, h, res):  # pragma: no cover - compiled
     """The grid cell index along one axis of a coordinate x, clipped to the grid."""
-    return np.int64(min(max(np.floor((x - lo) / h), 0.0), res - 1.0))
+    return np.int64(lesser(greater(np.floor((x - lo) / h), 0.0), res - 1.0))
 
 
 def _grid(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
@@ -549,9 +550,9 @@ def _grid(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
         t1 = (s.grid_hi[a] - o[a]) * inv[a]
         if t0 != t0 or t1 != t1:
             continue
-        tn = max(tn, min(t0, t1))
-        tf = min(tf, max(t0, t1))
-    tend = min(tf, slacked(min(best_t, tmax), onorm))
+        tn = greater(tn, lesser(t0, t1))
+        tf = lesser(tf, greater(t0, t1))
+    tend = lesser(tf, slacked(lesser(best_t, tmax), onorm))
     if not tn <= tend:
         return best_t, best_k, False
     tcur = tn
@@ -575,7 +576,7 @@ def _grid(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
             if blocked:
                 return best_t, best_k, True
             if not anyhit:
-                lim = min(slacked(min(best_t, tmax), onorm), tend)
+                lim = lesser(slacked(lesser(best_t, tmax), onorm), tend)
         nxt = INF
         ax = -1
         if s0 != 0:
@@ -621,7 +622,7 @@ def walk(s, table, o, d, tmax, skip, ws):  # pragma: no cover - compiled
 @inline
 def _ray_constants(o, d):  # pragma: no cover - compiled
     """1/d per axis (±inf along an axis the ray does not move on) and the size of o."""
-    return (1.0 / d[0], 1.0 / d[1], 1.0 / d[2]), max(max(abs(o[0]), abs(o[1])), abs(o[2]))
+    return (1.0 / d[0], 1.0 / d[1], 1.0 / d[2]), greater(greater(abs(o[0]), abs(o[1])), abs(o[2]))
 
 
 @inline
@@ -664,7 +665,7 @@ def occluded(s, table, o, d, tmax, from_prim, ws):  # pragma: no cover - compile
     a light at distance tmax): ``Scene.occluded``'s rule, a convex shape whose primitive
     id is ``from_prim`` (the one the ray leaves from, on its lit side; −1 for none)
     skipped. ``ws`` from ``workspace(s)``."""
-    return walk(s, table, o, d, tmax, np.int64(max(from_prim, -1)), ws)[2]
+    return walk(s, table, o, d, tmax, np.int64(greater(from_prim, -1)), ws)[2]
 
 
 # ------------------------------------------------------ over arrays of rays
