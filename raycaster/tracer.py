@@ -16,7 +16,7 @@ import numpy as np
 
 from . import embree as E
 from .appearance import MASK
-from .kernels import colour, records, walk
+from .kernels import records, walk
 from .kernels.camera import TX, camera_constants, column_table
 from .kernels.records import (
     NO_LATTICES,
@@ -27,7 +27,6 @@ from .kernels.records import (
     Lights,
     Materials,
     MeshTables,
-    Options,
     Outputs,
     Rays,
     Tables,
@@ -146,12 +145,6 @@ def _vec(v):
     return np.zeros(3) if v is None else v
 
 
-def _options(mode, smooth, cut_outs, off_min, eye_max, background, miss_rgb) -> Options:
-    return Options(int(mode), bool(smooth), bool(cut_outs), float(off_min), float(eye_max),
-                   np.asarray(background, dtype=np.float64),
-                   np.asarray(miss_rgb, dtype=np.uint8), colour.SRGB_THRESHOLDS, colour.SRGB_GUESS)
-
-
 def _rays(cam, a_tab, eye) -> Rays:
     return Rays(np.asarray(cam, dtype=np.float64), np.asarray(a_tab, dtype=np.float64),
                 np.asarray(eye, dtype=np.float32))
@@ -164,7 +157,7 @@ def example_records() -> tuple[ShapeTable, Appearance, Tables, Outputs, np.ndarr
     no_mats = Materials(np.zeros(1, np.int64), np.zeros(1, records.MATERIAL))
     tables = Tables(_rays(np.zeros(16), np.zeros(1), np.zeros(3)), _mesh_tables(None, None), no_mats,
                     _lights([], False)[0],
-                    _options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
+                    records.options(records.SHADED, True, True, 0.0, 0.0, np.zeros(3), np.zeros(3)))
     out = Tracer._out(np.empty(0), np.empty(0, np.int32), np.empty((0, 3), np.float32), None, None)
     return _NO_SHAPES, _appearance(None, np.zeros(3), np.zeros(3)), tables, out, records.packet()
 
@@ -228,7 +221,7 @@ class Tracer:
         self.occl = E.occluded_function(WIDTH) if emb is not None and shadow_rays else None
         bg = scene.background
         miss = to_u8(srgb_encode(np.clip(bg, 0.0, 1.0)) if view.mode == "shaded" else bg)
-        opts = _options(self.mode, view.smooth, cut_outs, scene.radius * 2.0 ** -40,
+        opts = records.options(self.mode, view.smooth, cut_outs, scene.radius * 2.0 ** -40,
                         np.max(np.abs(view.eye)), bg, miss)
         self.tables = Tables(_rays(cam, column_table(W, cam[TX]), view.eye), mesh, mats, lights, opts)
 

@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import embree as E
+from .colour import SRGB_GUESS, SRGB_THRESHOLDS
 from .jit import helper
 from .rays import WIDTH
 
@@ -193,22 +194,26 @@ LIGHT = np.dtype([("kind", np.int64), ("colour", np.float64, (3,)), ("position",
 Lights = np.ndarray
 
 
-class Options(NamedTuple):
-    """The view's options: ``mode`` (``SHADED`` ...), ``smooth`` (interpolated mesh
-    normals), ``cut_outs`` (some of the appearance drawn is cut out), ``off_min`` the least
-    shadow-ray offset, ``eye_max`` the eye's largest coordinate, ``background`` (3,)
-    float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits, ``thresholds``/``guess`` the sRGB
-    tables of ``kernels.colour``."""
+#: the view's options as the kernel reads them (``Options``): ``mode`` (``SHADED`` ...),
+#: ``off_min`` the least shadow-ray offset, ``eye_max`` the eye's largest coordinate,
+#: ``background`` (3,) float64, ``miss_rgb`` (3,) uint8 a miss's 8 bits,
+#: ``thresholds``/``guess`` the sRGB tables of ``kernels.colour``; flags (uint8, 0 or 1):
+#: ``smooth`` (interpolated mesh normals), ``cut_outs`` (some of the appearance drawn is
+#: cut out)
+OPTIONS = np.dtype([("mode", np.int64), ("off_min", np.float64), ("eye_max", np.float64),
+                    ("background", np.float64, (3,)), ("thresholds", np.float64, SRGB_THRESHOLDS.shape),
+                    ("guess", np.uint8, SRGB_GUESS.shape), ("miss_rgb", np.uint8, (3,)), ("smooth", np.uint8),
+                    ("cut_outs", np.uint8)], align=True)
+#: a (1,) array of one ``OPTIONS`` record; the stages take the record (``options[0]``)
+Options = np.ndarray
 
-    mode: int
-    smooth: bool
-    cut_outs: bool
-    off_min: float
-    eye_max: float
-    background: np.ndarray
-    miss_rgb: np.ndarray
-    thresholds: np.ndarray
-    guess: np.ndarray
+
+def options(mode, smooth, cut_outs, off_min, eye_max, background, miss_rgb) -> Options:
+    """The ``Options`` of a view."""
+    opts = np.zeros(1, OPTIONS)
+    opts[0] = (int(mode), float(off_min), float(eye_max), background, SRGB_THRESHOLDS, SRGB_GUESS, miss_rgb,
+               bool(smooth), bool(cut_outs))
+    return opts
 
 
 class Outputs(NamedTuple):

@@ -67,7 +67,8 @@ def trace(isect, occl, scene, walker, table, app, sx, sy, lat, tables, out, pk):
     # only while it is the argument itself, never assigned: the stripped copy has another name
     wk, tab, ap, sx, sy, lat, tables, out, work = unmanaged((walker, table, app, sx, sy, lat, tables, out, pk))
     pk = work[0]  # the record: passed on as a pointer
-    rays, mesh, mats, lights, opts = tables
+    rays, mesh, mats, lights, options = tables
+    opts = options[0]  # the record: passed on as a pointer
     count = sx.shape[0]
     for r in range(1 if count else lat.shape[0]):
         packets = (count + PW - 1) // PW if count else lattice_packets(lat, r)
@@ -122,7 +123,7 @@ def calls(walker, table, app, sx, lat, tables, out, pk) -> list:
     types it calls them with (``precompile`` compiles them ahead of the driver)."""
     i, yes = np.int64(0), True
     rays, mesh, mats, lights, opts = tables
-    pk = pk[0]  # the stages take the record
+    pk, opts = pk[0], opts[0]  # the stages take the records
     found = [(lattice_packets, (lat, i)), (lattice_packet, (lat, i, i, pk)), (sample_packet, (sx, sx, i, pk)),
              (primary, (pk, i, rays)), (end_walks, (pk, i)), (mesh_rays, (pk, i, rays)),
              (prefetch_corners, (pk, i, mesh)), (record, (pk, i, out, opts)),
