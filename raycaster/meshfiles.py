@@ -557,6 +557,10 @@ def load_mesh(path: str, root: str | None = None, allowed=(), name: str | None =
     rules and limits of :func:`load_mesh_file`. ``name`` is how messages show it."""
     from .meshparts import read_parts
 
+    bare = _bare_ply(path)
+    if bare is not None:
+        v, f, vn, app = bare
+        return Mesh(v, f, vn, -1, name=name or path, appearance=app)
     parts, resolver, notes = _open(path, root, allowed)
     with captured(notes):
         v, f, vn, app = read_parts(path, parts, resolver, notes)
@@ -652,13 +656,9 @@ def _missing_package(exc: BaseException) -> str | None:
     return None
 
 
-def _open(path: str, root: str | None, allowed) -> tuple[list, object, list[str]]:
-    """trimesh's reading of ``path`` under the rules of :func:`load_mesh_file`: (its
-    triangle parts, node transforms applied; the resolver it read the named files
-    through; the notices of what the libraries logged)."""
-    import trimesh  # imported here: `raycaster` without meshes need not pay for it
-
-    from .limits import MAX_MESH_FILE_BYTES, MAX_MESH_TRIANGLES
+def _check_file(path: str) -> None:
+    """A MeshError unless ``path`` is a file within the size limit."""
+    from .limits import MAX_MESH_FILE_BYTES
 
     if os.path.isdir(path):
         raise MeshError(f"{path}: is a folder, not a scene or mesh file")
@@ -668,6 +668,39 @@ def _open(path: str, root: str | None, allowed) -> tuple[list, object, list[str]
     if size > MAX_MESH_FILE_BYTES:
         raise MeshError(f"{path}: the file is {_mb(size)}, more than the limit of {_mb(MAX_MESH_FILE_BYTES)} "
                         f"for a mesh file (raycaster.limits.MAX_MESH_FILE_BYTES)")
+
+
+def _bare_ply(path: str):
+    """(vertices, faces, normals, MeshAppearance) of a binary PLY file of bare triangles,
+    read by numpy alone (``raycaster.plyfile``), or None for any other file."""
+    if not path.lower().endswith(".ply"):
+        return None
+    from . import plyfile
+    from .limits import MAX_MESH_TRIANGLES
+
+    _check_file(path)
+    try:
+        found = plyfile.read(path)
+    except OSError:  # trimesh's reading says what is wrong
+        return None
+    if found is None:
+        return None
+    if len(found[1]) > MAX_MESH_TRIANGLES:
+        raise MeshError(_too_many(path, len(found[1])))
+    from .meshparts import bare_part
+
+    return bare_part(path, *found)
+
+
+def _open(path: str, root: str | None, allowed) -> tuple[list, object, list[str]]:
+    """trimesh's reading of ``path`` under the rules of :func:`load_mesh_file`: (its
+    triangle parts, node transforms applied; the resolver it read the named files
+    through; the notices of what the libraries logged)."""
+    import trimesh  # imported here: `raycaster` without meshes need not pay for it
+
+    from .limits import MAX_MESH_TRIANGLES
+
+    _check_file(path)
     not_mesh = _not_a_mesh(path)
     if not_mesh:
         raise MeshError(f"{path}: {not_mesh}")

@@ -787,6 +787,12 @@ def _gather(path: str, parts: list[_Part], materials: list, notes: list[str]):
     return v, f, vn, app
 
 
+def bare_part(path: str, vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None):
+    """``read_parts``' answer for a file of one part with no appearance of its own (a
+    bare PLY file read without trimesh)."""
+    return _gather(path, [_Part(os.path.basename(path), vertices, faces, normals)], [], [])
+
+
 def read_parts(path: str, geoms: list, resolver, notes: list[str]):
     """(vertices (V, 3) float64, faces (F, 3) int64, vertex normals or None,
     MeshAppearance or None) of the mesh file at ``path``, whose trimesh parts are
