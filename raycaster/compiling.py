@@ -31,10 +31,10 @@ if TYPE_CHECKING:
     from .scene import Scene
 
 #: seconds of a cold first render (an empty cache, the whole process's compiling), by
-#: the kind of scene, on a 2-core machine: a scene of shapes and meshes 5.4-7.6 s
-#: without textures, 9.2-12.1 s with them (the built-in showcase), the torus knot mesh
-#: 3.3-5.1 s
-TYPICAL_SECONDS = {"shapes": 6.0, "meshes": 4.0, "both": 9.0}
+#: the kind of scene, on a 2-core machine: a scene of shapes and meshes 5.3-7.9 s
+#: without textures, 8.1-9.4 s with them (the built-in showcase), the torus knot mesh
+#: 2.9-4.7 s
+TYPICAL_SECONDS = {"shapes": 5.0, "meshes": 3.0, "both": 8.0}
 
 _lock = threading.Lock()
 _depth = 0
