@@ -44,6 +44,9 @@ def add_bench_parser(sub) -> None:
     p.add_argument("--section", metavar="WORD", action="append",
                    help="run only the sections whose number is WORD or whose title contains it "
                         "(repeatable; e.g. --section 4 --section povray; default: every section)")
+    p.add_argument("--against", metavar="DIR",
+                   help="a checkout of another version (e.g. git worktree add ../old COMMIT): the first-run "
+                        "section runs its raycast render beside this one's, round by round")
 
 
 def add_image_options(p: argparse.ArgumentParser) -> None:
@@ -177,7 +180,7 @@ def cmd_bench(args) -> int:
     from .tools import bench  # measurement tooling: loaded for this command only
 
     return bench.run(quick=args.quick, out=args.out, stability=args.stability, cos426=args.cos426,
-                     sections=args.section)
+                     sections=args.section, against=args.against)
 
 
 COMMANDS = {"render": cmd_render, "info": cmd_info, "batch": cmd_batch, "bench": cmd_bench}

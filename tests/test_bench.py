@@ -71,6 +71,12 @@ def test_quick_bench_prints_every_section_and_writes_files(tmp_path, capsys):
         assert any(name.startswith("Mitsuba 3") for name in stages)
     assert any(ln.startswith("robust mode costs ") for ln in lines)
     assert "fused" not in text and "fastpath" not in text
+    # a first run: the torus knot's whole process from an empty kernel cache, then warm; no ratio alone
+    with open(out / "first_run.csv") as fh:
+        first = list(csv.DictReader(fh))
+    assert [r["scene"] for r in first] == ["torusknot.ply"] and first[0]["tree"].startswith("this (")
+    assert float(first[0]["cold s"]) > float(first[0]["warm s"]) > 0  # the cold run compiled the kernels
+    assert any(ln.startswith("no --against checkout: no ratio") for ln in lines)
     # POV-Ray where it is installed (its table, the targets it can judge in a quick run), else one skip line
     pov_at = lines.index("## POV-Ray on the spheres scene")
     if shutil.which("povray") is None:
@@ -276,3 +282,28 @@ def test_sections_are_picked_by_number_or_title_word(capsys):
     assert main(["bench", "--quick", "--section", "nosuch"]) == 2
     err = capsys.readouterr().err
     assert "--section nosuch: no such section" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_first_run_is_measured_beside_another_checkout_round_by_round(tmp_path, capsys):
+    """With --against, each round runs the other checkout's raycast render too (here a
+    copy of this one's package) and the ratio is taken per round; a folder holding no
+    package is a one-line error."""
+    import os
+
+    from conftest import ROOT
+
+    from raycaster.tools.bench.config import Config
+    from raycaster.tools.bench.firstrun import section_firstrun
+
+    other = tmp_path / "other"
+    shutil.copytree(os.path.join(ROOT, "raycaster"), other / "raycaster",
+                    ignore=shutil.ignore_patterns("__pycache__", "tools", "batch"))
+    (tab,) = section_firstrun(Config.make(True), {"against": str(other)})
+    this, against = tab.rows
+    assert this[1].startswith("this (") and against[1] == f"against ({other})"
+    assert this[4] == f"{float(this[2]) / float(against[2]):.2f}" and this[5] == pytest.approx(
+        float(this[2]) / float(against[2]), rel=0.02)
+    assert any(n.startswith("target: torusknot.ply cold first run <= 0.6 x --against's: median ")
+               and n.endswith(("met", "MISSED")) for n in tab.notes)
+    assert main(["bench", "--section", "first", "--against", str(tmp_path / "none")]) == 2
+    assert "--against" in capsys.readouterr().err

@@ -13,7 +13,9 @@ the speed targets, and the tile kernel's ``stages``), 5 ``scaling`` (the largest
 at the target size, its memory), 6 ``work`` skipped, then the
 acceleration structures of the analytic shapes (``accel``), POV-Ray on a scene of
 spheres written in both formats (``povray``, where it is installed), ``raycast batch``
-against a loop over ``render`` (``batch``, where its extra is installed) and, with
+against a loop over ``render`` (``batch``, where its extra is installed), ``firstrun``
+(whole cold and warm ``raycast render`` processes, beside another checkout's with
+``--against``) and, with
 ``--stability``, the table of the accuracy and stability checks
 (``raycaster.tools.stability``; the COS 426 example scenes join it where ``--cos426``
 names their folder). A section whose module or peer is not installed says "skipped"
@@ -41,6 +43,7 @@ from .batch import section_batch
 from .child import rows_in_child
 from .config import Config, Skipped
 from .convergence import section_convergence
+from .firstrun import section_firstrun
 from .machine import machine_lines
 from .peers import section_peers
 from .plots import write_plots
@@ -67,6 +70,7 @@ SECTIONS = [
     ("POV-Ray on the spheres scene", section_povray),
     ("textures", section_textures),
     ("raycast batch against a loop over render", section_batch),
+    ("a first run", section_firstrun),
 ]
 
 
@@ -87,11 +91,12 @@ def chosen_sections(words: list[str] | None) -> list[tuple[str, object]]:
 
 
 def run(quick: bool = False, out: str | None = None, stability: bool = False, cos426: str | None = None,
-        sections: list[str] | None = None) -> int:
+        sections: list[str] | None = None, against: str | None = None) -> int:
     """Run the suite and print its tables; 0 on success. ``out``: a folder for the CSV
     files and plots (made if missing); ``stability``: also the stability table, over
     the COS 426 example scenes in the folder ``cos426`` where one is given;
-    ``sections``: words that pick sections (``chosen_sections``). A CliError for an
+    ``sections``: words that pick sections (``chosen_sections``); ``against``: another
+    checkout whose first run the first-run section measures beside this one's. A CliError for an
     ``out`` that cannot be made, a ``cos426`` that is not a folder or a word that picks
     no section."""
     todo = chosen_sections(sections)
@@ -102,6 +107,8 @@ def run(quick: bool = False, out: str | None = None, stability: bool = False, co
             raise CliError(f"{out}: cannot create the output folder: {exc.strerror or exc}") from None
     if cos426 is not None and not os.path.isdir(cos426):
         raise CliError(f"--cos426 {cos426}: no such folder")
+    if against is not None and not os.path.isdir(os.path.join(against, "raycaster")):
+        raise CliError(f"--against {against}: no raycaster package in that folder (a checkout of the project)")
     cfg = Config.make(quick)
     print(f"raycast bench{' --quick' if cfg.quick else ''}"
           + "".join(f" --section {w}" for w in sections or ()))
@@ -109,7 +116,8 @@ def run(quick: bool = False, out: str | None = None, stability: bool = False, co
         print(line)
     t_start = time.perf_counter()
     v, f = bumpy_sphere(cfg.peer_triangles)
-    ctx = {"plots": {}, "out": out, "peer_scene": mesh_scene_of(v, f, f"bumpy sphere {len(f)}")}
+    ctx = {"plots": {}, "out": out, "peer_scene": mesh_scene_of(v, f, f"bumpy sphere {len(f)}"),
+           "against": None if against is None else os.path.abspath(against)}
     # Load the compiled kernels and Embree's device before anything is timed or weighed.
     tiny = mesh_scene_of(*bumpy_sphere(64), "warm-up")
     render(tiny, mesh_camera(tiny), 16, 9)
