@@ -15,30 +15,48 @@ multiplication rounds once, and squaring carries a factor's error into the power
 library's ``pow`` (~12 ns a call by perf) was 4 % of a headlit frame of the
 1M-triangle bench mesh. Other exponents go to ``pow``.
 
-``lesser`` and ``greater`` are the kernels' ``min`` and ``max`` of two numbers: the same
-values as Python's and numba's (the second where it compares less, or greater, else the
-first: a NaN first stays), inlined where they are called, so no compile of numba's
-``min``/``max`` for each pair of argument types.
+``lesser`` and ``greater`` are the kernels' ``min`` and ``max`` of two numbers: numba's
+own code for them (the second where it compares less, or greater, else the first: a NaN
+first stays), emitted where they are called, so no compile of numba's ``min``/``max``
+for each pair of argument types (nor of a function of ours: numba's own inlining of
+even a one-line function types its code again at every call, slower still).
 """
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
+from numba.core import types, typing
+from numba.extending import intrinsic
 
-from .jit import helper, jit, kernel
-
-
-@jit(inline="always")
-def lesser(a, b):  # pragma: no cover - compiled
-    """``min(a, b)``."""
-    return b if b < a else a
+from .jit import helper, kernel
 
 
-@jit(inline="always")
-def greater(a, b):  # pragma: no cover - compiled
-    """``max(a, b)``."""
-    return b if b > a else a
+def _pick(cmp):
+    """An intrinsic (a, b) -> b where ``cmp(b, a)`` else a, both cast to their common
+    type: numba's own code for min (``operator.lt``) and max (``operator.gt``) of two
+    numbers, emitted where it is called (no function of its own to compile)."""
+    def pick(typingctx, a, b):
+        ty = typingctx.unify_types(a, b)
+        if not isinstance(ty, (types.Number, types.Boolean)):
+            return None
+
+        def codegen(context, builder, sig, args):
+            x = context.cast(builder, args[0], sig.args[0], ty)
+            y = context.cast(builder, args[1], sig.args[1], ty)
+            pred = context.get_function(cmp, typing.signature(types.boolean, ty, ty))(builder, (y, x))
+            return builder.select(pred, y, x)
+
+        return ty(a, b), codegen
+
+    return pick
+
+
+#: ``min(a, b)`` of two numbers in compiled code (the same value)
+lesser = intrinsic(_pick(operator.lt))
+#: ``max(a, b)`` of two numbers in compiled code (the same value)
+greater = intrinsic(_pick(operator.gt))
 
 
 #: the largest whole exponent raised by squaring (at most 2·log2 of it multiplications)
