@@ -301,8 +301,8 @@ def test_the_first_run_is_measured_beside_another_checkout_round_by_round(tmp_pa
     (tab,) = section_firstrun(Config.make(True), {"against": str(other)})
     this, against = tab.rows
     assert this[1].startswith("this (") and against[1] == f"against ({other})"
-    assert this[4] == f"{float(this[2]) / float(against[2]):.2f}" and this[5] == pytest.approx(
-        float(this[2]) / float(against[2]), rel=0.02)
+    ratio = float(this[2]) / float(against[2])  # from the printed (rounded) seconds
+    assert float(this[4]) == pytest.approx(ratio, abs=0.011) and this[5] == pytest.approx(ratio, abs=0.011)
     assert any(n.startswith("target: torusknot.ply cold first run <= 0.6 x --against's: median ")
                and n.endswith(("met", "MISSED")) for n in tab.notes)
     assert main(["bench", "--section", "first", "--against", str(tmp_path / "none")]) == 2
