@@ -99,6 +99,7 @@ def test_the_second_process_compiles_its_first_list_and_ends_when_its_parent_is_
     sent any (its result in its folder under the job's key); its stdin closing before a
     final list means nobody waits for it: it ends and removes its folder."""
     from raycaster.kernels import colour, precompile
+    from raycaster.tracer import ahead_calls
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT, os.path.join(ROOT, "tests")]))
     folder = tmp_path / "second"
@@ -113,6 +114,19 @@ def test_the_second_process_compiles_its_first_list_and_ends_when_its_parent_is_
     assert result.exists() and child.poll() is None  # compiled, and waiting for a list
     child.stdin.close()
     assert child.wait(timeout=60) == 0
+    assert not folder.exists()
+    # sent a final list of many jobs, then its parent gone: it stops after the job in hand
+    folder.mkdir()
+    child = subprocess.Popen([sys.executable, "-m", "raycaster.kernels.precompile"], stdin=subprocess.PIPE,
+                             env=env, cwd=ROOT)
+    jobs = precompile._signatures(ahead_calls())
+    child.stdin.write(precompile._message(jobs, True))
+    child.stdin.flush()
+    deadline = time.monotonic() + 300
+    while not list(folder.glob("claim-*")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    child.stdin.close()
+    assert child.wait(timeout=120) == 0
     assert not folder.exists()
 
 

@@ -285,8 +285,9 @@ def _child(argv: list[str]) -> int:
     (the last one marked final; before any, the list of ``--first module:function``),
     skipping those the first process has claimed, each result into a file of its own in
     its cache folder (its own: a cache that one process writes at a time) as soon as it
-    is compiled. Its stdin ending before a final list means the first process has
-    gone: it ends too, its folder removed."""
+    is compiled. Its stdin ending means the first process has gone (ended, or
+    interrupted without a chance to stop this one): nobody reads its results, so it
+    ends after the job in hand, its folder removed."""
     folder = os.environ["NUMBA_CACHE_DIR"]
     inbox: queue.Queue = queue.Queue()
     threading.Thread(target=_read, args=(sys.stdin.buffer, inbox), daemon=True).start()
@@ -298,12 +299,10 @@ def _child(argv: list[str]) -> int:
             got = inbox.get_nowait() if jobs or final else inbox.get()
         except queue.Empty:
             got = ()
-        if got is None:
-            if not final:  # no list to finish: nobody waits for this one's results
-                shutil.rmtree(folder, ignore_errors=True)
-                return 0
-            final = True
-        elif got:
+        if got is None:  # the first process has gone (it never closes the pipe while it waits)
+            shutil.rmtree(folder, ignore_errors=True)
+            return 0
+        if got:
             jobs, final = got
         todo = [j for j in jobs if j not in done]
         if not todo:
