@@ -9,6 +9,7 @@ elsewhere; what it had not marked done is rendered again, and what it had is ski
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
@@ -194,6 +195,15 @@ def _host_counts(client) -> dict[str, int]:
 def _run_on_dask(job: Job, out: str, tasks, workers: int | None, scheduler: str | None, threads: int | None,
                  take) -> None:
     distributed = _imports()
+    # distributed's info lines (a comm closed as the cluster ends) are not the user's: a local
+    # cluster silences them only until its close has returned, before its last comms close
+    quiet = getattr(distributed.utils, "silence_logging_cmgr", None)
+    with quiet(logging.ERROR) if quiet is not None else contextlib.nullcontext():
+        _run_tasks_on_dask(distributed, job, out, tasks, workers, scheduler, threads, take)
+
+
+def _run_tasks_on_dask(distributed, job: Job, out: str, tasks, workers: int | None, scheduler: str | None,
+                       threads: int | None, take) -> None:
     cluster = None
     if workers is not None:
         cluster = _local_cluster(distributed, int(workers))
