@@ -189,9 +189,7 @@ def start_compiling() -> bool:
     from .kernels import ahead, precompile
 
     if ahead.marked():  # warm
-        spawned = ahead.take()
-        if spawned is not None:
-            ahead.stop(spawned)
+        ahead.stop(ahead.take())
         return False
     return precompile.start(ahead_calls())
 

@@ -52,18 +52,26 @@ def package_stamp() -> bytes:
     return h.digest()
 
 
-def _marker() -> str:
-    """The marker's path: in ``NUMBA_CACHE_DIR`` where it is set, else in the kernels'
-    own ``__pycache__`` (where numba keeps their cache when it can write there)."""
-    folder = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(KERNELS, "__pycache__")
-    try:  # numba's own file stands for its version (reading the version is 40 times slower)
+@functools.cache
+def _marker_name() -> str:
+    """The marker's file name: this package's sources, Python's version and numba's
+    file (which stands for its version: reading the version is 40 times slower), once
+    per process."""
+    try:
         spec = util.find_spec("numba")
         st = os.stat(spec.origin)
         numba = f"{spec.origin} {st.st_size} {st.st_mtime_ns}"
     except (ImportError, AttributeError, TypeError, OSError):
         numba = "?"
     key = hashlib.sha1(package_stamp() + f"{sys.version_info[:2]} {numba}".encode()).hexdigest()[:16]
-    return os.path.join(folder, f"raycast-compiled-{key}")
+    return f"raycast-compiled-{key}"
+
+
+def _marker() -> str:
+    """The marker's path: in ``NUMBA_CACHE_DIR`` where it is set, else in the kernels'
+    own ``__pycache__`` (where numba keeps their cache when it can write there)."""
+    folder = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(KERNELS, "__pycache__")
+    return os.path.join(folder, _marker_name())
 
 
 def marked() -> bool:
@@ -100,7 +108,9 @@ def spawn(first: str | None = None):
 
 
 def stop(spawned) -> None:
-    """End a process ``spawn`` started and remove its folder."""
+    """End a process ``spawn`` started and remove its folder (nothing for None)."""
+    if spawned is None:
+        return
     child, folder = spawned
     if child is not None and child.poll() is None:
         child.kill()
@@ -133,5 +143,4 @@ def take():
 @atexit.register
 def _end() -> None:
     """A process that never traced: the process it started ended, its folder removed."""
-    if _started is not None:
-        stop(_started)
+    stop(_started)

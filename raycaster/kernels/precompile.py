@@ -215,12 +215,12 @@ def start(calls) -> bool:
     with _LOCK:
         spawned = ahead.take()
         jobs = _signatures(calls)
-        warm = bool(jobs) and _cacheable(jobs) and _in_cache(*jobs[0])  # the shared callees compile together
+        usable = bool(jobs) and _cacheable(jobs)
+        warm = usable and _in_cache(*jobs[0])  # the shared callees compile together
         if warm:
             ahead.mark()
-        if _early is not None or (os.cpu_count() or 1) < 2 or not jobs or not _cacheable(jobs) or warm:
-            if spawned is not None:
-                ahead.stop(spawned)
+        if _early is not None or (os.cpu_count() or 1) < 2 or not usable or warm:
+            ahead.stop(spawned)
             return False
         _early = _Second(spawned)
         if spawned is None:

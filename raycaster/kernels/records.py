@@ -6,11 +6,12 @@ runs and read field by field in compiled code (``pk.normal[0, k]``), so no stage
 depends on the position of a value in a tuple. A table whose fields all have a row per
 item (the materials, the lights, the lattices) is one array of numpy records instead
 (``lights[j].colour``): compiled code passes an array as several values, so a table of
-one array rather than a dozen compiles faster into every function that takes it. The per-scene records (``MeshTables``,
-``Materials``) are made once per scene, the per-view ones (``Rays``, ``Lights``,
-``Options``) once per camera and options; ``Packet`` is one thread's workspace, reused
-for every packet of every call; ``Lattices`` is the one description of which pixels a
-call traces, from the progressive renderer's passes to the kernel.
+one array rather than a dozen compiles faster into every function that takes it. The
+per-scene records (``MeshTables``, ``Materials``) are made once per scene, the per-view
+ones (``Rays``, ``Lights``, ``Options``) once per camera and options; ``Packet`` is one
+thread's workspace, reused for every packet of every call; ``Lattices`` is the one
+description of which pixels a call traces, from the progressive renderer's passes to the
+kernel.
 
 Every record's field types are the same for every scene (empty arrays where a scene
 has no meshes or no lights), so the stages that read them compile once for all
