@@ -456,3 +456,39 @@ def test_workers_give_the_same_store_as_one_process(scenes, tmp_path):
     a, b = (zarr.open_group(o, mode="r") for o in outs)
     for name in ("depth", "zdepth", "ids", "cameras", "intrinsics", "world_to_camera", "done"):
         assert np.array_equal(a[name][...], b[name][...], equal_nan=True), name
+
+
+
+_QUIET = """
+import json, logging, sys
+import distributed  # noqa: F401 - its logging set up, as by the run
+from raycaster import batch
+from raycaster.batch import runner
+def levels():
+    return [h.level for h in logging.getLogger("distributed").handlers if isinstance(h, logging.StreamHandler)]
+seen, close = [], runner._close_local_cluster
+def closing(cluster):
+    close(cluster)
+    seen.append(levels())
+runner._close_local_cluster = closing
+before = levels()
+batch.run([sys.argv[1]], sys.argv[2], width=16, height=12, modes=["depth"], views=1, workers=1)
+print(json.dumps({"before": before, "closed": seen, "after": levels(), "error": logging.ERROR}))
+"""
+
+
+def test_distributed_stays_quiet_until_a_local_clusters_run_is_over(scenes, tmp_path):
+    """A local cluster silences distributed's log handlers only until its close returns;
+    the run keeps them at ERROR to its end (so a comm closing late prints nothing), and
+    leaves them as they were."""
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _QUIET, scenes["mesh"], str(tmp_path / "q.zarr")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.splitlines()[-1])
+    assert got["before"] and all(level < got["error"] for level in got["before"])  # distributed logs info
+    assert got["closed"] and all(level == got["error"] for level in got["closed"][0])
+    assert got["after"] == got["before"]
